@@ -1,0 +1,18 @@
+# Warnings are errors in the project's own code (third-party headers come in
+# as SYSTEM includes through their imported targets and are not judged).
+#
+# ballwheel_warnings(<target>)      every compiled target of the project
+# ballwheel_target_code(<target>)   code that also runs on the Cortex-M4F:
+#                                   single precision only (-Wdouble-promotion),
+#                                   no exceptions, no RTTI
+function(ballwheel_warnings target)
+  target_compile_options(${target} PRIVATE
+    -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow
+    -Wnon-virtual-dtor -Woverloaded-virtual -Wcast-align -Werror)
+endfunction()
+
+function(ballwheel_target_code target)
+  ballwheel_warnings(${target})
+  target_compile_options(${target} PRIVATE -Wdouble-promotion
+    $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
+endfunction()

@@ -1,0 +1,79 @@
+#pragma once
+// The board description shared by the host and the target builds: how raw
+// peripheral codes relate to physical quantities. The host HAL uses it forward
+// (angle -> code), the loop backward (code -> angle); change the rig here and
+// both follow. The STM32F4 pin map and clocks are in hal/stm32f4/board_stm32f4.hpp.
+//
+// constexpr, float only (the board's FPU is single precision), no heap.
+
+#include <cstdint>
+#include <numbers>
+
+namespace ballwheel::hal {
+
+struct BoardDescription {
+  // Loop timing.
+  float tick_period_s = 0.001F;  ///< the control period: 1 kHz, as in the paper
+
+  // Wheel encoder: 2000 lines/rev read in quadrature into a 16-bit counter.
+  std::uint32_t encoder_lines_per_rev = 2000;
+  std::uint32_t encoder_counts_per_rev = 8000;  ///< 4 x lines
+  std::int32_t encoder_sign = 1;                ///< +1: counting up is theta2 increasing
+
+  // Ball sensor (Fig. 3): v_b = 9.2 V/rad * theta1, through a conditioning stage
+  // v_adc = conditioning_offset_v + conditioning_gain * v_b into a 12-bit ADC.
+  // The gain maps theta1 = +-1 rad onto the ADC's 0..3.3 V.
+  float ball_sensor_v_per_rad = 9.2F;
+  float conditioning_gain = 1.65F / 9.2F;  ///< V at the ADC per V of sensor output
+  float conditioning_offset_v = 1.65F;     ///< ADC voltage at theta1 = 0
+  std::int32_t ball_sign = 1;              ///< +1: sensor voltage rises with theta1
+  float adc_reference_v = 3.3F;
+  std::uint32_t adc_codes = 4096;  ///< 12 bits
+
+  // Motor: 12-bit DAC (0..3.3 V) into a voltage-mode power amplifier,
+  // u = amplifier_gain * (v_dac - amplifier_zero_v), limited to +-amplifier_limit_v.
+  float dac_reference_v = 3.3F;
+  std::uint32_t dac_codes = 4096;            ///< 12 bits
+  float amplifier_zero_v = 1.65F;            ///< DAC voltage for 0 V at the motor (code 2048)
+  float amplifier_gain = 20.0F / 1.65F;      ///< V at the motor per V of DAC output
+  float amplifier_limit_v = 20.0F;           ///< the amplifier's rails (the paper's +-20 V)
+
+  // Derived quantities.
+  [[nodiscard]] constexpr float encoder_rad_per_count() const {
+    return 2.0F * std::numbers::pi_v<float> / static_cast<float>(encoder_counts_per_rev);
+  }
+  [[nodiscard]] constexpr float adc_volts_per_code() const {
+    return adc_reference_v / static_cast<float>(adc_codes);
+  }
+  [[nodiscard]] constexpr float ball_rad_per_adc_volt() const {
+    return 1.0F / (conditioning_gain * ball_sensor_v_per_rad);
+  }
+  /// Ball angle [rad] for an ADC code (the code is the nearest level).
+  [[nodiscard]] constexpr float ball_angle_rad(std::uint16_t code) const {
+    const float v = static_cast<float>(code) * adc_volts_per_code();
+    return static_cast<float>(ball_sign) * (v - conditioning_offset_v) * ball_rad_per_adc_volt();
+  }
+  /// Motor voltage [V] that a DAC code produces (before the amplifier's rails).
+  [[nodiscard]] constexpr float motor_voltage_v(std::uint16_t code) const {
+    const float v_dac = static_cast<float>(code) * dac_reference_v / static_cast<float>(dac_codes);
+    return amplifier_gain * (v_dac - amplifier_zero_v);
+  }
+  /// The DAC code nearest to a motor voltage [V], clamped to 0..dac_codes-1.
+  /// Non-finite input gives the code for 0 V.
+  [[nodiscard]] constexpr std::uint16_t dac_code_for_voltage(float u_v) const {
+    const float code_f = (u_v / amplifier_gain + amplifier_zero_v) * static_cast<float>(dac_codes) /
+                         dac_reference_v;
+    const float zero_code =
+        amplifier_zero_v * static_cast<float>(dac_codes) / dac_reference_v;
+    const float c = (code_f == code_f && code_f - code_f == 0.0F) ? code_f : zero_code;  // finite?
+    if (c <= 0.0F) return 0;
+    const float top = static_cast<float>(dac_codes - 1U);
+    if (c >= top) return static_cast<std::uint16_t>(dac_codes - 1U);
+    return static_cast<std::uint16_t>(c + 0.5F);
+  }
+};
+
+/// The rig of this project (docs/hardware.md has the wiring).
+inline constexpr BoardDescription kBoard{};
+
+}  // namespace ballwheel::hal

@@ -1,0 +1,49 @@
+#pragma once
+// The one interface through which the control loop reaches hardware.
+//
+// Backends: hal/host (peripherals driven by the simulated plant, host_sim/) and
+// hal/stm32f4 (registers of the STM32F405/407). The loop (firmware/) sees only
+// this class; which backend it gets is decided in one place per build: the
+// simulator constructs a host::SimulatedPeripherals, the board's main() a
+// stm32f4::BoardPeripherals.
+//
+// Calling context: every method is called from ControlLoop::tick(), i.e. from
+// the 1 kHz timer interrupt on the board (single-threaded in the simulator).
+// Time budget: each call returns within 2 us and never blocks unbounded (a
+// wait on a hardware flag has a time-out); none allocates or throws.
+//
+// The destructor is protected and non-virtual: the loop never owns or deletes
+// its peripherals (and the board image needs no operator delete).
+
+#include <cstdint>
+
+namespace ballwheel::hal {
+
+class Peripherals {
+ public:
+  Peripherals(const Peripherals&) = delete;
+  Peripherals& operator=(const Peripherals&) = delete;
+
+  /// Raw quadrature count of the wheel encoder: 16 bits, wraps modulo 65536,
+  /// 4 counts per encoder line (board.hpp: counts_per_rev). Counting up is
+  /// counter-clockwise (theta2 increasing) once board.encoder_sign is applied.
+  virtual std::uint16_t encoder_count() = 0;
+
+  /// Ball-sensor sample taken at the start of this tick: a 12-bit ADC code
+  /// 0..4095 of the conditioned sensor voltage (board.hpp: conditioning).
+  virtual std::uint16_t ball_adc_code() = 0;
+
+  /// Motor command: a 12-bit DAC code 0..4095 into the power amplifier
+  /// (board.hpp: dac_code_for_voltage). Values above 4095 are clamped.
+  virtual void write_motor_dac(std::uint16_t code) = 0;
+
+  /// Amplifier enable (and, on the board, the fault LED's complement). false
+  /// removes power from the motor whatever the DAC says.
+  virtual void set_amplifier_enabled(bool enabled) = 0;
+
+ protected:
+  Peripherals() = default;
+  ~Peripherals() = default;
+};
+
+}  // namespace ballwheel::hal

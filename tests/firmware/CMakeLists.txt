@@ -1,0 +1,3 @@
+ballwheel_add_test(firmware_loop_test
+  SOURCES control_loop_test.cpp
+  LIBS ballwheel::firmware)

@@ -17,3 +17,9 @@ foreach(dir model control firmware sim)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# Benchmarks (Google Benchmark): built by the `bench` target, not part of ctest's pass/fail.
+find_package(benchmark QUIET)
+if(benchmark_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()

@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <numbers>
 
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
@@ -69,9 +70,9 @@ struct LawConfig {
   Coefficients<T> coefficients;  ///< of the controller's model of the plant
   Gains<T> gains;                ///< K of (42)
   T saturation_v{T(20)};         ///< |u| <= saturation_v (the paper's amplifier: 20 V)
-  /// Domain guard: the law is evaluated only while cos(x1) > min_cos_theta1,
-  /// i.e. |x1| < acos(min_cos_theta1). Default cos(1.5 rad) = 0.0707: the
-  /// division by L_g L_f^3 h is then at most ~14x its value at the top.
+  /// Domain guard: the law is evaluated only while |x1| < pi/2 and
+  /// cos(x1) > min_cos_theta1, i.e. |x1| < acos(min_cos_theta1). Default
+  /// cos(1.5 rad) = 0.0707: the division by L_g L_f^3 h is then at most ~14x its value at the top.
   T min_cos_theta1{T(0.0707372)};
 };
 
@@ -79,7 +80,7 @@ struct LawConfig {
 enum LawFlags : std::uint8_t {
   kLawOk = 0,
   kLawSaturated = 1U << 0,      ///< |unsaturated| > saturation_v; output clipped
-  kLawOutsideDomain = 1U << 1,  ///< cos x1 <= min_cos_theta1: output 0 V
+  kLawOutsideDomain = 1U << 1,  ///< |x1| >= pi/2 or cos x1 <= min_cos_theta1: output 0 V
   kLawNonFinite = 1U << 2,      ///< a non-finite input or intermediate: output 0 V
 };
 
@@ -95,6 +96,7 @@ struct LawOutput {
 /// outside the domain or on non-finite data it is 0 V with a flag, never a NaN.
 template <typename T>
 [[nodiscard]] constexpr LawOutput<T> evaluate(const LawConfig<T>& cfg, const State<T>& x) {
+  using std::abs;
   using std::cos;
   using std::isfinite;
   LawOutput<T> out{};
@@ -104,7 +106,8 @@ template <typename T>
       return out;
     }
   }
-  if (!(cos(x[0]) > cfg.min_cos_theta1)) {
+  // cos alone would readmit |x1| > 3 pi/2 (cos comes back up after a turn).
+  if (!(cos(x[0]) > cfg.min_cos_theta1) || !(abs(x[0]) < std::numbers::pi_v<T> / T(2))) {
     out.flags = kLawOutsideDomain;
     return out;
   }

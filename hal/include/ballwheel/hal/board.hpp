@@ -6,6 +6,7 @@
 //
 // constexpr, float only (the board's FPU is single precision), no heap.
 
+#include <cmath>
 #include <cstdint>
 #include <numbers>
 
@@ -59,17 +60,16 @@ struct BoardDescription {
     return amplifier_gain * (v_dac - amplifier_zero_v);
   }
   /// The DAC code nearest to a motor voltage [V], clamped to 0..dac_codes-1.
-  /// Non-finite input gives the code for 0 V.
-  [[nodiscard]] constexpr std::uint16_t dac_code_for_voltage(float u_v) const {
-    const float code_f = (u_v / amplifier_gain + amplifier_zero_v) * static_cast<float>(dac_codes) /
-                         dac_reference_v;
-    const float zero_code =
-        amplifier_zero_v * static_cast<float>(dac_codes) / dac_reference_v;
-    const float c = (code_f == code_f && code_f - code_f == 0.0F) ? code_f : zero_code;  // finite?
-    if (c <= 0.0F) return 0;
+  /// Non-finite input gives the code for 0 V. ~10 flops, ISR-safe.
+  [[nodiscard]] std::uint16_t dac_code_for_voltage(float u_v) const {
+    const float scale = static_cast<float>(dac_codes) / dac_reference_v;  // codes per DAC volt
+    float code = (u_v / amplifier_gain + amplifier_zero_v) * scale;
+    if (!std::isfinite(code)) code = amplifier_zero_v * scale;
+    if (code <= 0.0F) return 0;
     const float top = static_cast<float>(dac_codes - 1U);
-    if (c >= top) return static_cast<std::uint16_t>(dac_codes - 1U);
-    return static_cast<std::uint16_t>(c + 0.5F);
+    if (code >= top) return static_cast<std::uint16_t>(dac_codes - 1U);
+    // code is in (0, top): adding one half and truncating rounds to nearest.
+    return static_cast<std::uint16_t>(code + 0.5F);  // NOLINT(bugprone-incorrect-roundings)
   }
 };
 

@@ -9,6 +9,7 @@
 // comparisons on the value, isfinite. Host-only (tests): doubles allowed.
 
 #include <cmath>
+#include <numbers>
 #include <type_traits>
 
 namespace ballwheel::test {
@@ -86,10 +87,24 @@ Dual<T> sqrt(const Dual<T>& a) {
   return {s, a.d / (T(2) * s)};
 }
 template <typename T>
+Dual<T> abs(const Dual<T>& a) {
+  return a.v < T(0) ? -a : a;
+}
+template <typename T>
 bool isfinite(const Dual<T>& a) {
   using std::isfinite;
   return isfinite(a.v) && isfinite(a.d);
 }
+
+}  // namespace ballwheel::test
+
+// [math.constants] allows specializing the constants for a program-defined
+// type: the law's guard uses pi_v<T>, and the tests evaluate the law on duals.
+template <typename T>
+inline constexpr ballwheel::test::Dual<T> std::numbers::pi_v<ballwheel::test::Dual<T>>{
+    std::numbers::pi_v<T>, T(0)};
+
+namespace ballwheel::test {
 
 /// The innermost value of a (possibly nested) dual number.
 template <typename T>

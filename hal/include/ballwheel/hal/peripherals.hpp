@@ -41,6 +41,12 @@ class Peripherals {
   /// removes power from the motor whatever the DAC says.
   virtual void set_amplifier_enabled(bool enabled) = 0;
 
+  /// Test seam for the simulator's quantization-free runs (hal/host only; the
+  /// board's backend keeps this default). Returning true hands the loop the
+  /// exact angles [rad] of this tick's sample, which it then uses instead of
+  /// converting the codes it read. Default: false, the codes are used.
+  virtual bool exact_angles(float& /*theta1_rad*/, float& /*theta2_rad*/) { return false; }
+
  protected:
   Peripherals() = default;
   ~Peripherals() = default;

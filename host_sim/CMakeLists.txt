@@ -1,1 +1,48 @@
-# host_sim/: SUNDIALS and the command line (the simulator is added here).
+# host_sim/: SUNDIALS and the command line.
+#   ballwheel_sim   the library: scenario parsing, the simulator (plant between
+#                   ticks, the real loop at the ticks), summary and output
+#   ballwheel-sim   the thin command-line tool over it
+#   paper-experiment  runs ballwheel-sim on scenarios/paper_experiment.toml
+find_package(CLI11 REQUIRED)
+find_package(tomlplusplus 3 REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+
+add_library(ballwheel_sim STATIC
+  src/design.cpp
+  src/output.cpp
+  src/plant_integrator.cpp
+  src/scenario.cpp
+  src/simulator.cpp
+  src/summary.cpp)
+add_library(ballwheel::sim ALIAS ballwheel_sim)
+target_include_directories(ballwheel_sim PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(ballwheel_sim
+  PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
+  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus
+          SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
+ballwheel_warnings(ballwheel_sim)
+
+add_executable(ballwheel-sim src/main.cpp)
+target_link_libraries(ballwheel-sim PRIVATE ballwheel::sim CLI11::CLI11)
+ballwheel_warnings(ballwheel-sim)
+
+add_custom_target(paper-experiment
+  COMMAND $<TARGET_FILE:ballwheel-sim> run ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/paper_experiment.toml
+          --out ${CMAKE_BINARY_DIR}/paper-experiment
+  COMMAND ${CMAKE_COMMAND} -E echo
+          "paper-experiment: plots and CSV in ${CMAKE_BINARY_DIR}/paper-experiment (summary.json, trajectory.csv, *.png)"
+  DEPENDS ballwheel-sim
+  USES_TERMINAL
+  COMMENT "The paper's experiment (Figs. 6-9) in simulation")
+
+# The measured choice of integrator (docs/simulator.md): not part of ctest.
+find_package(benchmark QUIET)
+if(benchmark_FOUND AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/integrator_bench.cpp)
+  add_executable(ballwheel_sim_integrator_bench bench/integrator_bench.cpp)
+  target_link_libraries(ballwheel_sim_integrator_bench PRIVATE
+    ballwheel::sim ballwheel::control SUNDIALS::arkode_shared SUNDIALS::cvode_shared
+    SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared
+    SUNDIALS::sunnonlinsolfixedpoint_shared benchmark::benchmark)
+  ballwheel_warnings(ballwheel_sim_integrator_bench)
+endif()

@@ -1,0 +1,130 @@
+#pragma once
+// A simulation scenario: everything one run of the simulator needs, read from a
+// TOML file whose every key a `--set KEY=VALUE` can override.
+//
+// The keys, their units, defaults and meanings are listed once, in
+// scenario_keys() (scenario.cpp); `ballwheel-sim keys` prints that table and
+// docs/simulator.md reproduces it. Bad input throws ScenarioError, whose
+// message is one line that starts with the key.
+//
+// Host only.
+
+#include <complex>
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ballwheel/control/linearizing_law.hpp"
+#include "ballwheel/control/pole_placement.hpp"
+#include "ballwheel/hal/host/simulated_peripherals.hpp"
+#include "ballwheel/model/parameters.hpp"
+#include "ballwheel/model/plant.hpp"
+
+namespace ballwheel::sim {
+
+/// firmware: the real loop (firmware/) at 1 kHz through hal/host's simulated
+/// sensors and DAC, the voltage held between ticks.
+/// ideal: the continuous-time law (37), (42) in double on the exact state inside
+/// the right-hand side, with saturation; no sensors, no sampling (the paper's
+/// Simulink figures).
+enum class Mode { kFirmware, kIdeal };
+
+[[nodiscard]] const char* to_string(Mode m);
+
+/// An impulsive tap: a jump in the velocities at a given time.
+struct Tap {
+  double time_s = 0.0;
+  double theta1_dot_jump_rad_s = 0.0;
+  double theta2_dot_jump_rad_s = 0.0;
+};
+
+struct Scenario {
+  // [run]
+  Mode mode = Mode::kFirmware;
+  double duration_s = 10.0;
+
+  // [initial]  the plant's state at t = 0, (18)
+  model::State<double> initial{0.0, 0.0, 0.0, 0.0};
+
+  // [controller]
+  control::Poles<double> poles{std::complex<double>(-1.0, 14.0), std::complex<double>(-1.0, -14.0),
+                               std::complex<double>(-2.0, 2.5), std::complex<double>(-2.0, -2.5)};
+  std::optional<control::Gains<double>> gains;  ///< when given, used instead of the poles
+  double saturation_v = 20.0;
+  double normal_force_margin_n = 0.02;
+  double max_abs_theta1_rad = 0.9;
+  double velocity_filter_cutoff_hz = 50.0;
+  unsigned velocity_filter_order = 2;
+  model::PlantParameters<double> controller_model = model::table1<double>();
+
+  // [plant]  the simulated plant (differs from controller_model: model mismatch)
+  model::PlantParameters<double> plant = model::table1<double>();
+
+  // [sensors], [actuator], [timing]
+  hal::host::SensorOptions sensors{};
+  double tick_jitter_s = 0.0;  ///< each tick instant moves by U(-j, j); 0: off
+
+  // [disturbance]
+  std::vector<Tap> taps;  ///< sorted by time
+
+  // [integrator]
+  double relative_tolerance = 1e-8;
+  double absolute_tolerance = 1e-10;
+
+  // [settling]
+  double settling_fraction = 0.02;
+  double settling_min_band_rad = 1e-3;
+
+  // [output]
+  bool plots = true;
+
+  /// K of (42): the given gains, or those that place the poles.
+  [[nodiscard]] control::Gains<double> feedback_gains() const;
+};
+
+/// Bad input: what() is one line, "<key>: <reason>" (or "<file>:<line>:<col>:
+/// <reason>" for a file that is not valid TOML).
+class ScenarioError : public std::runtime_error {
+ public:
+  ScenarioError(std::string key, const std::string& reason)
+      : std::runtime_error(key + ": " + reason), key_(std::move(key)) {}
+  [[nodiscard]] const std::string& key() const { return key_; }
+
+ private:
+  std::string key_;
+};
+
+/// One row of the key table.
+struct KeyInfo {
+  std::string_view key;
+  std::string_view unit;
+  std::string_view default_value;
+  std::string_view meaning;
+};
+[[nodiscard]] const std::vector<KeyInfo>& scenario_keys();
+
+/// Reads a scenario: the defaults, then the file (if path is non-empty), then
+/// each "KEY=VALUE" override in order (VALUE is a TOML value; a bare word is
+/// taken as a string), then validation. Throws ScenarioError.
+[[nodiscard]] Scenario load_scenario(const std::string& path,
+                                     const std::vector<std::string>& overrides);
+
+/// Validation alone (load_scenario calls it; tests that build a Scenario in
+/// code call it too). Throws ScenarioError naming the offending key.
+void validate(const Scenario& s);
+
+/// Parses a complex number written as "a", "bj", "a+bj" or "a-bj" ('i' also
+/// accepted). Returns nullopt on anything else.
+[[nodiscard]] std::optional<std::complex<double>> parse_complex(std::string_view text);
+
+/// Parses four comma-separated poles ("-1+14j,-1-14j,-2+2.5j,-2-2.5j").
+/// Throws ScenarioError naming `key`.
+[[nodiscard]] control::Poles<double> parse_pole_list(std::string_view text, const std::string& key);
+
+/// "-1+14j" etc.: the text form used above.
+[[nodiscard]] std::string format_complex(std::complex<double> z);
+
+}  // namespace ballwheel::sim

@@ -1,0 +1,101 @@
+#pragma once
+// The simulator: the plant integrated between ticks, and at every tick either
+// the real firmware loop (Mode::kFirmware) or a row of the exact law
+// (Mode::kIdeal). One call, one run, no global state: runs on separate threads
+// are independent (each owns its SUNDIALS context and integrator).
+//
+// Time line of a firmware-mode tick k at t_k = k T (+ jitter), T = 1 ms:
+//   1. the simulated sensors latch the true x(t_k) (hal/host);
+//   2. ControlLoop::tick() reads them and writes the DAC;
+//   3. the row for t_k is recorded (true state, applied voltage, telemetry);
+//   4. the plant is integrated from t_k to t_k+1 with that voltage held, after
+//      a restart of the integrator (the input has just changed), with a stop
+//      time at t_k+1 and root finding on the normal force N (16).
+// A tap inside (t_k, t_k+1) splits step 4 at the tap; a tap within 1 ns of a
+// tick is applied right after that tick's sample. When N reaches 0 the run
+// ends there: the rolling model (14)-(15) no longer holds.
+//
+// Deterministic: the same scenario gives bit-identical rows.
+//
+// Host only. Throws std::runtime_error if the integrator fails.
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "ballwheel/firmware/control_loop.hpp"
+#include "ballwheel/sim/plant_integrator.hpp"
+#include "ballwheel/sim/scenario.hpp"
+
+namespace ballwheel::sim {
+
+/// The row kinds of the trajectory.
+enum class RowEvent : std::uint8_t {
+  kTick = 0,        ///< a tick (the loop ran at t_s)
+  kSeparation = 1,  ///< the last row: the instant N reached 0 (not a tick)
+};
+
+/// One row of trajectory.csv.
+struct Row {
+  std::uint32_t tick = 0;  ///< k
+  RowEvent event = RowEvent::kTick;
+  double t_s = 0.0;
+  model::State<double> x{};   ///< true plant state [rad, rad/s, rad, rad/s]
+  double u_v = 0.0;           ///< voltage applied from t_s to the next row [V]
+  bool amplifier_on = false;  ///< false: open circuit, zero torque
+  double normal_force_n = 0.0;  ///< true N of (16) [N]
+  double ball_noise_rad = 0.0;  ///< the noise drawn for this sample [rad]
+  // What the loop measured, estimated and commanded (ideal mode: the exact law's values).
+  float meas_theta1_rad = 0.0F;
+  float meas_theta2_rad = 0.0F;
+  float est_theta1_dot_rad_s = 0.0F;
+  float est_theta2_dot_rad_s = 0.0F;
+  float est_normal_force_n = 0.0F;
+  float law_v = 0.0F;         ///< (37) before saturation
+  float commanded_v = 0.0F;   ///< after saturation and the mode
+  std::uint16_t dac_code = 0;
+  std::uint16_t encoder_count = 0;
+  std::uint16_t adc_code = 0;
+  std::uint8_t mode = 0;       ///< firmware::Mode
+  std::uint8_t fault = 0;      ///< firmware::FaultReason
+  std::uint8_t law_flags = 0;  ///< control::LawFlags
+};
+
+struct Separation {
+  double time_s = 0.0;
+  model::State<double> x{};
+};
+
+struct FaultEvent {
+  firmware::FaultReason reason = firmware::FaultReason::kNone;
+  double time_s = 0.0;
+  std::uint32_t tick = 0;
+};
+
+struct RunResult {
+  Scenario scenario;
+  double tick_period_s = 0.001;
+  std::vector<Row> rows;
+  std::optional<Separation> separation;  ///< the ball left the wheel (N = 0)
+  std::optional<FaultEvent> fault;       ///< the loop latched a fault (firmware mode)
+  /// Ideal mode: the largest |(37)| at any accepted internal step (between
+  /// rows); firmware mode: 0.
+  double peak_abs_law_between_rows_v = 0.0;
+  IntegratorStats integrator{};
+};
+
+/// The simulated timer period: the board's tick_period_s (a float, 1e-3F)
+/// rounded to the nanosecond, so that 1 ms is exactly the double 0.001.
+[[nodiscard]] double tick_period_s(const hal::BoardDescription& board);
+
+/// The loop's configuration for a scenario: the controller's model (float, as
+/// on the board), K, saturation, checks, the velocity filter.
+[[nodiscard]] firmware::LoopConfig loop_config(const Scenario& s);
+
+/// The ideal mode's law, in double.
+[[nodiscard]] control::LawConfig<double> ideal_law_config(const Scenario& s);
+
+/// Runs a validated scenario.
+[[nodiscard]] RunResult simulate(const Scenario& s);
+
+}  // namespace ballwheel::sim

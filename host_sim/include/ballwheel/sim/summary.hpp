@@ -1,0 +1,47 @@
+#pragma once
+// The numbers summary.json reports, computed from a run's rows.
+//
+// Settling (docs/simulator.md): band = max(settling.fraction * |theta1(0)|,
+// settling.min_band_rad). The settling time is the time of the first tick from
+// which the true |theta1| stays within the band up to the first tap (or the end
+// of the run); "settled" is false when the last tick of that stretch is outside
+// the band, or when the ball left the wheel or the loop faulted in it. After a
+// tap, the recovery time is measured the same way from the tap to the next tap
+// (or the end), with the same band.
+//
+// Host only.
+
+#include <optional>
+#include <vector>
+
+#include "ballwheel/sim/simulator.hpp"
+
+namespace ballwheel::sim {
+
+struct Settling {
+  double start_s = 0.0;  ///< where the stretch begins (0, or the tap's time)
+  double end_s = 0.0;    ///< where it ends (the next tap, or the run's last tick)
+  bool settled = false;
+  double time_s = 0.0;   ///< from start_s to the first tick of the final in-band run (settled only)
+  double peak_abs_theta1_rad = 0.0;     ///< largest true |theta1| in the stretch
+  double residual_abs_theta1_rad = 0.0; ///< largest true |theta1| in the stretch's last second
+};
+
+struct Summary {
+  double band_rad = 0.0;
+  Settling initial;              ///< from t = 0 to the first tap (or the end)
+  std::vector<Settling> taps;    ///< one per tap inside the run
+  double peak_abs_u_v = 0.0;     ///< largest |applied voltage| at the ticks [V]
+  double peak_abs_u_time_s = 0.0;
+  double peak_abs_law_v = 0.0;   ///< largest |(37) before saturation| (ticks and, ideal, internal steps)
+  bool saturated = false;        ///< the law asked for more than controller.saturation_v
+  std::size_t saturated_ticks = 0;
+  double min_normal_force_n = 0.0;  ///< smallest true N over the rows (the separation row included)
+  double min_normal_force_time_s = 0.0;
+  double end_time_s = 0.0;
+  std::size_t ticks = 0;          ///< tick rows
+};
+
+[[nodiscard]] Summary summarize(const RunResult& r);
+
+}  // namespace ballwheel::sim

@@ -1,0 +1,460 @@
+#include "ballwheel/sim/output.hpp"
+
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <ostream>
+#include <set>
+#include <sstream>
+
+extern char** environ;
+
+namespace ballwheel::sim {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* const kResultFiles[] = {"trajectory.csv", "summary.json", "plot.gp",     "theta1.png",
+                                    "theta2.png",     "voltage.png",  "normal_force.png"};
+
+void put(std::string& out, double v) {
+  std::array<char, 32> buf{};
+  const auto res = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  out.append(buf.data(), res.ptr);
+}
+void put(std::string& out, float v) {
+  std::array<char, 32> buf{};
+  const auto res = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  out.append(buf.data(), res.ptr);
+}
+void put(std::string& out, unsigned long v) {
+  std::array<char, 24> buf{};
+  const auto res = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  out.append(buf.data(), res.ptr);
+}
+
+struct Column {
+  const char* name;
+  std::function<void(std::string&, const Row&)> write;
+};
+
+const std::vector<Column>& columns() {
+  static const std::vector<Column> cols = {
+      {"t_s", [](std::string& o, const Row& r) { put(o, r.t_s); }},
+      {"theta1_rad", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta1]); }},
+      {"theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta1Dot]); }},
+      {"theta2_rad", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta2]); }},
+      {"theta2dot_rad_s", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta2Dot]); }},
+      {"u_V", [](std::string& o, const Row& r) { put(o, r.u_v); }},
+      {"N_N", [](std::string& o, const Row& r) { put(o, r.normal_force_n); }},
+      {"amp_on", [](std::string& o, const Row& r) { put(o, r.amplifier_on ? 1UL : 0UL); }},
+      {"meas_theta1_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta1_rad); }},
+      {"meas_theta2_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta2_rad); }},
+      {"est_theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta1_dot_rad_s); }},
+      {"est_theta2dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta2_dot_rad_s); }},
+      {"est_N_N", [](std::string& o, const Row& r) { put(o, r.est_normal_force_n); }},
+      {"law_V", [](std::string& o, const Row& r) { put(o, r.law_v); }},
+      {"cmd_V", [](std::string& o, const Row& r) { put(o, r.commanded_v); }},
+      {"dac_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.dac_code)); }},
+      {"encoder_count",
+       [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.encoder_count)); }},
+      {"adc_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.adc_code)); }},
+      {"ball_noise_rad", [](std::string& o, const Row& r) { put(o, r.ball_noise_rad); }},
+      {"mode", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.mode)); }},
+      {"fault", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.fault)); }},
+      {"law_flags", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.law_flags)); }},
+      {"tick", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.tick)); }},
+      {"event", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.event)); }},
+  };
+  return cols;
+}
+
+int column_index(const char* name) {  // 1-based, for gnuplot
+  const auto& cols = columns();
+  for (std::size_t i = 0; i < cols.size(); ++i) {
+    if (std::string_view(cols[i].name) == name) return static_cast<int>(i) + 1;
+  }
+  return 0;
+}
+
+nlohmann::ordered_json finite_or_null(double v) {
+  if (!std::isfinite(v)) return nullptr;
+  return v;
+}
+
+nlohmann::ordered_json state_json(const model::State<double>& x) {
+  return {{"theta1_rad", x[0]}, {"theta1dot_rad_s", x[1]}, {"theta2_rad", x[2]}, {"theta2dot_rad_s", x[3]}};
+}
+
+nlohmann::ordered_json parameters_json(const model::PlantParameters<double>& P) {
+  return {{"wheel_inertia_kg_m2", P.wheel_inertia_kg_m2},
+          {"wheel_radius_m", P.wheel_radius_m},
+          {"ball_mass_kg", P.ball_mass_kg},
+          {"ball_radius_m", P.ball_radius_m},
+          {"armature_resistance_ohm", P.armature_resistance_ohm},
+          {"motor_constant_n_m_per_a", P.motor_constant_n_m_per_a},
+          {"gravity_m_s2", P.gravity_m_s2}};
+}
+
+nlohmann::ordered_json settling_json(const Settling& st) {
+  nlohmann::ordered_json j;
+  j["start_s"] = st.start_s;
+  j["end_s"] = st.end_s;
+  j["settled"] = st.settled;
+  j["settling_time_s"] = st.settled ? nlohmann::ordered_json(st.time_s) : nlohmann::ordered_json(nullptr);
+  j["peak_abs_theta1_rad"] = st.peak_abs_theta1_rad;
+  j["residual_abs_theta1_rad"] = st.residual_abs_theta1_rad;
+  return j;
+}
+
+void write_text(const fs::path& path, const std::string& text) {
+  std::ofstream f(path, std::ios::binary);
+  f << text;
+  f.close();
+  if (!f) throw std::runtime_error("cannot write " + path.string());
+}
+
+std::string quoted(const std::string& s) {
+  std::string out = "'";
+  for (const char c : s) {
+    if (c == '\'') out += "''";
+    else out += c;
+  }
+  return out + "'";
+}
+
+/// A hidden sibling of target for mkdtemp: parent/.<name><suffix>.
+std::string sibling_template(const fs::path& parent, const fs::path& target, const char* suffix) {
+  std::string name(1, '.');
+  name += target.filename().string();
+  name += suffix;
+  return (parent / name).string();
+}
+
+/// Runs gnuplot on the script in dir (as its working directory). Returns its
+/// exit status, or -1 if it could not be started.
+int run_gnuplot(const std::string& gnuplot, const fs::path& dir) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
+  std::string arg0 = gnuplot;
+  std::string arg1 = "plot.gp";
+  char* argv[] = {arg0.data(), arg1.data(), nullptr};
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, gnuplot.c_str(), &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) return -1;
+  int status = 0;
+  if (waitpid(pid, &status, 0) < 0) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace
+
+nlohmann::ordered_json scenario_json(const Scenario& s) {
+  nlohmann::ordered_json j;
+  j["run"] = {{"mode", to_string(s.mode)}, {"duration_s", s.duration_s}};
+  j["initial"] = {{"theta1_rad", s.initial[0]},
+                  {"theta1_dot_rad_s", s.initial[1]},
+                  {"theta2_rad", s.initial[2]},
+                  {"theta2_dot_rad_s", s.initial[3]}};
+  nlohmann::ordered_json c;
+  if (s.gains) {
+    c["poles"] = nullptr;
+    c["gains"] = *s.gains;
+  } else {
+    nlohmann::ordered_json poles = nlohmann::ordered_json::array();
+    for (const auto& p : s.poles) poles.push_back(format_complex(p));
+    c["poles"] = poles;
+    c["gains"] = nlohmann::ordered_json::array();
+  }
+  c["gains_used"] = s.feedback_gains();
+  c["saturation_v"] = s.saturation_v;
+  c["normal_force_margin_n"] = s.normal_force_margin_n;
+  c["max_abs_theta1_rad"] = s.max_abs_theta1_rad;
+  c["velocity_filter_cutoff_hz"] = s.velocity_filter_cutoff_hz;
+  c["velocity_filter_order"] = s.velocity_filter_order;
+  c["model"] = parameters_json(s.controller_model);
+  j["controller"] = c;
+  j["plant"] = parameters_json(s.plant);
+  j["sensors"] = {{"quantize", s.sensors.quantize},
+                  {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
+                  {"seed", s.sensors.seed},
+                  {"encoder_offset_counts", s.sensors.encoder_offset_counts}};
+  j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks}};
+  j["timing"] = {{"tick_jitter_s", s.tick_jitter_s}};
+  nlohmann::ordered_json taps = nlohmann::ordered_json::array();
+  nlohmann::ordered_json t1 = nlohmann::ordered_json::array();
+  nlohmann::ordered_json t2 = nlohmann::ordered_json::array();
+  for (const Tap& t : s.taps) {
+    taps.push_back(t.time_s);
+    t1.push_back(t.theta1_dot_jump_rad_s);
+    t2.push_back(t.theta2_dot_jump_rad_s);
+  }
+  j["disturbance"] = {{"tap_time_s", taps}, {"tap_theta1_dot_rad_s", t1}, {"tap_theta2_dot_rad_s", t2}};
+  j["integrator"] = {{"relative_tolerance", s.relative_tolerance},
+                     {"absolute_tolerance", s.absolute_tolerance}};
+  j["settling"] = {{"fraction", s.settling_fraction}, {"min_band_rad", s.settling_min_band_rad}};
+  j["output"] = {{"plots", s.plots}};
+  return j;
+}
+
+nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
+  const Scenario& s = r.scenario;
+  nlohmann::ordered_json j;
+  j["mode"] = to_string(s.mode);
+  j["tick_period_s"] = r.tick_period_s;
+  j["ticks"] = sm.ticks;
+  j["end_time_s"] = sm.end_time_s;
+  j["ended_by"] = r.separation ? "separation" : "duration";
+  nlohmann::ordered_json settling;
+  settling["band_rad"] = sm.band_rad;
+  settling["definition"] =
+      "time of the first tick from which |theta1| stays within band_rad = max(fraction * "
+      "|theta1(0)|, min_band_rad) up to the first tap or the end";
+  settling["initial"] = settling_json(sm.initial);
+  nlohmann::ordered_json taps = nlohmann::ordered_json::array();
+  for (std::size_t i = 0; i < sm.taps.size(); ++i) {
+    nlohmann::ordered_json t = settling_json(sm.taps[i]);
+    t["theta1_dot_jump_rad_s"] = s.taps[i].theta1_dot_jump_rad_s;
+    t["theta2_dot_jump_rad_s"] = s.taps[i].theta2_dot_jump_rad_s;
+    taps.push_back(t);
+  }
+  settling["after_taps"] = taps;
+  j["settling"] = settling;
+  j["peak_abs_u_v"] = sm.peak_abs_u_v;
+  j["peak_abs_u_time_s"] = sm.peak_abs_u_time_s;
+  j["peak_abs_law_v"] = sm.peak_abs_law_v;
+  j["saturated"] = sm.saturated;
+  j["saturated_ticks"] = sm.saturated_ticks;
+  j["saturation_v"] = s.saturation_v;
+  j["min_normal_force_n"] = finite_or_null(sm.min_normal_force_n);
+  j["min_normal_force_time_s"] = sm.min_normal_force_time_s;
+  j["ball_left_wheel"] = r.separation.has_value();
+  if (r.separation) {
+    j["separation"] = {{"time_s", r.separation->time_s}, {"state", state_json(r.separation->x)}};
+  } else {
+    j["separation"] = nullptr;
+  }
+  if (r.fault) {
+    j["fault"] = {{"reason", firmware::to_string(r.fault->reason)},
+                  {"code", static_cast<int>(r.fault->reason)},
+                  {"time_s", r.fault->time_s},
+                  {"tick", r.fault->tick}};
+  } else {
+    j["fault"] = nullptr;
+  }
+  j["final_state"] = r.rows.empty() ? nlohmann::ordered_json(nullptr) : state_json(r.rows.back().x);
+  j["integrator"] = {{"method", PlantIntegrator::method_name()},
+                     {"relative_tolerance", s.relative_tolerance},
+                     {"absolute_tolerance", s.absolute_tolerance},
+                     {"steps", r.integrator.steps},
+                     {"step_attempts", r.integrator.attempts},
+                     {"rhs_evals", r.integrator.rhs_evals},
+                     {"restarts", r.integrator.restarts}};
+  j["scenario"] = scenario_json(s);
+  return j;
+}
+
+std::string csv_header() {
+  std::string h;
+  for (const Column& c : columns()) {
+    if (!h.empty()) h += ',';
+    h += c.name;
+  }
+  return h;
+}
+
+void write_csv(std::ostream& os, const RunResult& r) {
+  std::string line;
+  line.reserve(512);
+  os << csv_header() << '\n';
+  for (const Row& row : r.rows) {
+    line.clear();
+    bool first = true;
+    for (const Column& c : columns()) {
+      if (!first) line += ',';
+      first = false;
+      c.write(line, row);
+    }
+    line += '\n';
+    os << line;
+  }
+}
+
+std::string gnuplot_script(const RunResult& r, const Summary& sm) {
+  const Scenario& s = r.scenario;
+  const bool firmware = s.mode == Mode::kFirmware;
+  std::ostringstream g;
+  g.precision(10);
+  const int t = column_index("t_s");
+  g << "# Written by ballwheel-sim; run `gnuplot plot.gp` in this directory to redraw.\n"
+    << "set terminal pngcairo size 900,540 enhanced font 'Sans,11'\n"
+    << "set datafile separator ','\n"
+    << "set datafile columnheaders\n"
+    << "set key top right\n"
+    << "set grid\n"
+    << "set xlabel 'Time (s)'\n"
+    << "set xrange [0:" << s.duration_s << "]\n";
+  // Taps (Fig. 6 taps the ball at 7.6 s) as dashed vertical lines.
+  std::ostringstream taps;
+  for (const Tap& tap : s.taps) {
+    taps << "set arrow from " << tap.time_s << ", graph 0 to " << tap.time_s
+         << ", graph 1 nohead dashtype 2 lc rgb 'gray40'\n";
+  }
+  const std::string mode_note = std::string(" (") + to_string(s.mode) + " mode)";
+  auto figure = [&](const char* file, const char* title, const char* ylabel) {
+    g << "\nunset arrow\n" << taps.str() << "set output '" << file << "'\n"
+      << "set title " << quoted(std::string(title) + mode_note) << "\n"
+      << "set ylabel " << quoted(ylabel) << "\n";
+  };
+  figure("theta1.png", "Angular position of the ball (cf. Fig. 6)", "theta_1 (rad)");
+  g << "plot 'trajectory.csv' using " << t << ":" << column_index("theta1_rad")
+    << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_1'";
+  if (firmware) {
+    g << ", '' using " << t << ":" << column_index("meas_theta1_rad")
+      << " with steps lw 1 lc rgb '#e08000' title 'measured by the loop'";
+  }
+  g << "\n";
+  figure("theta2.png", "Angular position of the wheel (cf. Fig. 7)", "theta_2 (rad)");
+  g << "plot 'trajectory.csv' using " << t << ":" << column_index("theta2_rad")
+    << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_2'\n";
+  figure("voltage.png", "Control voltage (cf. Fig. 8)", "u (V)");
+  g << "set arrow from graph 0, first " << s.saturation_v << " to graph 1, first " << s.saturation_v
+    << " nohead dashtype 3 lc rgb 'red'\n"
+    << "set arrow from graph 0, first " << -s.saturation_v << " to graph 1, first "
+    << -s.saturation_v << " nohead dashtype 3 lc rgb 'red'\n"
+    << "set yrange [" << -1.1 * s.saturation_v << ":" << 1.1 * s.saturation_v << "]\n"
+    << "plot 'trajectory.csv' using " << t << ":" << column_index("u_V")
+    << " with steps lw 1.5 lc rgb '#1f5fbf' title 'applied u (saturation dotted)'\n"
+    << "set autoscale y\n";
+  figure("normal_force.png",
+         r.separation ? "Normal force N; the ball leaves the wheel (cf. Fig. 10)"
+                      : "Normal force N (cf. Fig. 9)",
+         "N (N)");
+  if (r.separation) {
+    g << "set arrow from " << r.separation->time_s << ", 0 to " << s.duration_s
+      << ", 0 nohead lw 2 lc rgb 'red'\n"
+      << "set label 'ball off the wheel at t = " << r.separation->time_s << " s' at "
+      << r.separation->time_s << ", graph 0.1 offset 1,0 tc rgb 'red'\n";
+  }
+  g << "set yrange [" << std::min(0.0, sm.min_normal_force_n) << ":*]\n"
+    << "plot 'trajectory.csv' using " << t << ":" << column_index("N_N")
+    << " with lines lw 2 lc rgb '#1f5fbf' title 'N of (16)'\n";
+  return g.str();
+}
+
+std::string find_on_path(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  if (path == nullptr) return "";
+  std::string_view rest(path);
+  while (true) {
+    const std::size_t colon = rest.find(':');
+    const std::string dir(rest.substr(0, colon));
+    if (!dir.empty()) {
+      const std::string candidate = dir + "/" + name;
+      if (::access(candidate.c_str(), X_OK) == 0 && fs::is_regular_file(candidate)) return candidate;
+    }
+    if (colon == std::string_view::npos) break;
+    rest.remove_prefix(colon + 1);
+  }
+  return "";
+}
+
+void check_output_directory(const std::string& dir) {
+  if (dir.empty()) throw OutputDirError("--out: the output directory must not be empty");
+  std::error_code ec;
+  const fs::path p(dir);
+  const fs::file_status st = fs::status(p, ec);
+  if (!fs::exists(st)) {
+    const fs::path parent = fs::absolute(p, ec).parent_path();
+    fs::path probe = parent;
+    while (!probe.empty() && !fs::exists(probe, ec)) probe = probe.parent_path();
+    if (!probe.empty() && !fs::is_directory(probe, ec)) {
+      throw OutputDirError("--out: '" + dir + "': " + probe.string() + " is not a directory");
+    }
+    return;
+  }
+  if (!fs::is_directory(st)) {
+    throw OutputDirError("--out: '" + dir + "' exists and is not a directory");
+  }
+  const std::set<std::string> known(std::begin(kResultFiles), std::end(kResultFiles));
+  bool has_summary = false;
+  for (const fs::directory_entry& e : fs::directory_iterator(p, ec)) {
+    const std::string name = e.path().filename().string();
+    if (!e.is_regular_file() || known.count(name) == 0) {
+      throw OutputDirError("--out: '" + dir + "' exists and holds '" + name +
+                           "', so it is not a ballwheel-sim result to replace; choose another "
+                           "directory");
+    }
+    has_summary = has_summary || name == "summary.json";
+  }
+  if (ec) throw OutputDirError("--out: '" + dir + "': " + ec.message());
+  if (!has_summary && !fs::is_empty(p, ec)) {
+    throw OutputDirError("--out: '" + dir + "' exists and has no summary.json; choose another directory");
+  }
+}
+
+void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
+                            const WriteOptions& options) {
+  check_output_directory(dir);
+  const fs::path dest = fs::absolute(fs::path(dir)).lexically_normal();
+  const fs::path target = dest.filename().empty() ? dest.parent_path() : dest;
+  const fs::path parent = target.parent_path();
+  fs::create_directories(parent);
+  std::string tmpl = sibling_template(parent, target, ".tmp-XXXXXX");
+  if (::mkdtemp(tmpl.data()) == nullptr) {
+    throw std::runtime_error("cannot create a temporary directory next to " + target.string());
+  }
+  const fs::path tmp(tmpl);
+  try {
+    fs::permissions(tmp, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                             fs::perms::others_read | fs::perms::others_exec);
+    {
+      std::ofstream csv(tmp / "trajectory.csv", std::ios::binary);
+      write_csv(csv, r);
+      csv.close();
+      if (!csv) throw std::runtime_error("cannot write " + (tmp / "trajectory.csv").string());
+    }
+    write_text(tmp / "summary.json", summary_json(r, sm).dump(2) + "\n");
+    if (options.plots) {
+      write_text(tmp / "plot.gp", gnuplot_script(r, sm));
+      const std::string gnuplot = find_on_path("gnuplot");
+      if (gnuplot.empty()) {
+        if (options.log != nullptr) {
+          *options.log << "ballwheel-sim: gnuplot not found on PATH: no PNG plots written "
+                          "(trajectory.csv, summary.json and plot.gp are)\n";
+        }
+      } else if (const int rc = run_gnuplot(gnuplot, tmp); rc != 0 && options.log != nullptr) {
+        *options.log << "ballwheel-sim: gnuplot failed (exit status " << rc
+                     << "): plots may be missing (trajectory.csv and summary.json are written)\n";
+      }
+    }
+    // Into place: move a previous result aside, rename, then delete the old one.
+    std::error_code ec;
+    if (fs::exists(target, ec)) {
+      std::string old = sibling_template(parent, target, ".old-XXXXXX");
+      if (::mkdtemp(old.data()) == nullptr) throw std::runtime_error("cannot move the old result aside");
+      fs::rename(target, old);  // onto the empty directory just made
+      fs::rename(tmp, target);
+      fs::remove_all(old, ec);
+    } else {
+      fs::rename(tmp, target);
+    }
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+}
+
+}  // namespace ballwheel::sim

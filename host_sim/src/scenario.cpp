@@ -1,0 +1,644 @@
+#include "ballwheel/sim/scenario.hpp"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <charconv>
+#include <deque>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <numbers>
+#include <sstream>
+
+namespace ballwheel::sim {
+
+const char* to_string(Mode m) {
+  switch (m) {
+    case Mode::kFirmware: return "firmware";
+    case Mode::kIdeal: return "ideal";
+  }
+  return "unknown";
+}
+
+control::Gains<double> Scenario::feedback_gains() const {
+  if (gains) return *gains;
+  return control::place_chain_of_integrators(poles).gains;
+}
+
+// ---------------------------------------------------------------------------
+// Complex numbers and pole lists
+
+std::optional<std::complex<double>> parse_complex(std::string_view text) {
+  std::string s;
+  for (const char ch : text) {
+    if (ch != ' ' && ch != '\t') s.push_back(ch);
+  }
+  if (s.empty()) return std::nullopt;
+  auto to_double = [](std::string_view part, double& out) {
+    if (part.empty()) return false;
+    if (part.front() == '+') part.remove_prefix(1);
+    if (part.empty()) return false;
+    const char* end = part.data() + part.size();
+    const auto [ptr, ec] = std::from_chars(part.data(), end, out);
+    return ec == std::errc() && ptr == end && std::isfinite(out);
+  };
+  const char last = s.back();
+  if (last != 'j' && last != 'i') {
+    double re = 0.0;
+    if (!to_double(s, re)) return std::nullopt;
+    return std::complex<double>(re, 0.0);
+  }
+  s.pop_back();  // drop the 'j'
+  // The split between real and imaginary part: the last sign that is neither
+  // the first character nor the sign of an exponent.
+  std::size_t split = std::string::npos;
+  for (std::size_t i = s.size(); i-- > 1;) {
+    if ((s[i] == '+' || s[i] == '-') && s[i - 1] != 'e' && s[i - 1] != 'E') {
+      split = i;
+      break;
+    }
+  }
+  double re = 0.0;
+  double im = 0.0;
+  std::string imag_part = split == std::string::npos ? s : s.substr(split);
+  if (imag_part == "+" || imag_part == "-" || imag_part.empty()) imag_part += "1";  // "a+j"
+  if (!to_double(imag_part, im)) return std::nullopt;
+  if (split != std::string::npos && !to_double(std::string_view(s).substr(0, split), re)) {
+    return std::nullopt;
+  }
+  return std::complex<double>(re, im);
+}
+
+std::string format_complex(std::complex<double> z) {
+  std::ostringstream os;
+  os.precision(10);
+  os << z.real();
+  if (z.imag() != 0.0) os << (z.imag() < 0.0 ? "-" : "+") << std::fabs(z.imag()) << "j";
+  return os.str();
+}
+
+namespace {
+
+const char* pole_example = "e.g. \"-1+14j,-1-14j,-2+2.5j,-2-2.5j\"";
+
+control::Poles<double> poles_from_strings(const std::vector<std::string>& items,
+                                          const std::string& key) {
+  if (items.size() != 4) {
+    throw ScenarioError(key, "expected 4 poles, got " + std::to_string(items.size()) + " (" +
+                                 pole_example + ")");
+  }
+  control::Poles<double> poles{};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const auto z = parse_complex(items[i]);
+    if (!z) {
+      throw ScenarioError(key, "'" + items[i] + "' is not a complex number like -1+14j");
+    }
+    poles[i] = *z;
+  }
+  return poles;
+}
+
+}  // namespace
+
+control::Poles<double> parse_pole_list(std::string_view text, const std::string& key) {
+  std::vector<std::string> items;
+  std::string current;
+  for (const char ch : text) {
+    if (ch == ',') {
+      items.push_back(current);
+      current.clear();
+    } else {
+      current.push_back(ch);
+    }
+  }
+  items.push_back(current);
+  return poles_from_strings(items, key);
+}
+
+// ---------------------------------------------------------------------------
+// The key table
+
+namespace {
+
+/// Values read from the input that are assembled after all overrides.
+struct Pending {
+  std::vector<double> tap_time_s;
+  std::vector<double> tap_theta1_dot_rad_s;
+  std::vector<double> tap_theta2_dot_rad_s;
+  bool poles_given = false;
+  bool gains_given = false;
+};
+
+std::string where(const toml::node& n) {
+  const toml::source_region& src = n.source();
+  if (!src.path || src.begin.line == 0) return "";
+  return " (" + std::string(*src.path) + ":" + std::to_string(src.begin.line) + ")";
+}
+
+std::string type_name(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a float";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::table: return "a table";
+    case toml::node_type::date:
+    case toml::node_type::time:
+    case toml::node_type::date_time: return "a date/time";
+    case toml::node_type::none: break;
+  }
+  return "nothing";
+}
+
+[[noreturn]] void wrong_type(const std::string& key, const toml::node& n, const char* expected) {
+  throw ScenarioError(key, std::string("expected ") + expected + ", got " + type_name(n) + where(n));
+}
+
+double number(const std::string& key, const toml::node& n) {
+  double v = 0.0;
+  if (const auto* f = n.as_floating_point()) {
+    v = f->get();
+  } else if (const auto* i = n.as_integer()) {
+    v = static_cast<double>(i->get());
+  } else {
+    wrong_type(key, n, "a number");
+  }
+  if (!std::isfinite(v)) throw ScenarioError(key, "must be a finite number" + where(n));
+  return v;
+}
+
+std::int64_t integer(const std::string& key, const toml::node& n) {
+  if (const auto* i = n.as_integer()) return i->get();
+  wrong_type(key, n, "an integer");
+}
+
+bool boolean(const std::string& key, const toml::node& n) {
+  if (const auto* b = n.as_boolean()) return b->get();
+  wrong_type(key, n, "a boolean (true or false)");
+}
+
+std::string string(const std::string& key, const toml::node& n) {
+  if (const auto* s = n.as_string()) return s->get();
+  wrong_type(key, n, "a string");
+}
+
+std::vector<double> numbers(const std::string& key, const toml::node& n) {
+  const auto* a = n.as_array();
+  if (a == nullptr) wrong_type(key, n, "an array of numbers");
+  std::vector<double> out;
+  for (const toml::node& item : *a) {
+    if (!item.is_number()) wrong_type(key, item, "an array of numbers; an element is not a number:");
+    out.push_back(number(key, item));
+  }
+  return out;
+}
+
+using Setter = std::function<void(Scenario&, Pending&, const std::string&, const toml::node&)>;
+
+struct Entry {
+  KeyInfo info;
+  Setter set;
+};
+
+Setter set_number(double Scenario::*member) {
+  return [member](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
+    s.*member = number(k, n);
+  };
+}
+
+Setter set_plant(model::PlantParameters<double> Scenario::*which,
+                 double model::PlantParameters<double>::*member) {
+  return [which, member](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
+    (s.*which).*member = number(k, n);
+  };
+}
+
+Setter set_state(std::size_t index) {
+  return [index](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
+    s.initial[index] = number(k, n);
+  };
+}
+
+void add_parameter_keys(std::vector<Entry>& keys, std::string_view prefix,
+                        model::PlantParameters<double> Scenario::*which, std::string_view whose) {
+  using P = model::PlantParameters<double>;
+  struct Param {
+    const char* name;
+    const char* unit;
+    const char* def;
+    const char* meaning;
+    double P::*member;
+  };
+  static const Param params[] = {
+      {"wheel_inertia_kg_m2", "kg m^2", "1.71e-3", "I_w, moment of inertia of the wheel", &P::wheel_inertia_kg_m2},
+      {"wheel_radius_m", "m", "0.075", "r_w, radius of the wheel", &P::wheel_radius_m},
+      {"ball_mass_kg", "kg", "0.042", "m_b, mass of the ball", &P::ball_mass_kg},
+      {"ball_radius_m", "m", "0.011", "r_b, radius of the ball", &P::ball_radius_m},
+      {"armature_resistance_ohm", "ohm", "0.6558", "R_a, motor armature resistance", &P::armature_resistance_ohm},
+      {"motor_constant_n_m_per_a", "N m/A", "0.0662", "K_m, motor constant (also V s/rad)", &P::motor_constant_n_m_per_a},
+      {"gravity_m_s2", "m/s^2", "9.81", "g, gravitational acceleration", &P::gravity_m_s2},
+  };
+  // The key strings must outlive the table: keep them in a static store.
+  static std::deque<std::string> store;  // push_back keeps references valid
+  for (const Param& p : params) {
+    store.push_back(std::string(prefix) + p.name);
+    const std::string& key = store.back();
+    store.push_back(std::string(p.meaning) + std::string(whose));
+    const std::string& meaning = store.back();
+    keys.push_back({{key, p.unit, p.def, meaning}, set_plant(which, p.member)});
+  }
+}
+
+std::vector<Entry> make_entries() {
+  std::vector<Entry> k;
+  k.push_back({{"run.mode", "-", "\"firmware\"",
+                "\"firmware\": the real loop at 1 kHz through the simulated sensors and DAC; "
+                "\"ideal\": the continuous-time law in double on the exact state, no sampling"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::string v = string(key, n);
+                 if (v == "firmware") {
+                   s.mode = Mode::kFirmware;
+                 } else if (v == "ideal") {
+                   s.mode = Mode::kIdeal;
+                 } else {
+                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\", got \"" + v + "\"" +
+                                                where(n));
+                 }
+               }});
+  k.push_back({{"run.duration_s", "s", "10.0", "simulated time, > 0 and <= 3600 (one CSV row per 1 ms tick)"},
+               set_number(&Scenario::duration_s)});
+  k.push_back({{"initial.theta1_rad", "rad", "0.0", "ball angle theta1(0); |theta1(0)| < pi/2, the domain (24)"},
+               set_state(model::kTheta1)});
+  k.push_back({{"initial.theta1_dot_rad_s", "rad/s", "0.0", "ball angular velocity at t = 0"},
+               set_state(model::kTheta1Dot)});
+  k.push_back({{"initial.theta2_rad", "rad", "0.0", "wheel angle theta2(0)"}, set_state(model::kTheta2)});
+  k.push_back({{"initial.theta2_dot_rad_s", "rad/s", "0.0", "wheel angular velocity at t = 0"},
+               set_state(model::kTheta2Dot)});
+  k.push_back({{"controller.poles", "1/s", "[\"-1+14j\", \"-1-14j\", \"-2+2.5j\", \"-2-2.5j\"]",
+                "closed-loop poles of (38)-(42) (the paper's); open left half plane, conjugate "
+                "pairs; an array of 4 strings or one comma-separated string"},
+               [](Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
+                 if (const auto* str = n.as_string()) {
+                   s.poles = parse_pole_list(str->get(), key);
+                 } else if (const auto* a = n.as_array()) {
+                   std::vector<std::string> items;
+                   for (const toml::node& item : *a) {
+                     if (!item.is_string()) wrong_type(key, item, "poles as strings like \"-1+14j\";");
+                     items.push_back(string(key, item));
+                   }
+                   s.poles = poles_from_strings(items, key);
+                 } else {
+                   wrong_type(key, n, "an array of 4 complex numbers as strings");
+                 }
+                 p.poles_given = true;
+               }});
+  k.push_back({{"controller.gains", "(42)", "[] (from the poles)",
+                "K1..K4 of (42) given directly instead of poles; the closed loop must be stable"},
+               [](Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
+                 const std::vector<double> v = numbers(key, n);
+                 if (v.empty()) {
+                   s.gains.reset();
+                   p.gains_given = false;
+                   return;
+                 }
+                 if (v.size() != 4) {
+                   throw ScenarioError(key, "expected 4 gains, got " + std::to_string(v.size()));
+                 }
+                 s.gains = control::Gains<double>{v[0], v[1], v[2], v[3]};
+                 p.gains_given = true;
+               }});
+  k.push_back({{"controller.saturation_v", "V", "20.0", "the law's |u| limit (the amplifier also clips at +-20 V)"},
+               set_number(&Scenario::saturation_v)});
+  k.push_back({{"controller.normal_force_margin_n", "N", "0.02",
+                "firmware mode: the loop faults when its estimated N of (16) falls below this"},
+               set_number(&Scenario::normal_force_margin_n)});
+  k.push_back({{"controller.max_abs_theta1_rad", "rad", "0.9",
+                "firmware mode: the loop faults when its measured |theta1| exceeds this"},
+               set_number(&Scenario::max_abs_theta1_rad)});
+  k.push_back({{"controller.velocity_filter_cutoff_hz", "Hz", "50.0",
+                "firmware mode: cutoff of the Butterworth low-pass on both velocity estimates"},
+               set_number(&Scenario::velocity_filter_cutoff_hz)});
+  k.push_back({{"controller.velocity_filter_order", "-", "2", "firmware mode: its order, 1..4"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::int64_t v = integer(key, n);
+                 if (v < 1 || v > 4) throw ScenarioError(key, "must be 1, 2, 3 or 4" + where(n));
+                 s.velocity_filter_order = static_cast<unsigned>(v);
+               }});
+  add_parameter_keys(k, "controller.model.", &Scenario::controller_model, " (the controller's model)");
+  add_parameter_keys(k, "plant.", &Scenario::plant, " (the simulated plant)");
+  k.push_back({{"sensors.quantize", "-", "true",
+                "false: the quantization-free test seam (exact float angles in, the loop's float "
+                "command out; no rig behaves so)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.quantize = boolean(key, n);
+               }});
+  k.push_back({{"sensors.ball_noise_std_rad", "rad", "0.0",
+                "std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_noise_std_rad = number(key, n);
+               }});
+  k.push_back({{"sensors.seed", "-", "1", "seed of the noise and jitter streams (an integer >= 0)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::int64_t v = integer(key, n);
+                 if (v < 0) throw ScenarioError(key, "must be >= 0" + where(n));
+                 s.sensors.seed = static_cast<std::uint64_t>(v);
+               }});
+  k.push_back({{"sensors.encoder_offset_counts", "counts", "0",
+                "encoder counter value at theta2 = 0, 0..65535 (the counter is 16 bits)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::int64_t v = integer(key, n);
+                 if (v < 0 || v > 65535) throw ScenarioError(key, "must be in 0..65535" + where(n));
+                 s.sensors.encoder_offset_counts = static_cast<std::int32_t>(v);
+               }});
+  k.push_back({{"actuator.output_delay_ticks", "ticks", "0",
+                "0: a DAC write drives the motor at once; 1: from the next tick on"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::int64_t v = integer(key, n);
+                 if (v != 0 && v != 1) throw ScenarioError(key, "must be 0 or 1" + where(n));
+                 s.sensors.output_delay_ticks = static_cast<unsigned>(v);
+               }});
+  k.push_back({{"timing.tick_jitter_s", "s", "0.0",
+                "firmware mode: every tick instant after the first moves by a uniform draw in "
+                "[-j, j); j < half the 1 ms period"},
+               set_number(&Scenario::tick_jitter_s)});
+  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps (Fig. 6 taps at 7.6 s)"},
+               [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
+                 p.tap_time_s = numbers(key, n);
+               }});
+  k.push_back({{"disturbance.tap_theta1_dot_rad_s", "rad/s", "[]",
+                "jump of the ball's angular velocity at each tap (one per tap time)"},
+               [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
+                 p.tap_theta1_dot_rad_s = numbers(key, n);
+               }});
+  k.push_back({{"disturbance.tap_theta2_dot_rad_s", "rad/s", "[] (zeros)",
+                "jump of the wheel's angular velocity at each tap (empty: none)"},
+               [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
+                 p.tap_theta2_dot_rad_s = numbers(key, n);
+               }});
+  k.push_back({{"integrator.relative_tolerance", "-", "1e-8", "ERKStep relative tolerance, 1e-14..1e-3"},
+               set_number(&Scenario::relative_tolerance)});
+  k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, > 0"},
+               set_number(&Scenario::absolute_tolerance)});
+  k.push_back({{"settling.fraction", "-", "0.02",
+                "settling band: this fraction of |theta1(0)| (or of the tap's peak |theta1|)..."},
+               set_number(&Scenario::settling_fraction)});
+  k.push_back({{"settling.min_band_rad", "rad", "0.001", "...but never narrower than this"},
+               set_number(&Scenario::settling_min_band_rad)});
+  k.push_back({{"output.plots", "-", "true", "write the PNG plots (needs gnuplot)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.plots = boolean(key, n);
+               }});
+  return k;
+}
+
+const std::vector<Entry>& entries() {
+  static const std::vector<Entry> table = make_entries();
+  return table;
+}
+
+const Entry* find_entry(std::string_view key) {
+  for (const Entry& e : entries()) {
+    if (e.info.key == key) return &e;
+  }
+  return nullptr;
+}
+
+void apply(Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
+  const Entry* e = find_entry(key);
+  if (e == nullptr) {
+    throw ScenarioError(key, "unknown key" + where(n) + " ('ballwheel-sim keys' lists the keys)");
+  }
+  e->set(s, p, key, n);
+}
+
+void apply_table(Scenario& s, Pending& p, const std::string& prefix, const toml::table& t) {
+  for (const auto& [k, node] : t) {
+    const std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    if (const auto* sub = node.as_table()) {
+      // A table that no key starts with is a misspelt section: name it.
+      const std::string head = key + ".";
+      const bool known = std::any_of(entries().begin(), entries().end(), [&](const Entry& e) {
+        return e.info.key.substr(0, head.size()) == head;
+      });
+      if (!known) {
+        throw ScenarioError(key, "unknown table" + where(node) +
+                                     " ('ballwheel-sim keys' lists the keys)");
+      }
+      apply_table(s, p, key, *sub);
+    } else {
+      apply(s, p, key, node);
+    }
+  }
+}
+
+std::string one_line(std::string text) {
+  std::replace(text.begin(), text.end(), '\n', ' ');
+  std::replace(text.begin(), text.end(), '\r', ' ');
+  return text;
+}
+
+void assemble(Scenario& s, const Pending& p) {
+  if (p.poles_given && p.gains_given) {
+    throw ScenarioError("controller.gains", "give either controller.poles or controller.gains, not both");
+  }
+  const std::size_t n = p.tap_time_s.size();
+  if (p.tap_theta1_dot_rad_s.size() != n) {
+    throw ScenarioError("disturbance.tap_theta1_dot_rad_s",
+                        "needs one value per tap time: " + std::to_string(n) + " times, " +
+                            std::to_string(p.tap_theta1_dot_rad_s.size()) + " values");
+  }
+  if (!p.tap_theta2_dot_rad_s.empty() && p.tap_theta2_dot_rad_s.size() != n) {
+    throw ScenarioError("disturbance.tap_theta2_dot_rad_s",
+                        "needs one value per tap time (or none): " + std::to_string(n) +
+                            " times, " + std::to_string(p.tap_theta2_dot_rad_s.size()) + " values");
+  }
+  s.taps.clear();
+  for (std::size_t i = 0; i < n; ++i) {
+    s.taps.push_back({p.tap_time_s[i], p.tap_theta1_dot_rad_s[i],
+                      p.tap_theta2_dot_rad_s.empty() ? 0.0 : p.tap_theta2_dot_rad_s[i]});
+  }
+  std::stable_sort(s.taps.begin(), s.taps.end(),
+                   [](const Tap& a, const Tap& b) { return a.time_s < b.time_s; });
+}
+
+std::string num(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+void check_positive(double v, const char* key, const char* unit) {
+  if (!(v > 0.0) || !std::isfinite(v)) {
+    throw ScenarioError(key, std::string("must be a positive number (got ") + num(v) + " " + unit + ")");
+  }
+}
+
+void check_parameters(const model::PlantParameters<double>& P, const std::string& prefix) {
+  const std::pair<const char*, double> values[] = {
+      {"wheel_inertia_kg_m2", P.wheel_inertia_kg_m2},
+      {"wheel_radius_m", P.wheel_radius_m},
+      {"ball_mass_kg", P.ball_mass_kg},
+      {"ball_radius_m", P.ball_radius_m},
+      {"armature_resistance_ohm", P.armature_resistance_ohm},
+      {"motor_constant_n_m_per_a", P.motor_constant_n_m_per_a},
+      {"gravity_m_s2", P.gravity_m_s2},
+  };
+  for (const auto& [name, v] : values) {
+    if (!(v > 0.0) || !std::isfinite(v)) {
+      throw ScenarioError(prefix + name, "must be a positive number (got " + num(v) + ")");
+    }
+  }
+}
+
+}  // namespace
+
+const std::vector<KeyInfo>& scenario_keys() {
+  static const std::vector<KeyInfo> keys = [] {
+    std::vector<KeyInfo> out;
+    for (const Entry& e : entries()) out.push_back(e.info);
+    return out;
+  }();
+  return keys;
+}
+
+void validate(const Scenario& s) {
+  if (!(s.duration_s > 0.0)) {
+    throw ScenarioError("run.duration_s", "must be positive (got " + num(s.duration_s) + " s)");
+  }
+  if (s.duration_s > 3600.0) {
+    throw ScenarioError("run.duration_s", "must be at most 3600 s (got " + num(s.duration_s) + " s)");
+  }
+  const char* state_keys[] = {"initial.theta1_rad", "initial.theta1_dot_rad_s", "initial.theta2_rad",
+                              "initial.theta2_dot_rad_s"};
+  for (std::size_t i = 0; i < 4; ++i) {
+    if (!std::isfinite(s.initial[i])) throw ScenarioError(state_keys[i], "must be a finite number");
+  }
+  if (!(std::fabs(s.initial[model::kTheta1]) < std::numbers::pi / 2.0)) {
+    throw ScenarioError("initial.theta1_rad",
+                        "|theta1(0)| = " + num(std::fabs(s.initial[model::kTheta1])) +
+                            " rad must be below pi/2 = 1.5708 rad (the domain (24) of the law)");
+  }
+  if (s.gains) {
+    // Routh-Hurwitz for s^4 + K4 s^3 + K3 s^2 + K2 s + K1.
+    const auto& K = *s.gains;
+    const bool stable = K[0] > 0.0 && K[1] > 0.0 && K[2] > 0.0 && K[3] > 0.0 &&
+                        K[3] * K[2] > K[1] &&
+                        K[3] * K[2] * K[1] > K[1] * K[1] + K[3] * K[3] * K[0];
+    if (!stable) {
+      throw ScenarioError("controller.gains",
+                          "the closed-loop poles of s^4 + K4 s^3 + K3 s^2 + K2 s + K1 are not all in "
+                          "the open left half plane (Routh-Hurwitz)");
+    }
+  } else {
+    const control::PoleError e = control::validate_poles(s.poles);
+    if (e != control::PoleError::kNone) {
+      std::string listed;
+      for (const auto& p : s.poles) {
+        if (!listed.empty()) listed += ',';
+        listed += format_complex(p);
+      }
+      throw ScenarioError("controller.poles", std::string(control::to_string(e)) + " (got " + listed + ")");
+    }
+  }
+  check_positive(s.saturation_v, "controller.saturation_v", "V");
+  if (!std::isfinite(s.normal_force_margin_n)) {
+    throw ScenarioError("controller.normal_force_margin_n", "must be a finite number");
+  }
+  check_positive(s.max_abs_theta1_rad, "controller.max_abs_theta1_rad", "rad");
+  if (!(s.velocity_filter_cutoff_hz > 0.0 && s.velocity_filter_cutoff_hz < 500.0)) {
+    throw ScenarioError("controller.velocity_filter_cutoff_hz",
+                        "must be above 0 and below the 500 Hz Nyquist frequency of the 1 kHz loop "
+                        "(got " + num(s.velocity_filter_cutoff_hz) + " Hz)");
+  }
+  if (s.velocity_filter_order < 1 || s.velocity_filter_order > 4) {
+    throw ScenarioError("controller.velocity_filter_order", "must be 1, 2, 3 or 4");
+  }
+  check_parameters(s.controller_model, "controller.model.");
+  check_parameters(s.plant, "plant.");
+  const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1],
+                                          s.initial[model::kTheta1Dot]);
+  if (!(n0 > 0.0)) {
+    throw ScenarioError("initial.theta1_dot_rad_s",
+                        "the normal force (16) at t = 0 is " + num(n0) +
+                            " N: the ball would not be on the wheel");
+  }
+  if (!(s.sensors.ball_noise_std_rad >= 0.0) || !std::isfinite(s.sensors.ball_noise_std_rad)) {
+    throw ScenarioError("sensors.ball_noise_std_rad",
+                        "must be >= 0 (got " + num(s.sensors.ball_noise_std_rad) + " rad)");
+  }
+  if (s.sensors.output_delay_ticks > 1U) {
+    throw ScenarioError("actuator.output_delay_ticks", "must be 0 or 1");
+  }
+  if (!(s.tick_jitter_s >= 0.0 && s.tick_jitter_s < 0.0005)) {
+    throw ScenarioError("timing.tick_jitter_s",
+                        "must be >= 0 and below half the 1 ms period (got " + num(s.tick_jitter_s) + " s)");
+  }
+  for (const Tap& t : s.taps) {
+    if (!(t.time_s >= 0.0 && t.time_s <= s.duration_s)) {
+      throw ScenarioError("disturbance.tap_time_s", "a tap at " + num(t.time_s) +
+                                                        " s is outside the run [0, " +
+                                                        num(s.duration_s) + "] s");
+    }
+  }
+  if (!(s.relative_tolerance >= 1e-14 && s.relative_tolerance <= 1e-3)) {
+    throw ScenarioError("integrator.relative_tolerance",
+                        "must be in 1e-14..1e-3 (got " + num(s.relative_tolerance) + ")");
+  }
+  if (!(s.absolute_tolerance > 0.0) || !std::isfinite(s.absolute_tolerance)) {
+    throw ScenarioError("integrator.absolute_tolerance",
+                        "must be positive (got " + num(s.absolute_tolerance) + ")");
+  }
+  if (!(s.settling_fraction > 0.0 && s.settling_fraction < 1.0)) {
+    throw ScenarioError("settling.fraction", "must be in (0, 1) (got " + num(s.settling_fraction) + ")");
+  }
+  if (!(s.settling_min_band_rad >= 0.0) || !std::isfinite(s.settling_min_band_rad)) {
+    throw ScenarioError("settling.min_band_rad", "must be >= 0 (got " + num(s.settling_min_band_rad) + ")");
+  }
+}
+
+Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides) {
+  Scenario s{};
+  Pending p{};
+  if (!path.empty()) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+      throw ScenarioError(path, "cannot read the scenario file (no such file)");
+    }
+    toml::table file;
+    try {
+      file = toml::parse_file(path);
+    } catch (const toml::parse_error& e) {
+      const auto& b = e.source().begin;
+      throw ScenarioError(path + ":" + std::to_string(b.line) + ":" + std::to_string(b.column),
+                          "not valid TOML: " + one_line(std::string(e.description())));
+    }
+    apply_table(s, p, "", file);
+  }
+  for (const std::string& o : overrides) {
+    const std::size_t eq = o.find('=');
+    if (eq == std::string::npos || eq == 0) {
+      throw ScenarioError("--set", "expected KEY=VALUE, got '" + o + "'");
+    }
+    const std::string key = o.substr(0, eq);
+    const std::string value = o.substr(eq + 1);
+    if (find_entry(key) == nullptr) {
+      throw ScenarioError(key, "unknown key ('ballwheel-sim keys' lists the keys)");
+    }
+    toml::table holder;
+    try {
+      holder = toml::parse("v = " + value);
+    } catch (const toml::parse_error&) {
+      holder = toml::table{{"v", value}};  // a bare word: a string
+    }
+    if (holder.size() != 1 || holder.get("v") == nullptr) holder = toml::table{{"v", value}};
+    apply(s, p, key, *holder.get("v"));
+  }
+  assemble(s, p);
+  validate(s);
+  return s;
+}
+
+}  // namespace ballwheel::sim

@@ -1,0 +1,221 @@
+#include "ballwheel/sim/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "ballwheel/hal/host/seeded_noise.hpp"
+#include "ballwheel/hal/host/simulated_peripherals.hpp"
+
+namespace ballwheel::sim {
+
+namespace {
+
+/// A tap closer than this to a tick is applied right after that tick's sample.
+constexpr double kSnap_s = 1e-9;
+/// Stream tag that separates the jitter stream from the sensor-noise stream.
+constexpr std::uint64_t kJitterStream = 0x6A17E5ULL;
+
+/// The plant (14)-(15) with (17) and the parameters of the simulated plant;
+/// the input is either the held amplifier drive or, in ideal mode, the law.
+class Plant final : public OdeSystem {
+ public:
+  Plant(const model::PlantParameters<double>& P, const control::LawConfig<double>* ideal_law)
+      : P_(P), law_(ideal_law) {}
+
+  void set_drive(const hal::host::MotorDrive& d) { drive_ = d; }
+
+  void derivative(double /*t_s*/, const StateVector& x, StateVector& dx) override {
+    double tau = 0.0;  // amplifier off: no current, no torque
+    if (law_ != nullptr) {
+      tau = model::motor_torque_n_m(P_, control::evaluate(*law_, x).voltage_v, x[model::kTheta2Dot]);
+    } else if (drive_.enabled) {
+      tau = model::motor_torque_n_m(P_, drive_.voltage_v, x[model::kTheta2Dot]);
+    }
+    const auto acc = model::euler_lagrange_accelerations(P_, x[model::kTheta1], tau);
+    dx = {x[model::kTheta1Dot], acc[0], x[model::kTheta2Dot], acc[1]};
+  }
+
+  double root(double /*t_s*/, const StateVector& x) override {
+    return model::normal_force_n(P_, x[model::kTheta1], x[model::kTheta1Dot]);
+  }
+
+  void accepted_step(double /*t_s*/, const StateVector& x) override {
+    if (law_ == nullptr) return;
+    const control::LawOutput<double> out = control::evaluate(*law_, x);
+    peak_abs_law_v_ = std::max(peak_abs_law_v_, std::fabs(out.unsaturated_v));
+  }
+
+  [[nodiscard]] double peak_abs_law_v() const { return peak_abs_law_v_; }
+
+ private:
+  model::PlantParameters<double> P_;
+  const control::LawConfig<double>* law_;
+  hal::host::MotorDrive drive_{};
+  double peak_abs_law_v_ = 0.0;
+};
+
+}  // namespace
+
+double tick_period_s(const hal::BoardDescription& board) {
+  return std::round(static_cast<double>(board.tick_period_s) * 1e9) / 1e9;
+}
+
+firmware::LoopConfig loop_config(const Scenario& s) {
+  firmware::LoopConfig cfg = firmware::default_loop_config();
+  cfg.plant = s.controller_model.cast<float>();
+  cfg.law.coefficients = model::coefficients(cfg.plant);  // in float, as default_loop_config()
+  const control::Gains<double> K = s.feedback_gains();
+  for (std::size_t i = 0; i < 4; ++i) cfg.law.gains[i] = static_cast<float>(K[i]);
+  cfg.law.saturation_v = static_cast<float>(s.saturation_v);
+  cfg.normal_force_margin_n = static_cast<float>(s.normal_force_margin_n);
+  cfg.max_abs_theta1_rad = static_cast<float>(s.max_abs_theta1_rad);
+  cfg.velocity_filter.cutoff_hz = static_cast<float>(s.velocity_filter_cutoff_hz);
+  cfg.velocity_filter.order = s.velocity_filter_order;
+  cfg.velocity_filter.sample_period_s = cfg.board.tick_period_s;
+  return cfg;
+}
+
+control::LawConfig<double> ideal_law_config(const Scenario& s) {
+  control::LawConfig<double> law{};
+  law.coefficients = model::coefficients(s.controller_model);
+  law.gains = s.feedback_gains();
+  law.saturation_v = s.saturation_v;
+  return law;
+}
+
+RunResult simulate(const Scenario& s) {
+  RunResult r;
+  r.scenario = s;
+  const firmware::LoopConfig cfg = loop_config(s);
+  const hal::BoardDescription& board = cfg.board;
+  const double T = tick_period_s(board);
+  r.tick_period_s = T;
+  const auto last_tick = static_cast<std::uint32_t>(std::llround(s.duration_s / T));
+  r.rows.reserve(static_cast<std::size_t>(last_tick) + 2U);
+
+  const bool ideal = s.mode == Mode::kIdeal;
+  const control::LawConfig<double> law = ideal_law_config(s);
+  Plant plant(s.plant, ideal ? &law : nullptr);
+  model::State<double> x = s.initial;
+  PlantIntegrator integrator(plant, 0.0, x,
+                             IntegratorOptions{s.relative_tolerance, s.absolute_tolerance, 100000});
+
+  hal::host::SimulatedPeripherals hw(board, s.sensors);
+  firmware::ControlLoop loop(hw, cfg);
+  loop.arm();
+  hal::host::SeededNoise jitter(hal::host::splitmix64(s.sensors.seed ^ kJitterStream));
+
+  std::size_t next_tap = 0;
+  double t_k = 0.0;
+  bool restart = false;  // the constructor initialised the integrator at t = 0
+  double t_now = 0.0;    // where the integrator is
+
+  for (std::uint32_t k = 0;; ++k) {
+    Row row{};
+    row.tick = k;
+    row.t_s = t_k;
+    row.x = x;
+    row.normal_force_n = model::normal_force_n(s.plant, x[model::kTheta1], x[model::kTheta1Dot]);
+    if (ideal) {
+      const control::LawOutput<double> out = control::evaluate(law, x);
+      row.u_v = out.voltage_v;
+      row.amplifier_on = true;
+      row.meas_theta1_rad = static_cast<float>(x[model::kTheta1]);
+      row.meas_theta2_rad = static_cast<float>(x[model::kTheta2]);
+      row.est_theta1_dot_rad_s = static_cast<float>(x[model::kTheta1Dot]);
+      row.est_theta2_dot_rad_s = static_cast<float>(x[model::kTheta2Dot]);
+      row.est_normal_force_n = static_cast<float>(row.normal_force_n);
+      row.law_v = static_cast<float>(out.unsaturated_v);
+      row.commanded_v = static_cast<float>(out.voltage_v);
+      row.dac_code = board.dac_code_for_voltage(static_cast<float>(out.voltage_v));
+      row.mode = static_cast<std::uint8_t>(firmware::Mode::kBalancing);
+      row.law_flags = out.flags;
+    } else {
+      hw.begin_tick(x[model::kTheta1], x[model::kTheta2]);
+      loop.tick();
+      const firmware::Telemetry& tel = loop.telemetry();
+      hw.use_exact_command(tel.commanded_v);
+      const hal::host::MotorDrive drive = hw.motor_drive();
+      plant.set_drive(drive);
+      row.u_v = drive.enabled ? drive.voltage_v : 0.0;
+      row.amplifier_on = drive.enabled;
+      row.ball_noise_rad = hw.latched_ball_noise_rad();
+      row.meas_theta1_rad = tel.theta1_rad;
+      row.meas_theta2_rad = tel.theta2_rad;
+      row.est_theta1_dot_rad_s = tel.theta1_dot_rad_s;
+      row.est_theta2_dot_rad_s = tel.theta2_dot_rad_s;
+      row.est_normal_force_n = tel.normal_force_n;
+      row.law_v = tel.law_v;
+      row.commanded_v = tel.commanded_v;
+      row.dac_code = tel.dac_code;
+      row.encoder_count = hw.latched_encoder_count();
+      row.adc_code = hw.latched_adc_code();
+      row.mode = static_cast<std::uint8_t>(tel.mode);
+      row.fault = static_cast<std::uint8_t>(tel.fault);
+      row.law_flags = tel.law_flags;
+      if (tel.mode == firmware::Mode::kFault && !r.fault) r.fault = FaultEvent{tel.fault, t_k, k};
+      restart = true;  // the held voltage changes here
+    }
+    r.rows.push_back(row);
+    if (k == last_tick) break;
+
+    double t_next = static_cast<double>(k + 1U) * T;
+    if (!ideal && s.tick_jitter_s > 0.0) t_next += jitter.uniform(-s.tick_jitter_s, s.tick_jitter_s);
+
+    // Integrate [t_k, t_next], split at taps. Returns false when N reached 0.
+    auto integrate_to = [&](double t_end) {
+      if (t_end <= t_now) return true;
+      if (restart) {
+        integrator.restart(t_now, x);
+        restart = false;
+      }
+      double t_reached = t_end;
+      if (integrator.advance(t_end, t_reached, x) == AdvanceStatus::kRoot) {
+        r.separation = Separation{t_reached, x};
+        t_now = t_reached;
+        return false;
+      }
+      t_now = t_end;
+      return true;
+    };
+
+    bool on_wheel = true;
+    while (on_wheel && next_tap < s.taps.size() && s.taps[next_tap].time_s < t_next - kSnap_s) {
+      const Tap& tap = s.taps[next_tap++];
+      const double t_tap = std::max(tap.time_s, t_now);
+      if (t_tap > t_now + kSnap_s) on_wheel = integrate_to(t_tap);
+      if (!on_wheel) break;
+      x[model::kTheta1Dot] += tap.theta1_dot_jump_rad_s;
+      x[model::kTheta2Dot] += tap.theta2_dot_jump_rad_s;
+      restart = true;  // the state jumped
+      if (!(model::normal_force_n(s.plant, x[model::kTheta1], x[model::kTheta1Dot]) > 0.0)) {
+        r.separation = Separation{t_now, x};  // the tap itself threw the ball off
+        on_wheel = false;
+      }
+    }
+    if (on_wheel) on_wheel = integrate_to(t_next);
+
+    if (!on_wheel) {
+      Row end = r.rows.back();
+      end.event = RowEvent::kSeparation;
+      end.t_s = r.separation->time_s;
+      end.x = r.separation->x;
+      end.normal_force_n =
+          model::normal_force_n(s.plant, end.x[model::kTheta1], end.x[model::kTheta1Dot]);
+      if (ideal) {
+        const control::LawOutput<double> out = control::evaluate(law, end.x);
+        end.u_v = out.voltage_v;
+        end.law_v = static_cast<float>(out.unsaturated_v);
+        end.commanded_v = static_cast<float>(out.voltage_v);
+      }
+      r.rows.push_back(end);
+      break;
+    }
+    t_k = t_next;
+  }
+  r.peak_abs_law_between_rows_v = plant.peak_abs_law_v();
+  r.integrator = integrator.stats();
+  return r;
+}
+
+}  // namespace ballwheel::sim

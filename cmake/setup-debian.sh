@@ -11,6 +11,10 @@ packages=(
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
   # plots
   gnuplot-nox
+  # STM32F4 image (cross build, tests/target/): compiler, newlib, libstdc++,
+  # the emulator, and Python 3 for the size report and the test driver
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
+  python3
 )
 
 missing=()

@@ -1,0 +1,48 @@
+# firmware/target/: the STM32F405/407 image (cross build only): start-up code,
+# linker script, main(). The control loop itself is firmware/src, unchanged.
+include(BallwheelStm32f4)
+
+set(image_sources startup.cpp main.cpp)
+set(image_libs ballwheel::firmware ballwheel::hal_stm32f4)
+
+# The board image: flash this one.
+ballwheel_stm32f4_image(ballwheel_stm32f4 SOURCES ${image_sources} LIBS ${image_libs})
+
+# The emulator image (docs/emulator.md): the same code, plus arming at boot,
+# re-arming after faults, and a semihosting exit after a fixed number of
+# status lines, so that a QEMU run ends by itself.
+set(BALLWHEEL_EMULATOR_STATUS_LINES 20 CACHE STRING "Status lines the emulator image prints before it exits")
+ballwheel_stm32f4_image(ballwheel_stm32f4_emulator SOURCES ${image_sources} LIBS ${image_libs}
+  DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_EMULATOR_STATUS_LINES=${BALLWHEEL_EMULATOR_STATUS_LINES})
+
+# `cmake --build --preset stm32f4 --target flash`: writes the board image over
+# ST-LINK with OpenOCD's STM32F4-Discovery configuration, verifies, resets.
+# (docs/hardware.md also gives the st-flash command of stlink-tools.)
+find_program(BALLWHEEL_OPENOCD openocd)
+set(BALLWHEEL_OPENOCD_BOARD board/stm32f4discovery.cfg CACHE STRING "OpenOCD board script for `flash`")
+if(BALLWHEEL_OPENOCD)
+  add_custom_target(flash
+    COMMAND ${BALLWHEEL_OPENOCD} -f ${BALLWHEEL_OPENOCD_BOARD}
+            -c "program $<TARGET_FILE:ballwheel_stm32f4> verify reset exit"
+    DEPENDS ballwheel_stm32f4
+    USES_TERMINAL
+    COMMENT "Flashing ballwheel_stm32f4.elf with OpenOCD (${BALLWHEEL_OPENOCD_BOARD})")
+else()
+  add_custom_target(flash
+    COMMAND ${CMAKE_COMMAND} -E echo "flash: openocd not found (apt-get install openocd), or use st-flash: docs/hardware.md"
+    COMMAND ${CMAKE_COMMAND} -E false
+    DEPENDS ballwheel_stm32f4)
+endif()
+
+# Canaries for the tests in tests/target/ (built only on request): one image
+# that calls malloc, whose link must fail, and one with a double operation,
+# which the no-double check must reject.
+option(BALLWHEEL_TARGET_CANARIES "Define the canary images used by tests/target" OFF)
+if(BALLWHEEL_TARGET_CANARIES)
+  foreach(canary malloc double)
+    ballwheel_stm32f4_image(ballwheel_canary_${canary}
+      SOURCES startup.cpp ${PROJECT_SOURCE_DIR}/tests/target/canary_${canary}.cpp
+      LIBS ballwheel::hal_stm32f4)
+    set_target_properties(ballwheel_canary_${canary} PROPERTIES EXCLUDE_FROM_ALL ON)
+  endforeach()
+endif()

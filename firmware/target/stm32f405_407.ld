@@ -1,0 +1,105 @@
+/* Linker script for the STM32F405xx / STM32F407xx (RM0090 §2.3, §2.4):
+ *   1 MiB flash at 0x08000000 (the boot alias at 0 maps it with BOOT0 low),
+ *   128 KiB SRAM at 0x20000000 (SRAM1 112 KiB + SRAM2 16 KiB, contiguous).
+ * The 64 KiB CCM at 0x10000000 is left unused.
+ *
+ * RAM layout, bottom up: the main stack, then .data, .bss, .noinit. The stack
+ * sits at the bottom so that an overflow runs off the start of SRAM into
+ * unmapped memory (a bus fault -> HardFault -> motor off) instead of silently
+ * into the data. Its size is checked against the computed worst case by the
+ * size report (cmake/stm32f4_report.py) after every link.
+ */
+ENTRY(Reset_Handler)
+
+MEMORY
+{
+  FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 1024K
+  RAM   (rwx) : ORIGIN = 0x20000000, LENGTH = 128K
+}
+
+_stack_size = 8K;
+
+SECTIONS
+{
+  .isr_vector ORIGIN(FLASH) :
+  {
+    KEEP(*(.isr_vector))
+  } > FLASH
+
+  .text :
+  {
+    . = ALIGN(4);
+    *(.text .text.*)
+    *(.rodata .rodata.*)
+    . = ALIGN(4);
+  } > FLASH
+
+  /* Unwind index of library objects (the project's own code has none). */
+  .ARM.exidx :
+  {
+    *(.ARM.exidx* .gnu.linkonce.armexidx.*)
+  } > FLASH
+
+  .preinit_array :
+  {
+    . = ALIGN(4);
+    __preinit_array_start = .;
+    KEEP(*(.preinit_array*))
+    __preinit_array_end = .;
+  } > FLASH
+
+  .init_array :
+  {
+    . = ALIGN(4);
+    __init_array_start = .;
+    KEEP(*(SORT(.init_array.*)))
+    KEEP(*(.init_array*))
+    __init_array_end = .;
+  } > FLASH
+
+  .stack (NOLOAD) :
+  {
+    . = ALIGN(8);
+    _sstack = .;
+    . = . + _stack_size;
+    . = ALIGN(8);
+    _estack = .;
+  } > RAM
+
+  .data :
+  {
+    . = ALIGN(4);
+    _sdata = .;
+    *(.data .data.*)
+    . = ALIGN(4);
+    _edata = .;
+  } > RAM AT > FLASH
+  _sidata = LOADADDR(.data);
+
+  .bss (NOLOAD) :
+  {
+    . = ALIGN(4);
+    _sbss = .;
+    *(.bss .bss.*)
+    *(COMMON)
+    . = ALIGN(4);
+    _ebss = .;
+  } > RAM
+
+  /* Survives a reset: the fault record (hal/stm32f4/fault.cpp). */
+  .noinit (NOLOAD) :
+  {
+    . = ALIGN(4);
+    *(.noinit .noinit.*)
+    . = ALIGN(4);
+  } > RAM
+
+  /* No heap: nothing may call malloc (the link wraps it to an undefined symbol). */
+
+  /DISCARD/ :
+  {
+    *(.ARM.attributes.discard)
+  }
+}
+
+ASSERT(_estack == ORIGIN(RAM) + _stack_size, "the stack must start at the bottom of SRAM")

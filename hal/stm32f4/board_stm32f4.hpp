@@ -1,0 +1,153 @@
+#pragma once
+// The STM32F4-Discovery board (STM32F407VG; the image also runs on an
+// STM32F405, QEMU's netduinoplus2) as wired in docs/hardware.md: pin map,
+// clocks, which peripheral does what, and the rig's analog scaling.
+//
+// Everything a port to another STM32F4 board changes is in this file (and, for
+// another MCU family, in the rest of hal/stm32f4/: docs/porting.md). The
+// conversions between codes and physical units stay in the shared
+// hal/include/ballwheel/hal/board.hpp; this file only supplies its numbers.
+//
+// constexpr only, no code runs from here.
+
+#include <cstdint>
+
+#include "ballwheel/hal/board.hpp"
+
+namespace ballwheel::hal::stm32f4 {
+
+/// GPIO ports by index (RM0090 §2.3: GPIOA at 0x40020000, one port per 0x400).
+enum class Port : std::uint8_t { kA = 0, kB = 1, kC = 2, kD = 3, kE = 4 };
+
+struct Pin {
+  Port port;
+  std::uint8_t number;     ///< 0..15
+  std::uint8_t alternate;  ///< AF number for alternate-function pins (RM0090 §8.3.2; datasheet Table 9)
+};
+
+/// Clock plan. The Discovery has an 8 MHz crystal (X2) on OSC_IN/OSC_OUT.
+struct ClockPlan {
+  std::uint32_t hse_hz = 8'000'000;
+  std::uint32_t hsi_hz = 16'000'000;  ///< internal RC, +-1 % at 25 C (datasheet 6.3.9)
+  // PLL (RM0090 §7.2.3): VCO input = source / M must be 1..2 MHz (2 MHz for
+  // least jitter), VCO = input * N in 100..432 MHz, SYSCLK = VCO / P.
+  std::uint32_t pll_m_hse = 4;   ///< 8 MHz / 4 = 2 MHz
+  std::uint32_t pll_m_hsi = 8;   ///< 16 MHz / 8 = 2 MHz (fallback when the crystal fails)
+  std::uint32_t pll_n = 168;     ///< 336 MHz VCO
+  std::uint32_t pll_p = 2;       ///< 168 MHz SYSCLK
+  std::uint32_t pll_q = 7;       ///< 48 MHz (USB, SDIO, RNG; unused here)
+  std::uint32_t ahb_div = 1;     ///< HCLK = 168 MHz (max 168)
+  std::uint32_t apb1_div = 4;    ///< PCLK1 = 42 MHz (max 42); APB1 timers x2 = 84 MHz
+  std::uint32_t apb2_div = 2;    ///< PCLK2 = 84 MHz (max 84)
+  /// RM0090 §3.5.1 Table 10: 168 MHz at VDD 2.7-3.6 V needs 5 wait states
+  /// (the Discovery's VDD is 3.0 V).
+  std::uint32_t flash_wait_states_pll = 5;
+  // Time-outs of the clock start-up, counted in SysTick cycles of the 16 MHz
+  // HSI the part runs on while they elapse.
+  std::uint32_t hse_startup_timeout_us = 100'000;  ///< crystal start: typically 2 ms
+  std::uint32_t pll_lock_timeout_us = 2'000;       ///< lock: typically 100 us
+  std::uint32_t switch_timeout_us = 1'000;         ///< SYSCLK switch: a few cycles
+  [[nodiscard]] constexpr std::uint32_t pll_sysclk_hz() const {
+    return hse_hz / pll_m_hse * pll_n / pll_p;
+  }
+};
+
+struct Stm32f4Board {
+  ClockPlan clocks{};
+
+  // Tick timer: TIM2 (APB1, 32-bit; emulated by QEMU). Counter at 1 MHz,
+  // period tick_counts -> update interrupt at exactly 1 kHz.
+  std::uint32_t tick_counter_hz = 1'000'000;
+  std::uint32_t tick_counts = 1'000;
+  std::uint32_t tick_irq = 28;        ///< TIM2 global interrupt (RM0090 §12.2 Table 61)
+  std::uint8_t tick_priority = 0x10;  ///< NVIC priority byte (4 bits used): 1, the highest in use
+
+  // Wheel encoder: TIM3 in encoder mode 3 (x4), CH1 = A, CH2 = B, 16-bit count.
+  Pin encoder_a{Port::kB, 4, 2};  ///< PB4 TIM3_CH1 (AF2)
+  Pin encoder_b{Port::kB, 5, 2};  ///< PB5 TIM3_CH2 (AF2)
+  /// TIMx_CCMR1.ICxF = 0011: f_CK_INT, N = 8: rejects pulses shorter than
+  /// 8 / 84 MHz = 95 ns. A 2000-line encoder at 50 rad/s gives 64 k edges/s.
+  std::uint32_t encoder_filter = 0x3;
+
+  // Ball sensor: ADC1 channel 1 on PA1, one conversion started at the top of
+  // each tick, 15-cycle sampling (the conditioning stage's op-amp drives it).
+  Pin ball_sensor{Port::kA, 1, 0};  ///< PA1 ADC123_IN1
+  std::uint32_t ball_adc_channel = 1;
+  std::uint32_t adc_prescaler_code = 1;  ///< ADCPRE = 01: PCLK2 / 4 = 21 MHz (max 36)
+  /// A conversion takes (15 + 12) / 21 MHz = 1.3 us; wait for it at most this long.
+  std::uint32_t adc_timeout_us = 2;
+  /// After this many consecutive conversion time-outs the HAL latches a sensor
+  /// fault: DAC to 0 V, amplifier disabled until reset.
+  std::uint32_t adc_timeouts_to_fault = 3;
+
+  // Motor command: DAC channel 1 on PA4 (buffered). On the Discovery PA4 is
+  // also the CS43L22 audio codec's LRCK: the codec is held in reset (PD4 low).
+  Pin motor_dac{Port::kA, 4, 0};  ///< PA4 DAC_OUT1
+  Pin codec_reset{Port::kD, 4, 0};
+
+  // Amplifier enable: push-pull output, high = enabled. Needs an external
+  // 10 kOhm pull-down (docs/hardware.md) so that the amplifier is off while the
+  // MCU is in reset or booting.
+  Pin amplifier_enable{Port::kD, 10, 0};  ///< PD10
+
+  // LEDs (Discovery LD3..LD6).
+  Pin led_heartbeat{Port::kD, 12, 0};  ///< green LD4: toggles every 500 ticks (1 Hz blink)
+  Pin led_enabled{Port::kD, 13, 0};    ///< orange LD3: amplifier enabled
+  Pin led_fault{Port::kD, 14, 0};      ///< red LD5: loop fault or HAL sensor fault
+  Pin led_balancing{Port::kD, 15, 0};  ///< blue LD6: balancing
+
+  // Status UART: USART1 (APB2; QEMU's first serial port), 115200 8N1.
+  // PB6 is also the codec's I2C SCL (4.7 kOhm pull-up on the board): harmless
+  // while the codec is in reset, and a UART line idles high anyway.
+  Pin uart_tx{Port::kB, 6, 7};  ///< PB6 USART1_TX (AF7)
+  Pin uart_rx{Port::kB, 7, 7};  ///< PB7 USART1_RX (AF7)
+  std::uint32_t uart_baud = 115'200;
+  std::uint32_t status_period_ticks = 100;  ///< one status line every 100 ms
+
+  // Independent watchdog (LSI 32 kHz nominal, 17..47 kHz: datasheet 6.3.8):
+  // prescaler /4 (PR = 0), reload 160 -> 20 ms nominal, 13.6..37.6 ms.
+  std::uint32_t iwdg_prescaler_code = 0;
+  std::uint32_t iwdg_reload = 160;
+
+  // The rig's analog scaling on this board (docs/hardware.md). The Discovery
+  // runs VDD = VDDA = VREF+ at 3.0 V (a diode after the 3.3 V regulator), not
+  // the 3.3 V of the shared default, so both converters' references and the
+  // conditioning and amplifier stages are centred on 1.5 V.
+  float vref_v = 3.0F;
+  float conditioning_offset_v = 1.5F;         ///< ADC voltage at theta1 = 0
+  float conditioning_gain = 0.1507F;          ///< V at the ADC per V of sensor (100k/30.1k/43.2k net)
+  float amplifier_zero_v = 1.5F;              ///< DAC voltage for 0 V at the motor
+  /// V at the motor per V of DAC. +-20 V needs 1.5 +- 1.25 V, inside the
+  /// buffered DAC's 0.2 .. VDDA - 0.2 V swing (datasheet 6.3.20).
+  float amplifier_gain = 16.0F;
+  /// Ball-sensor zero [rad], measured at bring-up (docs/hardware.md step 5).
+  float ball_zero_offset_rad = 0.0F;
+
+  /// The DAC code for 0 V at the motor at compile time, for the fault handlers
+  /// (the same rounding as BoardDescription::dac_code_for_voltage(0), which is
+  /// not constexpr).
+  [[nodiscard]] constexpr std::uint16_t zero_volt_dac_code() const {
+    return static_cast<std::uint16_t>(amplifier_zero_v / vref_v * 4096.0F + 0.5F);
+  }
+
+  /// The shared board description with this rig's numbers.
+  [[nodiscard]] constexpr BoardDescription description() const {
+    BoardDescription d{};
+    d.adc_reference_v = vref_v;
+    d.dac_reference_v = vref_v;
+    d.conditioning_offset_v = conditioning_offset_v;
+    d.conditioning_gain = conditioning_gain;
+    d.amplifier_zero_v = amplifier_zero_v;
+    d.amplifier_gain = amplifier_gain;
+    return d;
+  }
+};
+
+inline constexpr Stm32f4Board kStm32f4Board{};
+
+static_assert(kStm32f4Board.clocks.pll_sysclk_hz() == 168'000'000U);
+static_assert(kStm32f4Board.tick_counter_hz / kStm32f4Board.tick_counts == 1000U,
+              "the loop's period is 1 ms (BoardDescription::tick_period_s)");
+static_assert(kStm32f4Board.zero_volt_dac_code() == 2048U);
+
+}  // namespace ballwheel::hal::stm32f4

@@ -1,0 +1,21 @@
+#pragma once
+// ARM semihosting SYS_EXIT (ARM IHI 0071 "Semihosting for AArch32 and
+// AArch64" §6.5): ends an emulator run with an exit status. Used only by the
+// emulator image (BALLWHEEL_EMULATOR_RUN); QEMU honours it with
+// -semihosting-config enable=on,target=native. On a board without a debugger
+// attached, BKPT escalates to HardFault, i.e. the motor-off fault path.
+
+namespace ballwheel::hal::stm32f4 {
+
+[[noreturn]] inline void semihosting_exit(bool success) {
+  // ADP_Stopped_ApplicationExit (0x20026) -> status 0; ADP_Stopped_RunTimeErrorUnknown
+  // (0x20023) -> status 1.
+  const unsigned reason = success ? 0x20026U : 0x20023U;
+  register unsigned r0 __asm("r0") = 0x18U;  // SYS_EXIT
+  register unsigned r1 __asm("r1") = reason;
+  __asm volatile("bkpt 0xAB" : : "r"(r0), "r"(r1) : "memory");
+  for (;;) {
+  }
+}
+
+}  // namespace ballwheel::hal::stm32f4

@@ -1,0 +1,42 @@
+#include "stm32f4/tick_timer.hpp"
+
+#include "stm32f4/registers.hpp"
+
+namespace ballwheel::hal::stm32f4 {
+
+TickTimerSetup configure_tick_timer(const ClockTree& clocks, const Stm32f4Board& board) {
+  using namespace reg;
+  TickTimerSetup s{};
+  if (clocks.apb1_timer_hz % board.tick_counter_hz != 0U) return s;
+  s.prescaler = clocks.apb1_timer_hz / board.tick_counter_hz - 1U;
+  s.reload = board.tick_counts - 1U;
+
+  Rcc& rcc = reg::rcc();
+  rcc.APB1ENR = rcc.APB1ENR | rcc_apb1enr::kTim2en;
+  (void)rcc.APB1ENR;
+  Tim& t = tim2();
+  t.CR1 = tim_cr1::kUrs;  // UG below reloads PSC without raising UIF
+  t.PSC = s.prescaler;
+  t.ARR = s.reload;
+  t.CNT = 0;
+  t.EGR = tim_egr::kUg;  // PSC is buffered: load it now
+  t.SR = 0;
+  t.DIER = tim_dier::kUie;
+
+  Nvic& n = nvic();
+  n.IPR[board.tick_irq] = board.tick_priority;
+  n.ICPR[board.tick_irq / 32U] = 1U << (board.tick_irq % 32U);
+  n.ISER[board.tick_irq / 32U] = 1U << (board.tick_irq % 32U);
+  s.ok = true;
+  return s;
+}
+
+void enable_tick_timer() { reg::tim2().CR1 = reg::tim_cr1::kUrs | reg::tim_cr1::kCen; }
+
+void acknowledge_tick() {
+  reg::tim2().SR = ~reg::tim_sr::kUif;  // rc_w0: writing 1 elsewhere changes nothing
+}
+
+bool tick_overrun() { return (reg::tim2().SR & reg::tim_sr::kUif) != 0U; }
+
+}  // namespace ballwheel::hal::stm32f4

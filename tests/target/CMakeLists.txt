@@ -1,0 +1,53 @@
+# tests/target/: the STM32F4 image, checked from the host build. These tests
+# need the cross compiler and qemu-system-arm (cmake/setup-debian.sh installs
+# both); where they are missing, one test fails and says so instead of the
+# suite passing without them.
+#
+#   target.build                 the cross build in its own directory (fixture)
+#   target.no_double             no double-precision helper in either image
+#   target.no_double_check_bites the check rejects an image with a double
+#   target.malloc_link_fails     an image calling malloc does not link
+#   target.emulator_run          the emulator image in QEMU: boot line, 2000 ticks, status lines
+#   target.tick_cost             instructions per tick under -icount vs the 1 % budget
+#   target.board_image_boots     the board image in QEMU: idle until commanded, commands work
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+find_program(BALLWHEEL_ARM_GXX arm-none-eabi-g++)
+find_program(BALLWHEEL_ARM_OBJDUMP arm-none-eabi-objdump)
+find_program(BALLWHEEL_QEMU_ARM qemu-system-arm)
+
+if(NOT BALLWHEEL_ARM_GXX OR NOT BALLWHEEL_ARM_OBJDUMP OR NOT BALLWHEEL_QEMU_ARM)
+  add_test(NAME target.tools_present
+    COMMAND ${CMAKE_COMMAND} -E echo
+      "arm-none-eabi-g++, arm-none-eabi-objdump or qemu-system-arm not found: run cmake/setup-debian.sh")
+  set_tests_properties(target.tools_present PROPERTIES WILL_FAIL ON)
+  return()
+endif()
+
+set(driver ${CMAKE_CURRENT_SOURCE_DIR}/target_test.py)
+set(image_dir ${CMAKE_CURRENT_BINARY_DIR}/stm32f4-image)
+set(elf_dir ${image_dir}/firmware/target)
+set(common --source ${PROJECT_SOURCE_DIR} --image-dir ${image_dir} --cmake ${CMAKE_COMMAND}
+           --report ${PROJECT_SOURCE_DIR}/cmake/stm32f4_report.py --objdump ${BALLWHEEL_ARM_OBJDUMP}
+           --qemu ${BALLWHEEL_QEMU_ARM})
+
+function(ballwheel_target_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "ARGS" ${ARGN})
+  add_test(NAME target.${name} COMMAND ${Python3_EXECUTABLE} ${driver} ${ARG_ARGS} ${common})
+  set_tests_properties(target.${name} PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS target)
+  if(NOT name STREQUAL "build")
+    set_tests_properties(target.${name} PROPERTIES FIXTURES_REQUIRED stm32f4_image)
+  endif()
+endfunction()
+
+# A clean cross build takes about a minute on 2 cores.
+ballwheel_target_test(build TIMEOUT 900 ARGS build)
+set_tests_properties(target.build PROPERTIES FIXTURES_SETUP stm32f4_image RUN_SERIAL ON)
+ballwheel_target_test(no_double TIMEOUT 120 ARGS no-double)
+ballwheel_target_test(no_double_check_bites TIMEOUT 300 ARGS double-canary)
+ballwheel_target_test(malloc_link_fails TIMEOUT 300 ARGS malloc-canary)
+# The canaries build into the fixture's tree: not at the same time.
+set_tests_properties(target.no_double_check_bites target.malloc_link_fails PROPERTIES RESOURCE_LOCK stm32f4_image_dir)
+# QEMU runs: a few seconds each; the time-outs bound a hung emulator.
+ballwheel_target_test(emulator_run TIMEOUT 120 ARGS emulator --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --lines 20 --shift 3 --timeout 60)
+ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 60)
+ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)

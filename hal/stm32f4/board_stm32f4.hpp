@@ -122,6 +122,10 @@ struct Stm32f4Board {
   float amplifier_gain = 16.0F;
   /// Ball-sensor zero [rad], measured at bring-up (docs/hardware.md step 5).
   float ball_zero_offset_rad = 0.0F;
+  /// +1: the encoder counts up as the wheel turns counter-clockwise (step 3).
+  std::int32_t encoder_sign = 1;
+  /// +1: the conditioned sensor voltage rises with theta1 (step 4).
+  std::int32_t ball_sign = 1;
 
   /// The DAC code for 0 V at the motor at compile time, for the fault handlers
   /// (the same rounding as BoardDescription::dac_code_for_voltage(0), which is
@@ -139,6 +143,8 @@ struct Stm32f4Board {
     d.conditioning_gain = conditioning_gain;
     d.amplifier_zero_v = amplifier_zero_v;
     d.amplifier_gain = amplifier_gain;
+    d.encoder_sign = encoder_sign;
+    d.ball_sign = ball_sign;
     return d;
   }
 };

@@ -23,8 +23,9 @@ extern "C" {
 extern std::uint32_t _estack;
 extern std::uint32_t _sidata, _sdata, _edata, _sbss, _ebss;
 using InitFunction = void (*)();
-extern InitFunction __preinit_array_start[], __preinit_array_end[];
-extern InitFunction __init_array_start[], __init_array_end[];
+// The names the linker script and the C++ ABI define: reserved, and fixed.
+extern InitFunction __preinit_array_start[], __preinit_array_end[];  // NOLINT(bugprone-reserved-identifier,cert-dcl37-c,cert-dcl51-cpp)
+extern InitFunction __init_array_start[], __init_array_end[];  // NOLINT(bugprone-reserved-identifier,cert-dcl37-c,cert-dcl51-cpp)
 
 // main() (firmware/target/main.cpp), reached through an assembler name: ISO
 // C++ forbids calling main from the program itself.
@@ -62,7 +63,9 @@ extern "C" void ballwheel_reset_continue() {
 }
 
 // A pure virtual call can only be a bug: stop the motor.
-extern "C" [[noreturn]] void __cxa_pure_virtual() { Unexpected_Handler(); }
+extern "C" [[noreturn]] void __cxa_pure_virtual() {  // NOLINT(bugprone-reserved-identifier,cert-dcl37-c,cert-dcl51-cpp)
+  Unexpected_Handler();
+}
 
 namespace {
 

@@ -24,7 +24,9 @@
 
 namespace ballwheel::hal::stm32f4 {
 
-class BoardPeripherals final : public hal::Peripherals {
+// Final, a static object of main.cpp, never deleted through the base (whose
+// destructor is protected): the implicit public destructor is fine.
+class BoardPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
  public:
   constexpr BoardPeripherals() = default;
 

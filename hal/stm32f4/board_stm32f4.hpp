@@ -131,7 +131,10 @@ struct Stm32f4Board {
   /// (the same rounding as BoardDescription::dac_code_for_voltage(0), which is
   /// not constexpr).
   [[nodiscard]] constexpr std::uint16_t zero_volt_dac_code() const {
-    return static_cast<std::uint16_t>(amplifier_zero_v / vref_v * 4096.0F + 0.5F);
+    const float code = amplifier_zero_v / vref_v * 4096.0F;  // positive
+    const auto truncated = static_cast<std::uint16_t>(code);
+    return code - static_cast<float>(truncated) >= 0.5F ? static_cast<std::uint16_t>(truncated + 1U)
+                                                         : truncated;
   }
 
   /// The shared board description with this rig's numbers.

@@ -58,8 +58,9 @@ ClockTree configure_clocks(const ClockPlan& plan) {
   rcc.CR = rcc.CR & ~rcc_cr::kPllon;
   const std::uint32_t m = tree.hse_started ? plan.pll_m_hse : plan.pll_m_hsi;
   const std::uint32_t p_code = plan.pll_p / 2U - 1U;
-  rcc.PLLCFGR = (m << rcc_pllcfgr::kPllmShift) | (plan.pll_n << rcc_pllcfgr::kPllnShift) |
-                (p_code << rcc_pllcfgr::kPllpShift) | (plan.pll_q << rcc_pllcfgr::kPllqShift) |
+  rcc.PLLCFGR = (rcc.PLLCFGR & ~rcc_pllcfgr::kFieldsMask) | (m << rcc_pllcfgr::kPllmShift) |
+                (plan.pll_n << rcc_pllcfgr::kPllnShift) | (p_code << rcc_pllcfgr::kPllpShift) |
+                (plan.pll_q << rcc_pllcfgr::kPllqShift) |
                 (tree.hse_started ? rcc_pllcfgr::kPllsrcHse : 0U);
   rcc.CR = rcc.CR | rcc_cr::kPllon;
   tree.pll_locked = cycles::wait_until([&] { return (rcc.CR & rcc_cr::kPllrdy) != 0U; },
@@ -80,9 +81,12 @@ ClockTree configure_clocks(const ClockPlan& plan) {
     return tree;
   }
 
-  // 4. Bus dividers, then the switch.
-  rcc.CFGR = (0U << rcc_cfgr::kHpreShift) | (ppre_code(plan.apb1_div) << rcc_cfgr::kPpre1Shift) |
-             (ppre_code(plan.apb2_div) << rcc_cfgr::kPpre2Shift) | rcc_cfgr::kSwPll;
+  // 4. Bus dividers (APB1 <= 42 MHz, APB2 <= 84 MHz) before the switch, then the switch.
+  const std::uint32_t dividers = (0U << rcc_cfgr::kHpreShift) |
+                                 (ppre_code(plan.apb1_div) << rcc_cfgr::kPpre1Shift) |
+                                 (ppre_code(plan.apb2_div) << rcc_cfgr::kPpre2Shift);
+  rcc.CFGR = dividers | rcc_cfgr::kSwHsi;
+  rcc.CFGR = dividers | rcc_cfgr::kSwPll;
   tree.switch_acknowledged = cycles::wait_until(
       [&] { return ((rcc.CFGR >> rcc_cfgr::kSwsShift) & rcc_cfgr::kSwMask) == rcc_cfgr::kSwPll; },
       us(plan.switch_timeout_us));

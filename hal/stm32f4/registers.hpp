@@ -108,6 +108,10 @@ inline constexpr unsigned kPllnShift = 6;   ///< PLLN[8:0]: VCO = input * N (100
 inline constexpr unsigned kPllpShift = 16;  ///< PLLP[1:0]: 00 -> /2, 01 -> /4, 10 -> /6, 11 -> /8
 inline constexpr std::uint32_t kPllsrcHse = 1U << 22;
 inline constexpr unsigned kPllqShift = 24;  ///< PLLQ[3:0]: 48 MHz domain = VCO / Q
+/// The fields above; every other bit is reserved and keeps its reset value
+/// (bit 29 resets to 1).
+inline constexpr std::uint32_t kFieldsMask = 0x3FU | (0x1FFU << 6) | (0x3U << 16) | (1U << 22) |
+                                             (0xFU << 24);
 }  // namespace rcc_pllcfgr
 
 namespace rcc_cfgr {

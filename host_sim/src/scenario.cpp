@@ -363,7 +363,7 @@ std::vector<Entry> make_entries() {
                 "firmware mode: every tick instant after the first moves by a uniform draw in "
                 "[-j, j); j < half the 1 ms period"},
                set_number(&Scenario::tick_jitter_s)});
-  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps (Fig. 6 taps at 7.6 s)"},
+  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps, >= 0 (Fig. 6 taps at 7.6 s); taps after the end do not happen"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_time_s = numbers(key, n);
                }});
@@ -577,10 +577,10 @@ void validate(const Scenario& s) {
                         "must be >= 0 and below half the 1 ms period (got " + num(s.tick_jitter_s) + " s)");
   }
   for (const Tap& t : s.taps) {
-    if (!(t.time_s >= 0.0 && t.time_s <= s.duration_s)) {
-      throw ScenarioError("disturbance.tap_time_s", "a tap at " + num(t.time_s) +
-                                                        " s is outside the run [0, " +
-                                                        num(s.duration_s) + "] s");
+    // A tap after the end simply does not happen (a shortened run of a scenario).
+    if (!(t.time_s >= 0.0)) {
+      throw ScenarioError("disturbance.tap_time_s",
+                          "a tap at " + num(t.time_s) + " s is before the start of the run");
     }
   }
   if (!(s.relative_tolerance >= 1e-14 && s.relative_tolerance <= 1e-3)) {

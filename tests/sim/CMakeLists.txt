@@ -1,0 +1,32 @@
+# tests/sim: the simulator through the real loop (firmware/) and the real
+# integrator (host_sim/), against the paper's numbers, an independent SciPy
+# reference (reference/sampled_loop_reference.py), and physical invariants.
+ballwheel_add_test(sim_host_peripherals_test
+  SOURCES host_peripherals_test.cpp
+  LIBS ballwheel::hal_host)
+
+ballwheel_add_test(sim_scenario_test
+  SOURCES scenario_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_scenario_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+
+ballwheel_add_test(sim_closed_loop_test
+  SOURCES paper_experiment_test.cpp separation_test.cpp saturation_test.cpp accuracy_test.cpp
+          coasting_test.cpp determinism_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_closed_loop_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+
+ballwheel_add_test(sim_cli_test
+  SOURCES cli_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_cli_test PRIVATE
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(sim_cli_test ballwheel-sim)
+# GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for
+# "literal" + std::string (GCC bug 105329); this test builds many command lines so.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_cli_test PRIVATE -Wno-restrict)
+endif()

@@ -1,0 +1,189 @@
+// The command-line tool as a user runs it: bad input gives exit code 2, one
+// line on stderr naming the key and the reason, and no result directory; a good
+// run writes the CSV with its unit-named header, summary.json and the plots, or
+// says on stderr that gnuplot is missing and still writes the CSV.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kExe = BALLWHEEL_SIM_EXE;
+const std::string kScenarios = BALLWHEEL_SCENARIO_DIR;
+
+struct Outcome {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+fs::path work_dir() {
+  static const fs::path d = [] {
+    const fs::path p = fs::temp_directory_path() / ("ballwheel_cli_test_" + std::to_string(::getpid()));
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+/// Runs `ballwheel-sim ARGS` (ARGS already shell-quoted) with an optional environment prefix.
+Outcome run(const std::string& args, const std::string& env = "") {
+  const fs::path out = work_dir() / "stdout.txt";
+  const fs::path err = work_dir() / "stderr.txt";
+  const std::string cmd = env + " '" + kExe + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
+  const int status = std::system(cmd.c_str());
+  Outcome o;
+  o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  o.out = slurp(out);
+  o.err = slurp(err);
+  return o;
+}
+
+std::string scenario_file(const std::string& name, const std::string& text) {
+  const fs::path p = work_dir() / name;
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+/// No result and no temporary sibling left next to where it would have gone.
+void expect_nothing_written(const fs::path& out) {
+  EXPECT_FALSE(fs::exists(out)) << out;
+  for (const auto& e : fs::directory_iterator(out.parent_path())) {
+    EXPECT_EQ(e.path().filename().string().find("." + out.filename().string() + ".tmp"), std::string::npos)
+        << e.path();
+  }
+}
+
+void expect_bad_input(const Outcome& o, const std::string& key, const std::string& reason) {
+  EXPECT_EQ(o.exit_code, 2) << o.err;
+  // One line: exactly one newline, at the end.
+  ASSERT_FALSE(o.err.empty());
+  EXPECT_EQ(o.err.find('\n'), o.err.size() - 1) << o.err;
+  EXPECT_NE(o.err.find(key), std::string::npos) << o.err;
+  EXPECT_NE(o.err.find(reason), std::string::npos) << o.err;
+}
+
+struct BadCase {
+  std::string name;
+  std::string args;  ///< before --out
+  std::string key;
+  std::string reason;
+};
+
+TEST(CliBadInput, ExitTwoWithOneLineNamingTheKeyAndNoResult) {
+  const std::string unknown = scenario_file("unknown.toml", "[initial]\ntheta1_rad = 0.1\nomega_rad_s = 1\n");
+  const std::string malformed = scenario_file("malformed.toml", "[initial]\ntheta1_rad = = 0.1\n");
+  const std::string typed = scenario_file("typed.toml", "[run]\nduration_s = \"ten\"\n");
+  const std::string paper = kScenarios + "/paper_experiment.toml";
+  const BadCase cases[] = {
+      {"unknown_key_in_file", "run '" + unknown + "'", "initial.omega_rad_s", "unknown key"},
+      {"unknown_key_in_set", "run '" + paper + "' --set initial.omega_rad_s=1", "initial.omega_rad_s",
+       "unknown key"},
+      {"malformed_file", "run '" + malformed + "'", "malformed.toml:2", "not valid TOML"},
+      {"theta1_at_pi_over_2", "run '" + paper + "' --set initial.theta1_rad=1.5708", "initial.theta1_rad",
+       "pi/2"},
+      {"pole_in_right_half_plane", "run '" + paper + "' --set controller.poles=0.5+1j,0.5-1j,-2,-3",
+       "controller.poles", "negative real part"},
+      {"pole_on_imaginary_axis", "run '" + paper + "' --set 'controller.poles=[\"1j\",\"-1j\",\"-2\",\"-3\"]'",
+       "controller.poles", "negative real part"},
+      {"negative_duration", "run '" + paper + "' --set run.duration_s=-1", "run.duration_s", "positive"},
+      {"wrong_type_in_set", "run '" + paper + "' --set run.duration_s=ten", "run.duration_s",
+       "expected a number, got a string"},
+      {"wrong_type_in_file", "run '" + typed + "'", "run.duration_s", "expected a number, got a string"},
+      {"missing_file", "run /nonexistent/x.toml", "/nonexistent/x.toml", "no such file"},
+  };
+  for (const BadCase& c : cases) {
+    SCOPED_TRACE(c.name);
+    const fs::path out = work_dir() / ("out_" + c.name);
+    const Outcome o = run(c.args + " --out '" + out.string() + "'");
+    expect_bad_input(o, c.key, c.reason);
+    EXPECT_EQ(o.err.rfind("ballwheel-sim: error: ", 0), 0U) << o.err;
+    expect_nothing_written(out);
+  }
+}
+
+TEST(CliBadInput, UnknownOptionAndMissingOutAreBadInputToo) {
+  expect_bad_input(run("run --frobnicate --out '" + (work_dir() / "x").string() + "'"), "--frobnicate",
+                   "ballwheel-sim --help");
+  expect_bad_input(run("run '" + kScenarios + "/paper_experiment.toml'"), "--out", "required");
+}
+
+TEST(CliBadInput, RefusesToReplaceADirectoryThatIsNotAResult) {
+  const fs::path out = work_dir() / "someones_files";
+  fs::create_directories(out);
+  std::ofstream(out / "thesis.tex") << "precious";
+  const Outcome o = run("run '" + kScenarios + "/fig10_ball_leaves.toml' --no-plots --out '" + out.string() + "'");
+  expect_bad_input(o, "--out", "not a ballwheel-sim result");
+  EXPECT_EQ(slurp(out / "thesis.tex"), "precious");
+}
+
+TEST(CliRun, WritesTrajectorySummaryAndPlots) {
+  const fs::path out = work_dir() / "fig10";
+  const Outcome o = run("run '" + kScenarios + "/fig10_ball_leaves.toml' --out '" + out.string() + "'");
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  const std::string csv = slurp(out / "trajectory.csv");
+  // The header names every column with its unit, the required ones first.
+  EXPECT_EQ(csv.rfind("t_s,theta1_rad,theta1dot_rad_s,theta2_rad,theta2dot_rad_s,u_V,N_N,", 0), 0U);
+  EXPECT_NE(csv.find(",mode,fault,"), std::string::npos);
+  const auto summary = nlohmann::json::parse(slurp(out / "summary.json"));
+  EXPECT_TRUE(summary.at("ball_left_wheel").get<bool>());
+  EXPECT_NEAR(summary.at("separation").at("time_s").get<double>(), 0.0975892, 1e-6);  // see separation_test
+  EXPECT_TRUE(summary.at("saturated").get<bool>());
+  for (const char* key : {"settling", "peak_abs_u_v", "min_normal_force_n", "fault", "scenario"}) {
+    EXPECT_TRUE(summary.contains(key)) << key;
+  }
+  if (std::system("command -v gnuplot >/dev/null 2>&1") == 0) {
+    for (const char* png : {"theta1.png", "theta2.png", "voltage.png", "normal_force.png"}) {
+      EXPECT_GT(fs::file_size(out / png), 1000U) << png;
+      EXPECT_EQ(slurp(out / png).substr(1, 3), "PNG") << png;
+    }
+  }
+  // A second run replaces the previous result.
+  const Outcome again = run("run '" + kScenarios + "/fig10_ball_leaves.toml' --set run.duration_s=0.05 --no-plots "
+                            "--out '" + out.string() + "'");
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_FALSE(fs::exists(out / "theta1.png"));
+  EXPECT_FALSE(nlohmann::json::parse(slurp(out / "summary.json")).at("ball_left_wheel").get<bool>());
+}
+
+TEST(CliRun, WithoutGnuplotSaysSoAndStillWritesTheCsv) {
+  const fs::path out = work_dir() / "no_gnuplot";
+  const Outcome o =
+      run("run '" + kScenarios + "/fig10_ball_leaves.toml' --out '" + out.string() + "'", "env PATH=/nonexistent");
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_NE(o.err.find("gnuplot not found"), std::string::npos) << o.err;
+  EXPECT_TRUE(fs::exists(out / "trajectory.csv"));
+  EXPECT_TRUE(fs::exists(out / "summary.json"));
+  EXPECT_FALSE(fs::exists(out / "theta1.png"));
+}
+
+TEST(CliDesign, PrintsThePapersGainsAndPoles) {
+  const Outcome o = run("design");
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  EXPECT_NE(o.out.find("K = [2019.25 808.5 215.25 6]"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("-1+14j -1-14j -2+2.5j -2-2.5j"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("a = -0.93676"), std::string::npos) << o.out;
+  const Outcome other = run("design --poles=-1,-2,-3,-4");
+  ASSERT_EQ(other.exit_code, 0) << other.err;
+  // prod (s + i), i = 1..4 = s^4 + 10 s^3 + 35 s^2 + 50 s + 24.
+  EXPECT_NE(other.out.find("K = [24 50 35 10]"), std::string::npos) << other.out;
+  expect_bad_input(run("design --poles=1,-2,-3,-4"), "controller.poles", "negative real part");
+}
+
+}  // namespace

@@ -1,0 +1,184 @@
+// hal/host's simulated peripherals against the rig's numbers written out here
+// (2000 lines x 4 = 8000 counts/rev, 16-bit counter; 9.2 V/rad into a 12-bit ADC
+// over +-1 rad; 12-bit DAC into +-20 V), independently of board.hpp's formulas.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "ballwheel/hal/host/seeded_noise.hpp"
+#include "ballwheel/hal/host/simulated_peripherals.hpp"
+
+namespace {
+
+using ballwheel::hal::kBoard;
+using ballwheel::hal::host::SeededNoise;
+using ballwheel::hal::host::SensorOptions;
+using ballwheel::hal::host::SimulatedPeripherals;
+
+constexpr double kCountRad = 2.0 * std::numbers::pi / 8000.0;  // one quadrature count
+constexpr double kAdcLsbRad = 1.0 / 2048.0;                    // 2 rad over 4096 codes
+
+TEST(HostEncoder, CountsFloorOfTheAngleInQuadratureSteps) {
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 0.0, 0), 0);
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 10.5 * kCountRad, 0), 10);
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 10.99 * kCountRad, 0), 10);
+  // One revolution is 8000 counts (2000 lines in quadrature).
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 2.0 * std::numbers::pi + 0.5 * kCountRad, 0),
+            8000);
+}
+
+TEST(HostEncoder, SixteenBitCounterWrapsBothWays) {
+  // Just below zero the counter reads 65535 (a 16-bit register counting down).
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, -0.5 * kCountRad, 0), 65535);
+  // From an offset of 65530, ten counts forward wrap to 4.
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 10.5 * kCountRad, 65530), 4);
+  // Nine revolutions (72000 counts) is 72000 - 65536 = 6464.
+  EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 9.0 * 2.0 * std::numbers::pi + 0.5 * kCountRad,
+                                                    0),
+            6464);
+}
+
+TEST(HostBallAdc, RoundsToTheNearestCodeAroundMidScale) {
+  // code = 2048 + 2048 theta1 (1.65 V + 1.65/9.2 * 9.2 V/rad * theta1, 3.3 V / 4096 per code).
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.0), 2048);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.4 * kAdcLsbRad), 2048);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.6 * kAdcLsbRad), 2049);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -0.6 * kAdcLsbRad), 2047);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -0.08), 2048 - 164);  // 163.84 rounds to 164
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.5), 3072);
+}
+
+TEST(HostBallAdc, ClampsOutsideTheConverterRange) {
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 1.0), 4095);  // 4096 does not exist
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 1.3), 4095);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -1.3), 0);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, std::nan("")), 0);
+}
+
+TEST(HostBallAdc, TheLoopsConversionRecoversTheAngleWithinHalfAnLsb) {
+  for (double theta1 = -0.99; theta1 < 0.99; theta1 += 0.0137) {
+    const std::uint16_t code = SimulatedPeripherals::adc_code_for(kBoard, theta1);
+    // Half an LSB from rounding, plus float rounding of the conversion (~1e-7 rad).
+    EXPECT_NEAR(kBoard.ball_angle_rad(code), theta1, 0.5 * kAdcLsbRad + 1e-6) << theta1;
+  }
+}
+
+TEST(HostAmplifier, DacCodesMapOntoPlusMinusTwentyVolts) {
+  // u = 20 V * (code - 2048) / 2048, limited to +-20 V.
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 2048), 0.0, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 0), -20.0, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 4095), 20.0 * 2047.0 / 2048.0, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 3072), 10.0, 1e-5);
+  // Codes above the top are clamped, as the interface promises.
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 60000), 20.0 * 2047.0 / 2048.0, 1e-5);
+}
+
+TEST(HostAmplifier, DisabledAmplifierDrivesNoCurrent) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.0, 0.0);
+  hw.write_motor_dac(4095);
+  hw.set_amplifier_enabled(false);
+  EXPECT_FALSE(hw.motor_drive().enabled);
+  EXPECT_EQ(hw.motor_drive().voltage_v, 0.0);
+  hw.set_amplifier_enabled(true);
+  EXPECT_TRUE(hw.motor_drive().enabled);
+  EXPECT_NEAR(hw.motor_drive().voltage_v, 20.0 * 2047.0 / 2048.0, 1e-5);
+}
+
+TEST(HostAmplifier, OnePeriodOutputDelayAppliesLastTicksCommand) {
+  SensorOptions opt;
+  opt.output_delay_ticks = 1;
+  SimulatedPeripherals hw(kBoard, opt);
+  hw.begin_tick(0.0, 0.0);  // tick 0
+  hw.write_motor_dac(3072);  // +10 V
+  hw.set_amplifier_enabled(true);
+  EXPECT_FALSE(hw.motor_drive().enabled);  // still what was there before tick 0: off
+  hw.begin_tick(0.0, 0.0);  // tick 1
+  hw.write_motor_dac(1024);  // -10 V
+  EXPECT_TRUE(hw.motor_drive().enabled);
+  EXPECT_NEAR(hw.motor_drive().voltage_v, 10.0, 1e-5);  // tick 0's command
+  hw.begin_tick(0.0, 0.0);  // tick 2
+  EXPECT_NEAR(hw.motor_drive().voltage_v, -10.0, 1e-5);
+}
+
+TEST(HostSeam, ExactAnglesOnlyWhenQuantizationIsOff) {
+  SimulatedPeripherals quantized(kBoard, SensorOptions{});
+  quantized.begin_tick(0.0123456, 0.5);
+  float a = 0.0F;
+  float b = 0.0F;
+  EXPECT_FALSE(quantized.exact_angles(a, b));
+
+  SensorOptions opt;
+  opt.quantize = false;
+  SimulatedPeripherals exact(kBoard, opt);
+  exact.begin_tick(0.0123456, 0.5);
+  ASSERT_TRUE(exact.exact_angles(a, b));
+  EXPECT_EQ(a, 0.0123456F);
+  EXPECT_EQ(b, 0.5F);
+  // The command seam: the float voltage, not the 12-bit code, drives the motor.
+  exact.write_motor_dac(3072);
+  exact.set_amplifier_enabled(true);
+  exact.use_exact_command(1.2345F);
+  EXPECT_NEAR(exact.motor_drive().voltage_v, 1.2345, 1e-6);
+}
+
+TEST(SeededNoise, SplitMix64MatchesItsPublishedFirstOutput) {
+  // SplitMix64 seeded with 0 first returns 0xE220A8397B1DCDAF (Steele et al.'s
+  // reference implementation, as used to seed xoshiro).
+  EXPECT_EQ(ballwheel::hal::host::splitmix64(0), 0xE220A8397B1DCDAFULL);
+}
+
+TEST(SeededNoise, SameSeedSameStreamOtherSeedOtherStream) {
+  SeededNoise a(42);
+  SeededNoise b(42);
+  SeededNoise c(43);
+  int differ = 0;
+  for (int i = 0; i < 100; ++i) {
+    const double x = a.standard_normal();
+    EXPECT_EQ(x, b.standard_normal());
+    differ += x != c.standard_normal() ? 1 : 0;
+  }
+  EXPECT_EQ(differ, 100);
+}
+
+TEST(SeededNoise, GaussianDrawsHaveUnitVarianceAndZeroMean) {
+  SeededNoise n(7);
+  const int count = 40000;
+  double sum = 0.0;
+  double sum2 = 0.0;
+  double sum4 = 0.0;
+  for (int i = 0; i < count; ++i) {
+    const double x = n.standard_normal();
+    sum += x;
+    sum2 += x * x;
+    sum4 += x * x * x * x;
+  }
+  const double mean = sum / count;
+  const double var = sum2 / count - mean * mean;
+  // 5 standard errors: 5 / sqrt(n) = 0.025 for the mean, 5 sqrt(2 / n) = 0.035 for
+  // the variance; the fourth moment of a normal is 3 (standard error ~ sqrt(96/n) = 0.05).
+  EXPECT_NEAR(mean, 0.0, 0.025);
+  EXPECT_NEAR(var, 1.0, 0.035);
+  EXPECT_NEAR(sum4 / count, 3.0, 0.25);
+}
+
+TEST(HostBallAdc, NoiseIsAddedBeforeQuantizationWithTheGivenDeviation) {
+  SensorOptions opt;
+  opt.ball_noise_std_rad = 0.01;
+  opt.seed = 3;
+  SimulatedPeripherals hw(kBoard, opt);
+  double sum2 = 0.0;
+  const int count = 4000;
+  for (int i = 0; i < count; ++i) {
+    hw.begin_tick(0.0, 0.0);
+    const double noise = hw.latched_ball_noise_rad();
+    sum2 += noise * noise;
+    EXPECT_EQ(hw.ball_adc_code(), SimulatedPeripherals::adc_code_for(kBoard, noise));
+  }
+  // Standard deviation within 5 standard errors (5 / sqrt(2 n) = 5.6 %).
+  EXPECT_NEAR(std::sqrt(sum2 / count), 0.01, 0.01 * 0.056);
+}
+
+}  // namespace

@@ -1,0 +1,189 @@
+// Scenario parsing: the documented key table is true (every default it states is
+// the one the simulator uses), the paper's scenario file says what the paper
+// says, and bad input is one line naming the key.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "ballwheel/sim/output.hpp"
+#include "ballwheel/sim/scenario.hpp"
+
+namespace {
+
+using ballwheel::sim::load_scenario;
+using ballwheel::sim::Mode;
+using ballwheel::sim::Scenario;
+using ballwheel::sim::ScenarioError;
+using ballwheel::sim::scenario_json;
+using ballwheel::sim::scenario_keys;
+
+const std::string kScenarios = BALLWHEEL_SCENARIO_DIR;
+
+/// The error message of loading, or "" if it loads.
+std::string error_of(const std::string& path, const std::vector<std::string>& sets) {
+  try {
+    (void)load_scenario(path, sets);
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::string write_temp(const std::string& name, const std::string& text) {
+  const auto dir = std::filesystem::temp_directory_path() / "ballwheel_scenario_test";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / name;
+  std::ofstream(path) << text;
+  return path.string();
+}
+
+TEST(ScenarioKeys, EveryDocumentedDefaultIsTheDefault) {
+  const std::string defaults = scenario_json(load_scenario("", {})).dump();
+  for (const auto& k : scenario_keys()) {
+    std::string value(k.default_value);
+    const auto paren = value.find(" (");
+    if (paren != std::string::npos) value.resize(paren);  // "[] (from the poles)" -> "[]"
+    const Scenario s = load_scenario("", {std::string(k.key) + "=" + value});
+    EXPECT_EQ(scenario_json(s).dump(), defaults) << k.key << " = " << value;
+  }
+}
+
+TEST(ScenarioKeys, EveryKeyHasAUnitAndAMeaning) {
+  for (const auto& k : scenario_keys()) {
+    EXPECT_FALSE(k.unit.empty()) << k.key;
+    EXPECT_FALSE(k.meaning.empty()) << k.key;
+  }
+}
+
+TEST(Scenario, PaperExperimentFileIsThePapersExperiment) {
+  const Scenario s = load_scenario(kScenarios + "/paper_experiment.toml", {});
+  EXPECT_EQ(s.mode, Mode::kFirmware);
+  EXPECT_EQ(s.initial[0], -0.08);  // theta1(0), Fig. 6
+  EXPECT_EQ(s.initial[1], 0.0);
+  EXPECT_EQ(s.initial[2], 0.08);  // theta2(0)
+  EXPECT_EQ(s.initial[3], 0.0);
+  EXPECT_EQ(s.duration_s, 10.0);
+  ASSERT_EQ(s.taps.size(), 1U);
+  EXPECT_EQ(s.taps[0].time_s, 7.6);  // the tap of Fig. 6
+  // The paper: poles {-1 +- 14j, -2 +- 2.5j} correspond to K = [2019.25 808.5 215.25 6].
+  const auto K = s.feedback_gains();
+  EXPECT_NEAR(K[0], 2019.25, 1e-9);
+  EXPECT_NEAR(K[1], 808.5, 1e-9);
+  EXPECT_NEAR(K[2], 215.25, 1e-9);
+  EXPECT_NEAR(K[3], 6.0, 1e-12);
+}
+
+TEST(Scenario, Fig10AndSaturationFilesStartWhereThePaperSays) {
+  EXPECT_EQ(load_scenario(kScenarios + "/fig10_ball_leaves.toml", {}).initial[0], 0.8);
+  EXPECT_EQ(load_scenario(kScenarios + "/saturation_boundary.toml", {}).initial[0], 0.7505);
+}
+
+TEST(Scenario, SetOverridesTheFileInOrder) {
+  const Scenario s = load_scenario(kScenarios + "/paper_experiment.toml",
+                                   {"initial.theta1_rad=0.1", "run.mode=ideal", "initial.theta1_rad=0",
+                                    "controller.poles=-3,-4,-5+1j,-5-1j", "sensors.seed=99",
+                                    "disturbance.tap_time_s=[]", "disturbance.tap_theta1_dot_rad_s=[]"});
+  EXPECT_EQ(s.initial[0], 0.0);  // the later --set wins; an integer is a number
+  EXPECT_EQ(s.mode, Mode::kIdeal);  // a bare word is a string
+  EXPECT_EQ(s.poles[2], std::complex<double>(-5.0, 1.0));
+  EXPECT_EQ(s.sensors.seed, 99U);
+  EXPECT_TRUE(s.taps.empty());
+}
+
+TEST(Scenario, GainsCanReplaceThePoles) {
+  const Scenario s = load_scenario("", {"controller.gains=[2019.25, 808.5, 215.25, 6]"});
+  ASSERT_TRUE(s.gains.has_value());
+  EXPECT_EQ(s.feedback_gains()[1], 808.5);
+  // An unstable quartic (K4 K3 K2 < K2^2 + K4^2 K1) is refused.
+  EXPECT_NE(error_of("", {"controller.gains=[1e6, 1, 1, 1]"}).find("controller.gains:"), std::string::npos);
+  EXPECT_NE(error_of("", {"controller.gains=[1, 2, 3, 4]", "controller.poles=-1,-2,-3,-4"})
+                .find("not both"),
+            std::string::npos);
+}
+
+TEST(ScenarioErrors, NameTheKeyAndTheReasonOnOneLine) {
+  struct Case {
+    std::vector<std::string> sets;
+    std::string key;
+    std::string reason;
+  };
+  const std::vector<Case> cases = {
+      {{"initial.theta_1_rad=0.1"}, "initial.theta_1_rad", "unknown key"},
+      {{"initial.theta1_rad=1.5708"}, "initial.theta1_rad", "pi/2"},
+      {{"initial.theta1_rad=-2"}, "initial.theta1_rad", "pi/2"},
+      {{"controller.poles=0.5+1j,0.5-1j,-2,-3"}, "controller.poles", "negative real part"},
+      {{"controller.poles=-1+1j,-1+1j,-2,-3"}, "controller.poles", "conjugate"},
+      {{"controller.poles=-1,-2,-3"}, "controller.poles", "expected 4 poles"},
+      {{"controller.poles=-1,-2,-3,x"}, "controller.poles", "not a complex number"},
+      {{"run.duration_s=-1"}, "run.duration_s", "positive"},
+      {{"run.duration_s=0"}, "run.duration_s", "positive"},
+      {{"run.duration_s=abc"}, "run.duration_s", "expected a number, got a string"},
+      {{"run.duration_s=true"}, "run.duration_s", "expected a number, got a boolean"},
+      {{"run.mode=simulink"}, "run.mode", "\"firmware\" or \"ideal\""},
+      {{"sensors.seed=1.5"}, "sensors.seed", "expected an integer"},
+      {{"sensors.seed=-1"}, "sensors.seed", ">= 0"},
+      {{"sensors.ball_noise_std_rad=-0.1"}, "sensors.ball_noise_std_rad", ">= 0"},
+      {{"actuator.output_delay_ticks=2"}, "actuator.output_delay_ticks", "0 or 1"},
+      {{"timing.tick_jitter_s=0.0006"}, "timing.tick_jitter_s", "half the 1 ms period"},
+      {{"plant.ball_mass_kg=0"}, "plant.ball_mass_kg", "positive"},
+      {{"controller.model.gravity_m_s2=-9.81"}, "controller.model.gravity_m_s2", "positive"},
+      {{"controller.velocity_filter_cutoff_hz=600"}, "controller.velocity_filter_cutoff_hz", "Nyquist"},
+      {{"initial.theta1_rad=0.5", "initial.theta1_dot_rad_s=12"}, "initial.theta1_dot_rad_s",
+       "normal force"},
+      {{"disturbance.tap_time_s=[1.0, 2.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]"},
+       "disturbance.tap_theta1_dot_rad_s", "one value per tap"},
+      {{"disturbance.tap_time_s=[-1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]"},
+       "disturbance.tap_time_s", "before the start"},
+      {{"integrator.relative_tolerance=0.5"}, "integrator.relative_tolerance", "1e-14..1e-3"},
+      {{"novalue"}, "--set", "KEY=VALUE"},
+  };
+  for (const Case& c : cases) {
+    const std::string e = error_of("", c.sets);
+    EXPECT_EQ(e.rfind(c.key + ": ", 0), 0U) << "'" << e << "' should start with " << c.key;
+    EXPECT_NE(e.find(c.reason), std::string::npos) << "'" << e << "' should say " << c.reason;
+    EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+  }
+}
+
+TEST(ScenarioErrors, FileErrorsNameTheKeyOrTheLine) {
+  const std::string unknown = write_temp("unknown.toml", "[initial]\ntheta1_rad = 0.1\ntheta3_rad = 2\n");
+  std::string e = error_of(unknown, {});
+  EXPECT_EQ(e.rfind("initial.theta3_rad: unknown key", 0), 0U) << e;
+  EXPECT_NE(e.find("unknown.toml:3"), std::string::npos) << e;
+
+  const std::string section = write_temp("section.toml", "[intial]\ntheta1_rad = 0.1\n");
+  e = error_of(section, {});
+  EXPECT_EQ(e.rfind("intial: unknown table", 0), 0U) << e;
+
+  const std::string typed = write_temp("typed.toml", "[run]\nduration_s = \"10\"\n");
+  e = error_of(typed, {});
+  EXPECT_EQ(e.rfind("run.duration_s: expected a number, got a string", 0), 0U) << e;
+
+  const std::string malformed = write_temp("malformed.toml", "[run\nduration_s = 10\n");
+  e = error_of(malformed, {});
+  EXPECT_NE(e.find("malformed.toml:1:"), std::string::npos) << e;
+  EXPECT_NE(e.find("not valid TOML"), std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+
+  e = error_of("/nonexistent/scenario.toml", {});
+  EXPECT_NE(e.find("no such file"), std::string::npos) << e;
+}
+
+TEST(ComplexParsing, AcceptsTheUsualForms) {
+  using ballwheel::sim::parse_complex;
+  EXPECT_EQ(parse_complex("-1+14j"), std::complex<double>(-1.0, 14.0));
+  EXPECT_EQ(parse_complex(" -2 - 2.5j "), std::complex<double>(-2.0, -2.5));
+  EXPECT_EQ(parse_complex("-3"), std::complex<double>(-3.0, 0.0));
+  EXPECT_EQ(parse_complex("4i"), std::complex<double>(0.0, 4.0));
+  EXPECT_EQ(parse_complex("-1e1-1e-1j"), std::complex<double>(-10.0, -0.1));
+  EXPECT_EQ(parse_complex("-1+j"), std::complex<double>(-1.0, 1.0));
+  EXPECT_FALSE(parse_complex("").has_value());
+  EXPECT_FALSE(parse_complex("one").has_value());
+  EXPECT_FALSE(parse_complex("1+2k").has_value());
+  EXPECT_FALSE(parse_complex("nan").has_value());
+}
+
+}  // namespace

@@ -286,7 +286,7 @@ TEST(LawSafety, DomainGuardNearAndBeyondHalfPi) {
     expect_outside_domain(static_cast<float>(th));
     expect_outside_domain(static_cast<float>(-th));
   }
-  // Just inside the guard the law is evaluated (and saturates: |u| ~ 1e3 V there).
+  // Just inside the guard the law is evaluated (and saturates: u = -226 V there).
   const control::LawOutput<double> in = control::evaluate(paper_law<double>(), State{1.49, 0, 0, 0});
   EXPECT_EQ(in.flags, control::kLawSaturated);
   EXPECT_EQ(std::abs(in.voltage_v), 20.0);

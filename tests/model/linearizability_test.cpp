@@ -94,7 +94,7 @@ TEST(Linearization, RelativeDegreeFourForRandomParameters) {
 // The paper's printed ad_f g, ad_f^2 g, ad_f^3 g after Theorem 2, against AD
 // brackets. The paper's fourth entry of ad_f^3 g reads "... - cpr cos x1 - p^3 r";
 // expanding (d ad_f^2 g/dx) f - (df/dx) ad_f^2 g gives "- cpq cos x1" there
-// (a misprint: q and r differ by 10x for Table 1). We check the corrected entry.
+// (a misprint: q and r differ by 11x for Table 1). We check the corrected entry.
 TEST(Linearization, BracketsMatchThePaperExceptOneMisprint) {
   const Coefficients<double> k = table1_fields().k;
   const Fields F{k};

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <iostream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "ballwheel/sim/design.hpp"
@@ -31,11 +32,20 @@ int bad_input(const std::string& message) {
   return kBadInput;
 }
 
+std::string cell(std::string_view text) {  // a markdown table cell: escape '|'
+  std::string out;
+  for (const char c : text) {
+    if (c == '|') out += '\\';
+    out += c;
+  }
+  return out;
+}
+
 void print_keys() {
   std::cout << "| key | unit | default | meaning |\n|---|---|---|---|\n";
   for (const auto& k : ballwheel::sim::scenario_keys()) {
-    std::cout << "| `" << k.key << "` | " << k.unit << " | `" << k.default_value << "` | "
-              << k.meaning << " |\n";
+    std::cout << "| `" << k.key << "` | " << cell(k.unit) << " | `" << cell(k.default_value) << "` | "
+              << cell(k.meaning) << " |\n";
   }
 }
 

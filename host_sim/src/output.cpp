@@ -57,6 +57,7 @@ const std::vector<Column>& columns() {
       {"u_V", [](std::string& o, const Row& r) { put(o, r.u_v); }},
       {"N_N", [](std::string& o, const Row& r) { put(o, r.normal_force_n); }},
       {"amp_on", [](std::string& o, const Row& r) { put(o, r.amplifier_on ? 1UL : 0UL); }},
+      {"i_A", [](std::string& o, const Row& r) { put(o, r.current_a); }},
       {"meas_theta1_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta1_rad); }},
       {"meas_theta2_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta2_rad); }},
       {"est_theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta1_dot_rad_s); }},
@@ -203,7 +204,9 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   j["disturbance"] = {{"tap_time_s", taps}, {"tap_theta1_dot_rad_s", t1}, {"tap_theta2_dot_rad_s", t2}};
   j["integrator"] = {{"relative_tolerance", s.relative_tolerance},
                      {"absolute_tolerance", s.absolute_tolerance}};
-  j["settling"] = {{"fraction", s.settling_fraction}, {"min_band_rad", s.settling_min_band_rad}};
+  j["settling"] = {{"fraction", s.settling_fraction},
+                   {"min_band_rad", s.settling_min_band_rad},
+                   {"hold_s", s.settling_hold_s}};
   j["output"] = {{"plots", s.plots}};
   return j;
 }
@@ -218,9 +221,10 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["ended_by"] = r.separation ? "separation" : "duration";
   nlohmann::ordered_json settling;
   settling["band_rad"] = sm.band_rad;
+  settling["hold_s"] = s.settling_hold_s;
   settling["definition"] =
       "time of the first tick from which |theta1| stays within band_rad = max(fraction * "
-      "|theta1(0)|, min_band_rad) up to the first tap or the end";
+      "|theta1(0)|, min_band_rad) up to the first tap or the end, for at least hold_s";
   settling["initial"] = settling_json(sm.initial);
   nlohmann::ordered_json taps = nlohmann::ordered_json::array();
   for (std::size_t i = 0; i < sm.taps.size(); ++i) {
@@ -237,6 +241,7 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["saturated"] = sm.saturated;
   j["saturated_ticks"] = sm.saturated_ticks;
   j["saturation_v"] = s.saturation_v;
+  j["peak_abs_current_a"] = sm.peak_abs_current_a;
   j["min_normal_force_n"] = finite_or_null(sm.min_normal_force_n);
   j["min_normal_force_time_s"] = sm.min_normal_force_time_s;
   j["ball_left_wheel"] = r.separation.has_value();
@@ -344,7 +349,7 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm) {
   if (r.separation) {
     g << "set arrow from " << r.separation->time_s << ", 0 to " << s.duration_s
       << ", 0 nohead lw 2 lc rgb 'red'\n"
-      << "set label 'ball off the wheel at t = " << r.separation->time_s << " s' at "
+      << "set label sprintf('ball off the wheel at t = %.4f s', " << r.separation->time_s << ") at "
       << r.separation->time_s << ", graph 0.1 offset 1,0 tc rgb 'red'\n";
   }
   g << "set yrange [" << std::min(0.0, sm.min_normal_force_n) << ":*]\n"

@@ -269,7 +269,7 @@ std::vector<Entry> make_entries() {
                }});
   k.push_back({{"run.duration_s", "s", "10.0", "simulated time, > 0 and <= 3600 (one CSV row per 1 ms tick)"},
                set_number(&Scenario::duration_s)});
-  k.push_back({{"initial.theta1_rad", "rad", "0.0", "ball angle theta1(0); |theta1(0)| < pi/2, the domain (24)"},
+  k.push_back({{"initial.theta1_rad", "rad", "0.0", "ball angle theta1(0); its magnitude must be below pi/2, the domain (24)"},
                set_state(model::kTheta1)});
   k.push_back({{"initial.theta1_dot_rad_s", "rad/s", "0.0", "ball angular velocity at t = 0"},
                set_state(model::kTheta1Dot)});
@@ -309,13 +309,13 @@ std::vector<Entry> make_entries() {
                  s.gains = control::Gains<double>{v[0], v[1], v[2], v[3]};
                  p.gains_given = true;
                }});
-  k.push_back({{"controller.saturation_v", "V", "20.0", "the law's |u| limit (the amplifier also clips at +-20 V)"},
+  k.push_back({{"controller.saturation_v", "V", "20.0", "limit of the law's output magnitude (the amplifier also clips at +-20 V)"},
                set_number(&Scenario::saturation_v)});
   k.push_back({{"controller.normal_force_margin_n", "N", "0.02",
                 "firmware mode: the loop faults when its estimated N of (16) falls below this"},
                set_number(&Scenario::normal_force_margin_n)});
   k.push_back({{"controller.max_abs_theta1_rad", "rad", "0.9",
-                "firmware mode: the loop faults when its measured |theta1| exceeds this"},
+                "firmware mode: the loop faults when its measured theta1 exceeds this in magnitude"},
                set_number(&Scenario::max_abs_theta1_rad)});
   k.push_back({{"controller.velocity_filter_cutoff_hz", "Hz", "50.0",
                 "firmware mode: cutoff of the Butterworth low-pass on both velocity estimates"},
@@ -329,31 +329,31 @@ std::vector<Entry> make_entries() {
   add_parameter_keys(k, "controller.model.", &Scenario::controller_model, " (the controller's model)");
   add_parameter_keys(k, "plant.", &Scenario::plant, " (the simulated plant)");
   k.push_back({{"sensors.quantize", "-", "true",
-                "false: the quantization-free test seam (exact float angles in, the loop's float "
-                "command out; no rig behaves so)"},
+                "firmware mode: false is the quantization-free test seam (exact float angles in, the "
+                "loop's float command out; no rig behaves so)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  s.sensors.quantize = boolean(key, n);
                }});
   k.push_back({{"sensors.ball_noise_std_rad", "rad", "0.0",
-                "std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor)"},
+                "firmware mode: std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  s.sensors.ball_noise_std_rad = number(key, n);
                }});
-  k.push_back({{"sensors.seed", "-", "1", "seed of the noise and jitter streams (an integer >= 0)"},
+  k.push_back({{"sensors.seed", "-", "1", "firmware mode: seed of the noise and jitter streams (an integer >= 0)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  const std::int64_t v = integer(key, n);
                  if (v < 0) throw ScenarioError(key, "must be >= 0" + where(n));
                  s.sensors.seed = static_cast<std::uint64_t>(v);
                }});
   k.push_back({{"sensors.encoder_offset_counts", "counts", "0",
-                "encoder counter value at theta2 = 0, 0..65535 (the counter is 16 bits)"},
+                "firmware mode: encoder counter value at theta2 = 0, 0..65535 (the counter is 16 bits)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  const std::int64_t v = integer(key, n);
                  if (v < 0 || v > 65535) throw ScenarioError(key, "must be in 0..65535" + where(n));
                  s.sensors.encoder_offset_counts = static_cast<std::int32_t>(v);
                }});
   k.push_back({{"actuator.output_delay_ticks", "ticks", "0",
-                "0: a DAC write drives the motor at once; 1: from the next tick on"},
+                "firmware mode: 0, a DAC write drives the motor at once; 1, from the next tick on"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  const std::int64_t v = integer(key, n);
                  if (v != 0 && v != 1) throw ScenarioError(key, "must be 0 or 1" + where(n));
@@ -382,10 +382,13 @@ std::vector<Entry> make_entries() {
   k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, > 0"},
                set_number(&Scenario::absolute_tolerance)});
   k.push_back({{"settling.fraction", "-", "0.02",
-                "settling band: this fraction of |theta1(0)| (or of the tap's peak |theta1|)..."},
+                "settling band (summary.json): this fraction of the magnitude of theta1(0)..."},
                set_number(&Scenario::settling_fraction)});
   k.push_back({{"settling.min_band_rad", "rad", "0.001", "...but never narrower than this"},
                set_number(&Scenario::settling_min_band_rad)});
+  k.push_back({{"settling.hold_s", "s", "1.0",
+                "...and the ball must have stayed in it at least this long when the stretch ends"},
+               set_number(&Scenario::settling_hold_s)});
   k.push_back({{"output.plots", "-", "true", "write the PNG plots (needs gnuplot)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  s.plots = boolean(key, n);
@@ -593,6 +596,9 @@ void validate(const Scenario& s) {
   }
   if (!(s.settling_fraction > 0.0 && s.settling_fraction < 1.0)) {
     throw ScenarioError("settling.fraction", "must be in (0, 1) (got " + num(s.settling_fraction) + ")");
+  }
+  if (!(s.settling_hold_s >= 0.0) || !std::isfinite(s.settling_hold_s)) {
+    throw ScenarioError("settling.hold_s", "must be >= 0 (got " + num(s.settling_hold_s) + " s)");
   }
   if (!(s.settling_min_band_rad >= 0.0) || !std::isfinite(s.settling_min_band_rad)) {
     throw ScenarioError("settling.min_band_rad", "must be >= 0 (got " + num(s.settling_min_band_rad) + ")");

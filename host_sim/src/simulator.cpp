@@ -54,6 +54,12 @@ class Plant final : public OdeSystem {
   double peak_abs_law_v_ = 0.0;
 };
 
+/// The reduced motor model (17): i = (u - K_m theta2_dot) / R_a; no current when off.
+double armature_current_a(const model::PlantParameters<double>& P, const Row& row) {
+  if (!row.amplifier_on) return 0.0;
+  return (row.u_v - P.motor_constant_n_m_per_a * row.x[model::kTheta2Dot]) / P.armature_resistance_ohm;
+}
+
 }  // namespace
 
 double tick_period_s(const hal::BoardDescription& board) {
@@ -156,6 +162,7 @@ RunResult simulate(const Scenario& s) {
       if (tel.mode == firmware::Mode::kFault && !r.fault) r.fault = FaultEvent{tel.fault, t_k, k};
       restart = true;  // the held voltage changes here
     }
+    row.current_a = armature_current_a(s.plant, row);
     r.rows.push_back(row);
     if (k == last_tick) break;
 
@@ -208,6 +215,7 @@ RunResult simulate(const Scenario& s) {
         end.law_v = static_cast<float>(out.unsaturated_v);
         end.commanded_v = static_cast<float>(out.voltage_v);
       }
+      end.current_a = armature_current_a(s.plant, end);
       r.rows.push_back(end);
       break;
     }

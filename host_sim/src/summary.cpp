@@ -7,7 +7,7 @@ namespace ballwheel::sim {
 
 namespace {
 
-Settling settle(const RunResult& r, double start_s, double end_s, double band_rad,
+Settling settle(const RunResult& r, double start_s, double end_s, double band_rad, double hold_s,
                 bool measured_from_start) {
   Settling st{};
   st.start_s = start_s;
@@ -33,7 +33,10 @@ Settling settle(const RunResult& r, double start_s, double end_s, double band_ra
   }
   const bool interrupted = (r.separation && r.separation->time_s <= end_s) ||
                            (r.fault && r.fault->time_s <= end_s);
-  st.settled = any && !last_out && !interrupted;
+  // A zero crossing of an oscillation that happens to end the stretch is not
+  // settling: the final in-band run must have lasted hold_s.
+  const bool held = first_in_band != nullptr && end_s - first_in_band->t_s >= hold_s - 1e-9;
+  st.settled = any && !last_out && !interrupted && held;
   if (st.settled) st.time_s = first_in_band->t_s - start_s;
   return st;
 }
@@ -61,6 +64,7 @@ Summary summarize(const RunResult& r) {
         ++sm.saturated_ticks;
       }
     }
+    sm.peak_abs_current_a = std::max(sm.peak_abs_current_a, std::fabs(row.current_a));
     if (row.normal_force_n < sm.min_normal_force_n) {
       sm.min_normal_force_n = row.normal_force_n;
       sm.min_normal_force_time_s = row.t_s;
@@ -82,10 +86,10 @@ Summary summarize(const RunResult& r) {
   for (const Tap& t : s.taps) {
     if (t.time_s <= last_tick_s) tap_times.push_back(t.time_s);
   }
-  sm.initial = settle(r, 0.0, tap_times.empty() ? segment_end : tap_times.front(), sm.band_rad, true);
+  sm.initial = settle(r, 0.0, tap_times.empty() ? segment_end : tap_times.front(), sm.band_rad, s.settling_hold_s, true);
   for (std::size_t i = 0; i < tap_times.size(); ++i) {
     const double end = i + 1 < tap_times.size() ? tap_times[i + 1] : segment_end;
-    sm.taps.push_back(settle(r, tap_times[i], end, sm.band_rad, false));
+    sm.taps.push_back(settle(r, tap_times[i], end, sm.band_rad, s.settling_hold_s, false));
   }
   return sm;
 }

@@ -77,6 +77,7 @@ struct Scenario {
   // [settling]
   double settling_fraction = 0.02;
   double settling_min_band_rad = 1e-3;
+  double settling_hold_s = 1.0;
 
   // [output]
   bool plots = true;

@@ -44,6 +44,7 @@ struct Row {
   double u_v = 0.0;           ///< voltage applied from t_s to the next row [V]
   bool amplifier_on = false;  ///< false: open circuit, zero torque
   double normal_force_n = 0.0;  ///< true N of (16) [N]
+  double current_a = 0.0;       ///< armature current (u - K_m theta2_dot) / R_a at t_s [A]; 0 when off
   double ball_noise_rad = 0.0;  ///< the noise drawn for this sample [rad]
   // What the loop measured, estimated and commanded (ideal mode: the exact law's values).
   float meas_theta1_rad = 0.0F;

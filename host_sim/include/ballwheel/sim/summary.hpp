@@ -5,7 +5,9 @@
 // settling.min_band_rad). The settling time is the time of the first tick from
 // which the true |theta1| stays within the band up to the first tap (or the end
 // of the run); "settled" is false when the last tick of that stretch is outside
-// the band, or when the ball left the wheel or the loop faulted in it. After a
+// the band, when the ball has been inside it for less than settling.hold_s at
+// the end of the stretch, or when the ball left the wheel or the loop faulted
+// in it. After a
 // tap, the recovery time is measured the same way from the tap to the next tap
 // (or the end), with the same band.
 //
@@ -36,6 +38,7 @@ struct Summary {
   double peak_abs_law_v = 0.0;   ///< largest |(37) before saturation| (ticks and, ideal, internal steps)
   bool saturated = false;        ///< the law asked for more than controller.saturation_v
   std::size_t saturated_ticks = 0;
+  double peak_abs_current_a = 0.0;  ///< largest |armature current| at the rows [A] (not limited: the rig's amplifier stops at 2.75 A)
   double min_normal_force_n = 0.0;  ///< smallest true N over the rows (the separation row included)
   double min_normal_force_time_s = 0.0;
   double end_time_s = 0.0;

@@ -34,6 +34,7 @@ add_custom_target(paper-experiment
           "paper-experiment: plots and CSV in ${CMAKE_BINARY_DIR}/paper-experiment (summary.json, trajectory.csv, *.png)"
   DEPENDS ballwheel-sim
   USES_TERMINAL
+  VERBATIM
   COMMENT "The paper's experiment (Figs. 6-9) in simulation")
 
 # The measured choice of integrator (docs/simulator.md): not part of ctest.

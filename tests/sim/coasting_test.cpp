@@ -18,10 +18,11 @@ using simtest::energy_j;
 using simtest::Table1;
 using simtest::wheel_momentum;
 
-sim::RunResult coast_from(double theta1_rad) {
-  return simtest::run_file("fig10_ball_leaves.toml",
-                           {"run.mode=firmware", "initial.theta1_rad=" + std::to_string(theta1_rad),
-                            "controller.max_abs_theta1_rad=0.01", "run.duration_s=3"});
+sim::RunResult coast_from(double theta1_rad, const std::vector<std::string>& more = {}) {
+  std::vector<std::string> sets = {"run.mode=firmware", "initial.theta1_rad=" + std::to_string(theta1_rad),
+                                   "controller.max_abs_theta1_rad=0.01", "run.duration_s=3"};
+  sets.insert(sets.end(), more.begin(), more.end());
+  return simtest::run_file("fig10_ball_leaves.toml", sets);
 }
 
 TEST(Coasting, TheLoopFaultsAtOnceAndTheAmplifierStaysOff) {
@@ -54,19 +55,22 @@ TEST(Coasting, EnergyAndWheelMomentumAreConservedAcrossEveryTick) {
   EXPECT_LT(worst_p, 1e-10);
 }
 
+/// From rest at theta0 with p2 = 0: theta2_dot = alpha theta1_dot, so
+/// T = M/2 theta1_dot^2 with M = I_w alpha^2 + m_b R^2 + (2/5) m_b (r_w alpha - R)^2,
+/// and energy gives M theta1_dot^2 = 2 m_b g R (cos theta0 - cos theta1).
+/// N = 0 in (16) is g cos theta1 = R theta1_dot^2, hence
+/// cos theta_sep = beta cos theta0 / (1 + beta), beta = 2 m_b R^2 / M.
+double separation_angle_rad(double Iw, double rw, double mb, double R, double theta0) {
+  const double alpha = 0.4 * mb * rw * R / (Iw + 0.4 * mb * rw * rw);
+  const double M = Iw * alpha * alpha + mb * R * R + 0.4 * mb * (rw * alpha - R) * (rw * alpha - R);
+  const double beta = 2.0 * mb * R * R / M;
+  return std::acos(beta * std::cos(theta0) / (1.0 + beta));
+}
+
 TEST(Coasting, BallLeavesWhereEnergyAndMomentumSayItMust) {
-  // From rest at theta0 with p2 = 0: theta2_dot = alpha theta1_dot, so
-  // T = M/2 theta1_dot^2 with M = I_w alpha^2 + m_b R^2 + (2/5) m_b (r_w alpha - R)^2,
-  // and energy gives M theta1_dot^2 = 2 m_b g R (cos theta0 - cos theta1).
-  // N = 0 in (16) is g cos theta1 = R theta1_dot^2, hence
-  // cos theta_sep = beta cos theta0 / (1 + beta), beta = 2 m_b R^2 / M.
   using T = Table1;
   const double theta0 = 0.3;
-  const double alpha = 0.4 * T::mb * T::rw * T::R / (T::Iw + 0.4 * T::mb * T::rw * T::rw);
-  const double M = T::Iw * alpha * alpha + T::mb * T::R * T::R +
-                   0.4 * T::mb * (T::rw * alpha - T::R) * (T::rw * alpha - T::R);
-  const double beta = 2.0 * T::mb * T::R * T::R / M;
-  const double theta_sep = std::acos(beta * std::cos(theta0) / (1.0 + beta));
+  const double theta_sep = separation_angle_rad(T::Iw, T::rw, T::mb, T::R, theta0);
 
   const sim::RunResult r = coast_from(theta0);
   ASSERT_TRUE(r.separation.has_value());
@@ -77,6 +81,26 @@ TEST(Coasting, BallLeavesWhereEnergyAndMomentumSayItMust) {
   EXPECT_NEAR(r.rows.back().normal_force_n, 0.0, 1e-9);
   // N was positive at every tick before.
   for (std::size_t i = 0; i + 1 < r.rows.size(); ++i) EXPECT_GT(r.rows[i].normal_force_n, 0.0);
+}
+
+TEST(ModelMismatch, ThePlantMovesWithItsOwnParametersNotTheControllers) {
+  // A plant with twice the wheel inertia and a heavier ball than the controller
+  // believes: the separation angle of the coasting plant follows the plant's
+  // parameters (the closed form above), N of (16) the plant's ball mass, while
+  // the loop's own N estimate keeps the controller's Table 1 mass.
+  using T = Table1;
+  const double Iw = 2.0 * T::Iw;
+  const double mb = 0.05;
+  const sim::RunResult r =
+      coast_from(0.3, {"plant.wheel_inertia_kg_m2=" + std::to_string(Iw), "plant.ball_mass_kg=0.05"});
+  ASSERT_TRUE(r.separation.has_value());
+  EXPECT_NEAR(r.separation->x[model::kTheta1], separation_angle_rad(Iw, T::rw, mb, T::R, 0.3), 1e-7);
+  // And not the nominal plant's angle (they differ by 2e-3 rad).
+  EXPECT_GT(std::fabs(r.separation->x[model::kTheta1] - separation_angle_rad(T::Iw, T::rw, T::mb, T::R, 0.3)),
+            1e-4);
+  EXPECT_NEAR(r.rows.front().normal_force_n, mb * T::g * std::cos(0.3), 1e-12);
+  // The loop measured theta1 within half an ADC step and used m_b = 0.042 kg.
+  EXPECT_NEAR(r.rows.front().est_normal_force_n, T::mb * T::g * std::cos(0.3), 0.042 * 9.81 * 0.5 / 2048.0 + 1e-6);
 }
 
 }  // namespace

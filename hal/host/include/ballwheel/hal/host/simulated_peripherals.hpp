@@ -63,7 +63,9 @@ struct MotorDrive {
   bool enabled = false;    ///< false: open circuit, no current, zero torque
 };
 
-class SimulatedPeripherals final : public hal::Peripherals {
+// final and never deleted through hal::Peripherals (whose destructor is protected):
+// the public non-virtual destructor is safe.
+class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
  public:
   SimulatedPeripherals(const BoardDescription& board, const SensorOptions& options);
 

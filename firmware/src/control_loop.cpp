@@ -97,14 +97,14 @@ void ControlLoop::tick() {
     wheel_counts_ += static_cast<std::int16_t>(static_cast<std::uint16_t>(enc - last_encoder_));
   }
   last_encoder_ = enc;
-  float theta1 = board.ball_angle_rad(adc) - cfg_.ball_zero_offset_rad;
+  float theta1 = board.ball_angle_rad(adc);  // sensor zero removed
   float theta2 = static_cast<float>(board.encoder_sign * wheel_counts_) *
                  board.encoder_rad_per_count();
   // Test seam (hal/host quantization-free runs only): exact angles replace the codes'.
   float exact_theta1 = 0.0F;
   float exact_theta2 = 0.0F;
   if (hw_.exact_angles(exact_theta1, exact_theta2)) {
-    theta1 = exact_theta1 - cfg_.ball_zero_offset_rad;
+    theta1 = exact_theta1 - board.ball_zero_offset_rad;
     theta2 = exact_theta2;
   }
 

@@ -59,7 +59,6 @@ constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 fw::LoopConfig make_loop_config() {
   fw::LoopConfig cfg = fw::default_loop_config();
   cfg.board = kBoard.description();
-  cfg.ball_zero_offset_rad = kBoard.ball_zero_offset_rad;
   return cfg;
 }
 

@@ -109,47 +109,23 @@ struct Stm32f4Board {
   std::uint32_t iwdg_prescaler_code = 0;
   std::uint32_t iwdg_reload = 160;
 
-  // The rig's analog scaling on this board (docs/hardware.md). The Discovery
-  // runs VDD = VDDA = VREF+ at 3.0 V (a diode after the 3.3 V regulator), not
-  // the 3.3 V of the shared default, so both converters' references and the
-  // conditioning and amplifier stages are centred on 1.5 V.
-  float vref_v = 3.0F;
-  float conditioning_offset_v = 1.5F;         ///< ADC voltage at theta1 = 0
-  float conditioning_gain = 0.1507F;          ///< V at the ADC per V of sensor (100k/30.1k/43.2k net)
-  float amplifier_zero_v = 1.5F;              ///< DAC voltage for 0 V at the motor
-  /// V at the motor per V of DAC. +-20 V needs 1.5 +- 1.25 V, inside the
-  /// buffered DAC's 0.2 .. VDDA - 0.2 V swing (datasheet 6.3.20).
-  float amplifier_gain = 16.0F;
-  /// Ball-sensor zero [rad], measured at bring-up (docs/hardware.md step 5).
-  float ball_zero_offset_rad = 0.0F;
-  /// +1: the encoder counts up as the wheel turns counter-clockwise (step 3).
-  std::int32_t encoder_sign = 1;
-  /// +1: the conditioned sensor voltage rises with theta1 (step 4).
-  std::int32_t ball_sign = 1;
+  // The rig's analog scaling, signs and sensor zero are in the shared
+  // hal/include/ballwheel/hal/board.hpp (kBoard), so that the simulator
+  // predicts exactly the rig this image drives.
 
   /// The DAC code for 0 V at the motor at compile time, for the fault handlers
   /// (the same rounding as BoardDescription::dac_code_for_voltage(0), which is
   /// not constexpr).
   [[nodiscard]] constexpr std::uint16_t zero_volt_dac_code() const {
-    const float code = amplifier_zero_v / vref_v * 4096.0F;  // positive
+    const float code = kBoard.amplifier_zero_v / kBoard.dac_reference_v *
+                       static_cast<float>(kBoard.dac_codes);  // positive
     const auto truncated = static_cast<std::uint16_t>(code);
     return code - static_cast<float>(truncated) >= 0.5F ? static_cast<std::uint16_t>(truncated + 1U)
                                                          : truncated;
   }
 
-  /// The shared board description with this rig's numbers.
-  [[nodiscard]] constexpr BoardDescription description() const {
-    BoardDescription d{};
-    d.adc_reference_v = vref_v;
-    d.dac_reference_v = vref_v;
-    d.conditioning_offset_v = conditioning_offset_v;
-    d.conditioning_gain = conditioning_gain;
-    d.amplifier_zero_v = amplifier_zero_v;
-    d.amplifier_gain = amplifier_gain;
-    d.encoder_sign = encoder_sign;
-    d.ball_sign = ball_sign;
-    return d;
-  }
+  /// The shared board description (hal/board.hpp): the rig's conversions.
+  [[nodiscard]] constexpr BoardDescription description() const { return kBoard; }
 };
 
 inline constexpr Stm32f4Board kStm32f4Board{};

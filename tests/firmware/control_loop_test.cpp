@@ -17,17 +17,20 @@ using ballwheel::firmware::FaultReason;
 using ballwheel::firmware::LoopConfig;
 using ballwheel::firmware::Mode;
 
-// The DAC code that the board's amplifier turns into 0 V: mid-scale of the
-// 12-bit DAC, 1.65 V of 3.3 V (hal/board.hpp), i.e. 4096 / 2.
+// The rig of docs/hardware.md, written out here independently of board.hpp:
+// converters referenced to the Discovery's 3.0 V; the ball sensor's 9.2 V/rad
+// through a stage 1.50 V + 0.1507 v_b into a 12-bit ADC; a 12-bit DAC into an
+// amplifier u = 16 (v_dac - 1.50 V).
+constexpr double kVref = 3.0;
+constexpr double kCodesPerVolt = 4096.0 / kVref;
+
+// The DAC code that the amplifier turns into 0 V: 1.50 V = mid-scale, 2048.
 constexpr std::uint16_t kZeroVoltCode = 2048;
 
-// The ball ADC maps theta1 = -1..+1 rad onto codes 0..4096 (9.2 V/rad through a
-// conditioning gain of 1.65/9.2 and an offset of 1.65 V, 3.3 V reference), so
-// code = 2048 + 2048 theta1. Written out here independently of board.hpp.
 std::uint16_t adc_code_for(double theta1_rad) {
-  return static_cast<std::uint16_t>(std::lround(2048.0 + 2048.0 * theta1_rad));
+  return static_cast<std::uint16_t>(std::lround((1.5 + 0.1507 * 9.2 * theta1_rad) * kCodesPerVolt));
 }
-constexpr double kAdcLsbRad = 1.0 / 2048.0;
+constexpr double kAdcLsbRad = 1.0 / (kCodesPerVolt * 0.1507 * 9.2);  // 5.28e-4 rad
 constexpr double kEncoderRadPerCount = 2.0 * 3.14159265358979323846 / 8000.0;
 
 class FakePeripherals final : public ballwheel::hal::Peripherals {
@@ -131,8 +134,8 @@ TEST(ControlLoop, BalancingPushesTheWheelTowardTheBall) {
   const double u = loop.telemetry().commanded_v;
   EXPECT_LT(u, -1.5);
   EXPECT_GT(u, -2.2);
-  // The DAC code is the amplifier's inverse: 2048 + u / 20 * 2048 (+-0.5 code).
-  EXPECT_NEAR(hw.dac, 2048.0 + u / 20.0 * 2048.0, 0.5 + 1e-3);
+  // The DAC code is the amplifier's inverse: (1.5 V + u / 16) * 4096 / 3.0 V (+-0.5 code).
+  EXPECT_NEAR(hw.dac, (1.5 + u / 16.0) * kCodesPerVolt, 0.5 + 1e-3);
 }
 
 // Runs the loop armed; returns the tick (1-based) at which it latched a fault, 0 if none.
@@ -199,7 +202,7 @@ TEST(ControlLoopFaults, SlowBallKeepsNormalForcePositive) {
 
 TEST(ControlLoopFaults, NonFiniteCalibrationTrips) {
   LoopConfig cfg = default_loop_config();
-  cfg.ball_zero_offset_rad = std::numeric_limits<float>::quiet_NaN();
+  cfg.board.ball_zero_offset_rad = std::numeric_limits<float>::quiet_NaN();
   FakePeripherals hw;
   ControlLoop loop(hw, cfg);
   EXPECT_EQ(ticks_until_fault(loop, 5, [](int) {}), 1);
@@ -224,7 +227,7 @@ TEST(ControlLoopFaults, LawDomainGuardTrips) {
   cfg.normal_force_margin_n = -1.0F;
   cfg.law.min_cos_theta1 = std::cos(0.95F);
   FakePeripherals hw;
-  hw.adc = 4095;  // the top of the ADC: 1.0 rad
+  hw.adc = 4095;  // the top of the ADC: 1.08 rad
   ControlLoop loop(hw, cfg);
   EXPECT_EQ(ticks_until_fault(loop, 5, [](int) {}), 1);
   expect_safe(loop, hw, FaultReason::kLawOutsideDomain);

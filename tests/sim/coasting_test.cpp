@@ -100,7 +100,7 @@ TEST(ModelMismatch, ThePlantMovesWithItsOwnParametersNotTheControllers) {
             1e-4);
   EXPECT_NEAR(r.rows.front().normal_force_n, mb * T::g * std::cos(0.3), 1e-12);
   // The loop measured theta1 within half an ADC step and used m_b = 0.042 kg.
-  EXPECT_NEAR(r.rows.front().est_normal_force_n, T::mb * T::g * std::cos(0.3), 0.042 * 9.81 * 0.5 / 2048.0 + 1e-6);
+  EXPECT_NEAR(r.rows.front().est_normal_force_n, T::mb * T::g * std::cos(0.3), 0.042 * 9.81 * 0.5 * 5.28e-4 + 1e-6);  // |dN/dtheta1| <= m_b g
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // hal/host's simulated peripherals against the rig's numbers written out here
-// (2000 lines x 4 = 8000 counts/rev, 16-bit counter; 9.2 V/rad into a 12-bit ADC
-// over +-1 rad; 12-bit DAC into +-20 V), independently of board.hpp's formulas.
+// (docs/hardware.md: 2000 lines x 4 = 8000 counts/rev, 16-bit counter; 9.2 V/rad
+// through 1.50 V + 0.1507 v_b into a 12-bit ADC referenced to 3.0 V; a 12-bit DAC
+// on 3.0 V into u = 16 (v_dac - 1.50 V), clipped at +-20 V), independently of
+// board.hpp's formulas.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -18,7 +20,10 @@ using ballwheel::hal::host::SensorOptions;
 using ballwheel::hal::host::SimulatedPeripherals;
 
 constexpr double kCountRad = 2.0 * std::numbers::pi / 8000.0;  // one quadrature count
-constexpr double kAdcLsbRad = 1.0 / 2048.0;                    // 2 rad over 4096 codes
+constexpr double kCodesPerVolt = 4096.0 / 3.0;                 // both converters
+constexpr double kAdcLsbRad = 1.0 / (kCodesPerVolt * 0.1507 * 9.2);  // 5.28e-4 rad
+constexpr double kAdcFullRangeRad = 1.5 / (0.1507 * 9.2);      // +-1.082 rad
+constexpr double kDacVoltsPerCode = 16.0 / kCodesPerVolt;      // 11.7 mV at the motor
 
 TEST(HostEncoder, CountsFloorOfTheAngleInQuadratureSteps) {
   EXPECT_EQ(SimulatedPeripherals::encoder_count_for(kBoard, 0.0, 0), 0);
@@ -41,24 +46,25 @@ TEST(HostEncoder, SixteenBitCounterWrapsBothWays) {
 }
 
 TEST(HostBallAdc, RoundsToTheNearestCodeAroundMidScale) {
-  // code = 2048 + 2048 theta1 (1.65 V + 1.65/9.2 * 9.2 V/rad * theta1, 3.3 V / 4096 per code).
+  // code = 2048 + theta1 / kAdcLsbRad = 2048 + 1892.98 theta1.
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.0), 2048);
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.4 * kAdcLsbRad), 2048);
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.6 * kAdcLsbRad), 2049);
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -0.6 * kAdcLsbRad), 2047);
-  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -0.08), 2048 - 164);  // 163.84 rounds to 164
-  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.5), 3072);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -0.08), 2048 - 151);  // 151.44 rounds to 151
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 0.5), 2048 + 946);    // 946.49 rounds to 946
 }
 
 TEST(HostBallAdc, ClampsOutsideTheConverterRange) {
-  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 1.0), 4095);  // 4096 does not exist
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 1.0), 2048 + 1893);
+  EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, kAdcFullRangeRad), 4095);  // 4096 does not exist
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, 1.3), 4095);
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, -1.3), 0);
   EXPECT_EQ(SimulatedPeripherals::adc_code_for(kBoard, std::nan("")), 0);
 }
 
 TEST(HostBallAdc, TheLoopsConversionRecoversTheAngleWithinHalfAnLsb) {
-  for (double theta1 = -0.99; theta1 < 0.99; theta1 += 0.0137) {
+  for (double theta1 = -1.07; theta1 < 1.07; theta1 += 0.0137) {
     const std::uint16_t code = SimulatedPeripherals::adc_code_for(kBoard, theta1);
     // Half an LSB from rounding, plus float rounding of the conversion (~1e-7 rad).
     EXPECT_NEAR(kBoard.ball_angle_rad(code), theta1, 0.5 * kAdcLsbRad + 1e-6) << theta1;
@@ -66,13 +72,14 @@ TEST(HostBallAdc, TheLoopsConversionRecoversTheAngleWithinHalfAnLsb) {
 }
 
 TEST(HostAmplifier, DacCodesMapOntoPlusMinusTwentyVolts) {
-  // u = 20 V * (code - 2048) / 2048, limited to +-20 V.
+  // u = 11.72 mV * (code - 2048), clipped at +-20 V (from 2048 -+ 1706.7 codes on).
   EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 2048), 0.0, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 2048 + 853), 853 * kDacVoltsPerCode, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 2048 - 1706), -1706 * kDacVoltsPerCode, 1e-5);
   EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 0), -20.0, 1e-5);
-  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 4095), 20.0 * 2047.0 / 2048.0, 1e-5);
-  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 3072), 10.0, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 4095), 20.0, 1e-5);
   // Codes above the top are clamped, as the interface promises.
-  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 60000), 20.0 * 2047.0 / 2048.0, 1e-5);
+  EXPECT_NEAR(SimulatedPeripherals::amplifier_output_v(kBoard, 60000), 20.0, 1e-5);
 }
 
 TEST(HostAmplifier, DisabledAmplifierDrivesNoCurrent) {
@@ -84,7 +91,7 @@ TEST(HostAmplifier, DisabledAmplifierDrivesNoCurrent) {
   EXPECT_EQ(hw.motor_drive().voltage_v, 0.0);
   hw.set_amplifier_enabled(true);
   EXPECT_TRUE(hw.motor_drive().enabled);
-  EXPECT_NEAR(hw.motor_drive().voltage_v, 20.0 * 2047.0 / 2048.0, 1e-5);
+  EXPECT_NEAR(hw.motor_drive().voltage_v, 20.0, 1e-5);
 }
 
 TEST(HostAmplifier, OnePeriodOutputDelayAppliesLastTicksCommand) {
@@ -92,15 +99,15 @@ TEST(HostAmplifier, OnePeriodOutputDelayAppliesLastTicksCommand) {
   opt.output_delay_ticks = 1;
   SimulatedPeripherals hw(kBoard, opt);
   hw.begin_tick(0.0, 0.0);  // tick 0
-  hw.write_motor_dac(3072);  // +10 V
+  hw.write_motor_dac(2048 + 853);  // +10.0 V
   hw.set_amplifier_enabled(true);
   EXPECT_FALSE(hw.motor_drive().enabled);  // still what was there before tick 0: off
   hw.begin_tick(0.0, 0.0);  // tick 1
-  hw.write_motor_dac(1024);  // -10 V
+  hw.write_motor_dac(2048 - 853);  // -10.0 V
   EXPECT_TRUE(hw.motor_drive().enabled);
-  EXPECT_NEAR(hw.motor_drive().voltage_v, 10.0, 1e-5);  // tick 0's command
+  EXPECT_NEAR(hw.motor_drive().voltage_v, 853 * kDacVoltsPerCode, 1e-5);  // tick 0's command
   hw.begin_tick(0.0, 0.0);  // tick 2
-  EXPECT_NEAR(hw.motor_drive().voltage_v, -10.0, 1e-5);
+  EXPECT_NEAR(hw.motor_drive().voltage_v, -853 * kDacVoltsPerCode, 1e-5);
 }
 
 TEST(HostSeam, ExactAnglesOnlyWhenQuantizationIsOff) {

@@ -14,9 +14,9 @@ namespace {
 using namespace ballwheel;
 using simtest::max_over;
 
-// One ball-ADC step: 2 rad over 4096 codes (9.2 V/rad into 0..3.3 V over +-1 rad).
-constexpr double kAdcLsbRad = 1.0 / 2048.0;
-// Settled bound: 3 ADC steps (1.5e-3 rad, 0.084 deg). The loop cannot see |theta1|
+// One ball-ADC step: 3.0 V / 4096 through 0.1507 V/V and 9.2 V/rad (docs/hardware.md).
+constexpr double kAdcLsbRad = 3.0 / 4096.0 / (0.1507 * 9.2);  // 5.28e-4 rad
+// Settled bound: 3 ADC steps (1.6e-3 rad, 0.091 deg). The loop cannot see |theta1|
 // below half a step, and the wheel's 7.85e-4 rad count step enters
 // xi1 = r theta1 - c theta2 like (c / r) 7.85e-4 = 2e-4 rad of theta1; the
 // quantized loop therefore limit-cycles around the top with an amplitude of a

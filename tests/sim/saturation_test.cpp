@@ -60,14 +60,15 @@ TEST(SaturationBoundary, FirmwareModePeaksAtTheFirstTickAndDoesNotSaturateAt0p75
   // afterwards the lagging velocity estimates keep |u| lower than the continuous
   // law's peak (20.005 V at 2.3 ms), so the loop does not saturate here. The
   // applied voltage is that value through the 12-bit DAC: within half a DAC
-  // step (20 V / 2048 / 2) plus the ADC's half step of theta1 (~0.013 V).
+  // step (16 V/V * 3.0 V / 4096 / 2 = 5.9 mV) plus the effect of the ADC's half
+  // step of theta1 (2.6e-4 rad, times |du/dtheta1| <= 50 V/rad near 0.75 rad: 0.013 V).
   const sim::Summary fw = run_at(0.7505, "firmware");
   EXPECT_FALSE(fw.saturated);
-  EXPECT_NEAR(fw.peak_abs_u_v, std::fabs(paper_u_at_rest(0.7505)), 20.0 / 4096.0 + 0.013);
+  EXPECT_NEAR(fw.peak_abs_u_v, std::fabs(paper_u_at_rest(0.7505)), 16.0 * 3.0 / 4096.0 / 2.0 + 0.013);
   EXPECT_EQ(fw.peak_abs_u_time_s, 0.0);
   const sim::Summary fw_below = run_at(0.74, "firmware");
   EXPECT_FALSE(fw_below.saturated);
-  EXPECT_NEAR(fw_below.peak_abs_u_v, std::fabs(paper_u_at_rest(0.74)), 20.0 / 4096.0 + 0.013);
+  EXPECT_NEAR(fw_below.peak_abs_u_v, std::fabs(paper_u_at_rest(0.74)), 16.0 * 3.0 / 4096.0 / 2.0 + 0.013);
 }
 
 }  // namespace

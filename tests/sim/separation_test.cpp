@@ -56,13 +56,14 @@ TEST(Fig10, LoopFaultsOnLowNormalForceBeforeThePlantsNReachesZero) {
   ASSERT_TRUE(r.fault.has_value());
   ASSERT_TRUE(r.separation.has_value());
   EXPECT_EQ(r.fault->reason, firmware::FaultReason::kNormalForceLow);
-  // Golden values from this simulator (default scenario, rtol 1e-8): the loop
-  // faults at tick 77 (its N estimate, from lagging velocity estimates, falls
-  // below 0.02 N while the true N is 0.006 N) and the plant, coasting with the
-  // amplifier off, loses the ball at 0.13587 s. +-2 ticks: one ADC step moves the
+  // Golden values from this simulator (default scenario, rtol 1e-8; re-recorded
+  // when the rig moved to the Discovery's 3.0 V converters): the loop faults at
+  // tick 78 (its N estimate, from lagging velocity estimates, falls below 0.02 N
+  // while the true N is already lower) and the plant, coasting with the
+  // amplifier off, loses the ball at 0.13441 s. +-2 ticks: one ADC step moves the
   // estimate's crossing of the margin by about a tick.
-  EXPECT_NEAR(static_cast<double>(r.fault->tick), 77.0, 2.0);
-  EXPECT_NEAR(r.separation->time_s, 0.13587, 2e-3);
+  EXPECT_NEAR(static_cast<double>(r.fault->tick), 78.0, 2.0);
+  EXPECT_NEAR(r.separation->time_s, 0.13441, 2e-3);
   // Independent of the golden numbers: the check fires before N reaches 0, and
   // at the fault tick the true N is already below the margin.
   EXPECT_LT(r.fault->time_s, r.separation->time_s);

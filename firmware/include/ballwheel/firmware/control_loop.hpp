@@ -40,15 +40,13 @@ struct LoopConfig {
   control::LawConfig<float> law;               ///< coefficients, K, saturation, guard
   control::LowPassDesign<float> velocity_filter;  ///< both velocity estimators
   model::PlantParameters<float> plant;         ///< for the normal-force estimate (16)
-  hal::BoardDescription board;
+  hal::BoardDescription board = hal::kBoard;  ///< conversions, signs, ball-sensor zero
   /// Fault when the estimated normal force falls below this [N]. Default
   /// 0.02 N, 5 % of m_b g: far below the 0.41 N of the paper's experiment.
   float normal_force_margin_n = 0.02F;
   /// Fault when |theta1| exceeds this [rad]: the ADC's range ends at 1 rad and
   /// beyond 0.8 rad the ball leaves the wheel (Fig. 10).
   float max_abs_theta1_rad = 0.9F;
-  /// Ball-sensor zero [rad]: subtracted from the converted angle (bring-up calibration).
-  float ball_zero_offset_rad = 0.0F;
 };
 
 /// Table 1, the paper's gains [2019.25 808.5 215.25 6], +-20 V, the default filter.

@@ -15,6 +15,9 @@ packages=(
   # the emulator, and Python 3 for the size report and the test driver
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
   python3
+  # static analysis (.ci/run: cmake/static-analysis.py), the SciPy peer comparison,
+  # instruction counts of the benchmarks
+  clang-tidy cppcheck python3-scipy valgrind
 )
 
 missing=()

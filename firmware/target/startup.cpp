@@ -54,9 +54,15 @@ extern "C" void ballwheel_reset_continue() {
   // loops into memcpy/memset calls before .data exists.
   volatile std::uint32_t* dst = &_sdata;
   const volatile std::uint32_t* src = &_sidata;
+  // The bounds are linker symbols at the two ends of one section, which
+  // cppcheck cannot know (comparePointers).
+  // cppcheck-suppress comparePointers
   while (dst < &_edata) *dst++ = *src++;
+  // cppcheck-suppress comparePointers
   for (volatile std::uint32_t* p = &_sbss; p < &_ebss;) *p++ = 0U;
+  // cppcheck-suppress comparePointers
   for (InitFunction* f = __preinit_array_start; f < __preinit_array_end; ++f) (*f)();
+  // cppcheck-suppress comparePointers
   for (InitFunction* f = __init_array_start; f < __init_array_end; ++f) (*f)();
   (void)application_main();
   Unexpected_Handler();  // main never returns; if it did: motor off, wait for the watchdog

@@ -10,6 +10,8 @@ void start(const Stm32f4Board& board) {
   dbgmcu().APB1_FZ = dbgmcu().APB1_FZ | dbgmcu_bits::kApb1IwdgStop | dbgmcu_bits::kApb1Tim2Stop;
   Iwdg& w = iwdg();
   w.KR = iwdg_bits::kKeyStart;  // starts the LSI and the counter (RM0090 §21.3.2)
+  // A volatile register: each key write is a separate bus access the IWDG acts on.
+  // cppcheck-suppress redundantAssignment
   w.KR = iwdg_bits::kKeyUnlock;
   w.PR = board.iwdg_prescaler_code;
   w.RLR = board.iwdg_reload;

@@ -13,6 +13,7 @@ add_library(ballwheel_sim STATIC
   src/plant_integrator.cpp
   src/scenario.cpp
   src/simulator.cpp
+  src/state_nvector.cpp
   src/summary.cpp)
 add_library(ballwheel::sim ALIAS ballwheel_sim)
 target_include_directories(ballwheel_sim PUBLIC

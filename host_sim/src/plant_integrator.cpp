@@ -1,10 +1,11 @@
 #include "ballwheel/sim/plant_integrator.hpp"
 
 #include <arkode/arkode_erkstep.h>
-#include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 
 #include <stdexcept>
+
+#include "state_nvector.hpp"
 
 namespace ballwheel::sim {
 
@@ -19,15 +20,11 @@ struct PlantIntegrator::Impl {
 
 namespace {
 
-StateVector to_state(N_Vector v) {
-  const double* d = N_VGetArrayPointer(v);
-  return {d[0], d[1], d[2], d[3]};
-}
+// The vectors are state_nvector.hpp's (four doubles, operations compiled here,
+// not in Debian's -O0 libsundials): read and written without a library call.
+StateVector to_state(N_Vector v) { return detail::state_data(v); }
 
-void from_state(const StateVector& x, N_Vector v) {
-  double* d = N_VGetArrayPointer(v);
-  for (std::size_t i = 0; i < 4; ++i) d[i] = x[i];
-}
+void from_state(const StateVector& x, N_Vector v) { detail::state_data(v) = x; }
 
 int rhs(double t, N_Vector y, N_Vector ydot, void* user) {
   auto* impl = static_cast<PlantIntegrator::Impl*>(user);
@@ -62,8 +59,8 @@ PlantIntegrator::PlantIntegrator(OdeSystem& system, double t0_s, const StateVect
   impl_->system = &system;
   try {
     check(SUNContext_Create(nullptr, &impl_->context), "SUNContext_Create");
-    impl_->y = N_VNew_Serial(4, impl_->context);
-    if (impl_->y == nullptr) throw std::runtime_error("N_VNew_Serial failed");
+    impl_->y = detail::new_state_nvector(impl_->context);
+    if (impl_->y == nullptr) throw std::runtime_error("new_state_nvector failed");
     from_state(x0, impl_->y);
     impl_->arkode = ERKStepCreate(rhs, t0_s, impl_->y, impl_->context);
     if (impl_->arkode == nullptr) throw std::runtime_error("ERKStepCreate failed");

@@ -17,6 +17,7 @@ const char* to_string(Mode m) {
   switch (m) {
     case Mode::kFirmware: return "firmware";
     case Mode::kIdeal: return "ideal";
+    case Mode::kSampled: return "sampled";
   }
   return "unknown";
 }
@@ -255,16 +256,19 @@ std::vector<Entry> make_entries() {
   std::vector<Entry> k;
   k.push_back({{"run.mode", "-", "\"firmware\"",
                 "\"firmware\": the real loop at 1 kHz through the simulated sensors and DAC; "
-                "\"ideal\": the continuous-time law in double on the exact state, no sampling"},
+                "\"ideal\": the continuous-time law in double on the exact state, no sampling; "
+                "\"sampled\": that law on the exact state at each 1 ms tick, held until the next"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  const std::string v = string(key, n);
                  if (v == "firmware") {
                    s.mode = Mode::kFirmware;
                  } else if (v == "ideal") {
                    s.mode = Mode::kIdeal;
+                 } else if (v == "sampled") {
+                   s.mode = Mode::kSampled;
                  } else {
-                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\", got \"" + v + "\"" +
-                                                where(n));
+                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\", got \"" +
+                                                v + "\"" + where(n));
                  }
                }});
   k.push_back({{"run.duration_s", "s", "10.0", "simulated time, > 0 and <= 3600 (one CSV row per 1 ms tick)"},

@@ -100,6 +100,7 @@ RunResult simulate(const Scenario& s) {
   r.rows.reserve(static_cast<std::size_t>(last_tick) + 2U);
 
   const bool ideal = s.mode == Mode::kIdeal;
+  const bool sampled = s.mode == Mode::kSampled;  // the same law, held from tick to tick
   const control::LawConfig<double> law = ideal_law_config(s);
   Plant plant(s.plant, ideal ? &law : nullptr);
   model::State<double> x = s.initial;
@@ -122,8 +123,12 @@ RunResult simulate(const Scenario& s) {
     row.t_s = t_k;
     row.x = x;
     row.normal_force_n = model::normal_force_n(s.plant, x[model::kTheta1], x[model::kTheta1Dot]);
-    if (ideal) {
+    if (ideal || sampled) {
       const control::LawOutput<double> out = control::evaluate(law, x);
+      if (sampled) {
+        plant.set_drive(hal::host::MotorDrive{out.voltage_v, true});
+        restart = true;  // the held voltage changes here
+      }
       row.u_v = out.voltage_v;
       row.amplifier_on = true;
       row.meas_theta1_rad = static_cast<float>(x[model::kTheta1]);
@@ -167,7 +172,7 @@ RunResult simulate(const Scenario& s) {
     if (k == last_tick) break;
 
     double t_next = static_cast<double>(k + 1U) * T;
-    if (!ideal && s.tick_jitter_s > 0.0) t_next += jitter.uniform(-s.tick_jitter_s, s.tick_jitter_s);
+    if (s.mode == Mode::kFirmware && s.tick_jitter_s > 0.0) t_next += jitter.uniform(-s.tick_jitter_s, s.tick_jitter_s);
 
     // Integrate [t_k, t_next], split at taps. Returns false when N reached 0.
     auto integrate_to = [&](double t_end) {

@@ -30,7 +30,11 @@ namespace ballwheel::sim {
 /// ideal: the continuous-time law (37), (42) in double on the exact state inside
 /// the right-hand side, with saturation; no sensors, no sampling (the paper's
 /// Simulink figures).
-enum class Mode { kFirmware, kIdeal };
+/// sampled: the law (37), (42) in double on the exact state at each 1 kHz tick,
+/// with saturation, held until the next tick; no sensors, no estimator, no
+/// checks (a sampled-data loop as a textbook simulation writes it: the peer
+/// comparison with SciPy, tests/peer/).
+enum class Mode { kFirmware, kIdeal, kSampled };
 
 [[nodiscard]] const char* to_string(Mode m);
 

@@ -1,7 +1,8 @@
 #pragma once
 // The simulator: the plant integrated between ticks, and at every tick either
-// the real firmware loop (Mode::kFirmware) or a row of the exact law
-// (Mode::kIdeal). One call, one run, no global state: runs on separate threads
+// the real firmware loop (Mode::kFirmware), a row of the exact law
+// (Mode::kIdeal), or the exact law evaluated and held for the coming period
+// (Mode::kSampled). One call, one run, no global state: runs on separate threads
 // are independent (each owns its SUNDIALS context and integrator).
 //
 // Time line of a firmware-mode tick k at t_k = k T (+ jitter), T = 1 ms:

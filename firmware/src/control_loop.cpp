@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <complex>
+#include <cstdlib>
+#include <numbers>
 
 #include "ballwheel/control/pole_placement.hpp"
 #include "ballwheel/model/plant.hpp"
@@ -24,8 +26,67 @@ const char* to_string(FaultReason r) {
     case FaultReason::kTheta1OutOfRange: return "theta1_out_of_range";
     case FaultReason::kNonFinite: return "non_finite";
     case FaultReason::kLawOutsideDomain: return "law_outside_domain";
+    case FaultReason::kBallSensorRail: return "ball_sensor_rail";
+    case FaultReason::kBallSensorJump: return "ball_sensor_jump";
+    case FaultReason::kBallSensorFrozen: return "ball_sensor_frozen";
+    case FaultReason::kEncoderJump: return "encoder_jump";
+    case FaultReason::kTickSkipped: return "tick_skipped";
+    case FaultReason::kTickOverrun: return "tick_overrun";
+    case FaultReason::kSaturationTooLong: return "saturation_too_long";
   }
   return "unknown";
+}
+
+const char* to_string(ArmResult a) {
+  switch (a) {
+    case ArmResult::kNone: return "none";
+    case ArmResult::kArmed: return "armed";
+    case ArmResult::kRefusedFault: return "refused_fault";
+    case ArmResult::kRefusedTheta1: return "refused_theta1";
+    case ArmResult::kRefusedRate: return "refused_rate";
+  }
+  return "unknown";
+}
+
+namespace {
+
+/// The velocity estimator's lag behind the true rate for a constant
+/// acceleration [s]: half a period for the backward difference plus the
+/// filter's DC group delay, sum over its sections of (b1 + 2 b2) / (b0 + b1 + b2)
+/// - (a1 + 2 a2) / (1 + a1 + a2) samples (-z dH/dz / H at z = 1).
+float estimator_ramp_lag_s(const control::LowPassDesign<float>& design) {
+  control::ButterworthLowPass<float> filter{};
+  float samples = 0.5F;
+  if (filter.configure(design) == control::FilterError::kNone) {
+    for (std::size_t i = 0; i < filter.section_count(); ++i) {
+      const control::FilterSection<float>& s = filter.section(i);
+      samples += (s.b1 + 2.0F * s.b2) / (s.b0 + s.b1 + s.b2) - (s.a1 + 2.0F * s.a2) / (1.0F + s.a1 + s.a2);
+    }
+  }
+  return samples * design.sample_period_s;
+}
+
+/// Ball angle per ADC code [rad].
+float ball_rad_per_code(const hal::BoardDescription& board) {
+  return board.adc_volts_per_code() * board.ball_rad_per_adc_volt();
+}
+
+}  // namespace
+
+void derive_physical_limits(LoopConfig& cfg) {
+  const hal::BoardDescription& board = cfg.board;
+  const model::PlantParameters<float>& P = cfg.plant;
+  const float T = board.tick_period_s;
+  // N > 0 in (16) needs (r_w + r_b) theta1_dot^2 < g cos theta1 <= g.
+  const float max_ball_rate_rad_s = std::sqrt(P.gravity_m_s2 / (P.wheel_radius_m + P.ball_radius_m));
+  const float codes = std::ceil(max_ball_rate_rad_s * T / ball_rad_per_code(board));
+  cfg.max_adc_step_codes = static_cast<std::uint16_t>(codes + 2.0F);
+  // The motor's no-load speed at the amplifier's limit, u / K_m, + 25 %.
+  const float no_load_rad_s = board.amplifier_limit_v / P.motor_constant_n_m_per_a;
+  const float counts_per_rad =
+      static_cast<float>(board.encoder_counts_per_rev) / (2.0F * std::numbers::pi_v<float>);
+  cfg.max_encoder_step_counts = static_cast<std::int32_t>(std::ceil(1.25F * no_load_rad_s * T * counts_per_rad));
+  cfg.normal_force_lead_s = estimator_ramp_lag_s(cfg.velocity_filter);
 }
 
 LoopConfig default_loop_config() {
@@ -40,6 +101,7 @@ LoopConfig default_loop_config() {
   cfg.law.gains = control::place_chain_of_integrators(poles).gains;
   cfg.law.saturation_v = cfg.board.amplifier_limit_v;
   cfg.velocity_filter.sample_period_s = cfg.board.tick_period_s;
+  derive_physical_limits(cfg);
   return cfg;
 }
 
@@ -48,13 +110,32 @@ ControlLoop::ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg) : hw_(hw),
   // raw backward difference, noisier but still finite.
   (void)ball_rate_.configure(cfg_.velocity_filter);
   (void)wheel_rate_.configure(cfg_.velocity_filter);
+
+  // Frozen ball sensor, check (a). While the code stays the same the ball stays
+  // within one code q, so its rate can change by at most 2 sqrt(2 q a_max)
+  // (a ball faster than sqrt(2 q a_max) cannot turn round inside the band),
+  // a_max the largest ball acceleration (14)-(15) allow: sin theta1 = 1 and
+  // the largest torque while the wheel turns slower than its no-load speed,
+  // 2 K_m u_max / R_a. By (14), 2 r_w dtheta2_dot = 7 R dtheta1_dot - 5 g
+  // integral sin theta1 dt, so over a window W the wheel's rate changes by at
+  // most (7 R / 2 r_w) 2 sqrt(2 q a_max) + (5 g W / 2 r_w)(|theta1| + q).
+  const model::PlantParameters<float>& P = cfg_.plant;
+  const float R = P.wheel_radius_m + P.ball_radius_m;
+  const float q = ball_rad_per_code(cfg_.board);
+  const float tau_max_n_m =
+      2.0F * P.motor_constant_n_m_per_a * cfg_.board.amplifier_limit_v / P.armature_resistance_ohm;
+  const float a_max = model::euler_lagrange_accelerations(P, std::numbers::pi_v<float> / 2.0F, tau_max_n_m)[0];
+  const float window_s = static_cast<float>(cfg_.frozen_window_ticks) * cfg_.board.tick_period_s;
+  frozen_bound_per_rad_ = 5.0F * P.gravity_m_s2 * window_s / (2.0F * P.wheel_radius_m);
+  frozen_bound_0_rad_s_ = cfg_.frozen_wheel_rate_margin_rad_s +
+                          7.0F * R / (2.0F * P.wheel_radius_m) * 2.0F * std::sqrt(2.0F * q * std::fabs(a_max)) +
+                          frozen_bound_per_rad_ * q;
 }
 
-void ControlLoop::arm() {
-  if (telemetry_.mode == Mode::kIdle) telemetry_.mode = Mode::kBalancing;
-}
+void ControlLoop::arm() { arm_requested_ = true; }
 
 void ControlLoop::disarm() {
+  arm_requested_ = false;
   if (telemetry_.mode == Mode::kBalancing) telemetry_.mode = Mode::kIdle;
 }
 
@@ -72,17 +153,85 @@ void ControlLoop::latch_fault(FaultReason reason) {
   }
 }
 
-FaultReason ControlLoop::check(const model::State<float>& x) const {
+void ControlLoop::update_arming(float theta1, float theta1_dot) {
+  arm_requested_ = false;
+  Telemetry& t = telemetry_;
+  if (t.mode == Mode::kFault) {
+    t.arm = ArmResult::kRefusedFault;
+  } else if (t.mode == Mode::kIdle) {
+    // Written so that a NaN is refused too.
+    if (!(std::fabs(theta1) <= cfg_.arm_max_abs_theta1_rad)) {
+      t.arm = ArmResult::kRefusedTheta1;
+    } else if (!(std::fabs(theta1_dot) <= cfg_.arm_max_abs_theta1_dot_rad_s)) {
+      t.arm = ArmResult::kRefusedRate;
+    } else {
+      t.mode = Mode::kBalancing;
+      t.arm = ArmResult::kArmed;
+      t.saturated_ticks = 0;
+    }
+  }
+}
+
+bool ControlLoop::frozen_reading(float theta1, float theta2_dot) {
+  // The reading the loop uses: a function of the ADC code (or, in the host's
+  // quantization-free seam, the exact angle), compared bit for bit.
+  std::uint32_t& n = telemetry_.adc_unchanged_ticks;
+  if (!primed_ || !(theta1 == last_theta1_)) {
+    n = 0;
+    return false;
+  }
+  if (n < 0xFFFF'FFFFU) ++n;
+  // (b) unchanged for too long while balancing (0: off).
+  bool frozen = cfg_.max_frozen_ticks != 0U && n >= cfg_.max_frozen_ticks;
+  // (a) the wheel's rate changed more than the ball's staying within one code allows.
+  const std::uint32_t lead_in = cfg_.frozen_lead_in_ticks;
+  const std::uint32_t window = cfg_.frozen_window_ticks;
+  if (window != 0U) {
+    if (n == lead_in) {
+      frozen_reference_rate_ = theta2_dot;
+    } else if (n > lead_in && (n - lead_in) % window == 0U) {
+      const float bound = frozen_bound_0_rad_s_ + frozen_bound_per_rad_ * std::fabs(theta1);
+      if (std::fabs(theta2_dot - frozen_reference_rate_) > bound) frozen = true;
+      frozen_reference_rate_ = theta2_dot;
+    }
+  }
+  return frozen;
+}
+
+FaultReason ControlLoop::check_sensors(std::uint16_t adc, std::int32_t encoder_step, bool frozen) const {
+  const std::uint32_t code = adc;
+  const std::uint32_t top = cfg_.board.adc_codes - 1U;
+  const std::uint32_t margin = cfg_.adc_rail_margin_codes;
+  if (code < margin || code + margin > top) return FaultReason::kBallSensorRail;
+  // The first sample has no predecessor (primed_ is set after the checks).
+  const int adc_step = primed_ ? std::abs(static_cast<int>(adc) - static_cast<int>(last_adc_)) : 0;
+  if (adc_step > static_cast<int>(cfg_.max_adc_step_codes)) return FaultReason::kBallSensorJump;
+  if (frozen) return FaultReason::kBallSensorFrozen;
+  if (std::abs(encoder_step) > cfg_.max_encoder_step_counts) return FaultReason::kEncoderJump;
+  return FaultReason::kNone;
+}
+
+FaultReason ControlLoop::check_state(const model::State<float>& x) const {
   for (const float v : x) {
     if (!std::isfinite(v)) return FaultReason::kNonFinite;
   }
+  if (!std::isfinite(telemetry_.normal_force_check_n)) return FaultReason::kNonFinite;
   if (std::fabs(x[model::kTheta1]) > cfg_.max_abs_theta1_rad) return FaultReason::kTheta1OutOfRange;
-  if (telemetry_.normal_force_n < cfg_.normal_force_margin_n) return FaultReason::kNormalForceLow;
+  if (telemetry_.normal_force_check_n < cfg_.normal_force_margin_n) return FaultReason::kNormalForceLow;
   return FaultReason::kNone;
 }
 
 void ControlLoop::tick() {
   const hal::BoardDescription& board = cfg_.board;
+  Telemetry& t = telemetry_;
+
+  // 0. Timing: the hardware's count of elapsed periods at the start of the
+  // tick. Exactly one period since the previous tick's start is normal.
+  const std::uint16_t period = hw_.tick_period_count();
+  const auto elapsed = static_cast<std::uint16_t>(period - last_period_);
+  last_period_ = period;
+  const bool timing_ok = !primed_ || elapsed == 1U;
+  t.skipped_periods = primed_ && elapsed > 1U ? static_cast<std::uint16_t>(elapsed - 1U) : std::uint16_t{0};
 
   // 1. Sample. The encoder first: its count is latched, the ADC converts now.
   const std::uint16_t enc = hw_.encoder_count();
@@ -91,10 +240,12 @@ void ControlLoop::tick() {
   // 2. Angles. The 16-bit count is unwrapped by its signed difference: correct
   // while the wheel turns less than half the counter (32768 counts, 4 rev) per
   // tick. The first sample sets the origin at the counter's signed value.
+  std::int32_t encoder_step = 0;
   if (!primed_) {
     wheel_counts_ = static_cast<std::int16_t>(enc);
   } else {
-    wheel_counts_ += static_cast<std::int16_t>(static_cast<std::uint16_t>(enc - last_encoder_));
+    encoder_step = static_cast<std::int16_t>(static_cast<std::uint16_t>(enc - last_encoder_));
+    wheel_counts_ += encoder_step;
   }
   last_encoder_ = enc;
   float theta1 = board.ball_angle_rad(adc);  // sensor zero removed
@@ -112,49 +263,85 @@ void ControlLoop::tick() {
   if (!primed_) {
     ball_rate_.reset(theta1);
     wheel_rate_.reset(theta2);
-    primed_ = true;
   }
   const float theta1_dot = ball_rate_.update(theta1);
   const float theta2_dot = wheel_rate_.update(theta2);
   const model::State<float> x{theta1, theta1_dot, theta2, theta2_dot};
+  const bool frozen = frozen_reading(theta1, theta2_dot);
+  // The N check's rate: the estimate plus its lag times its own rate of
+  // change, which cancels the lag for a constant acceleration.
+  const float theta1_ddot = primed_ ? (theta1_dot - last_theta1_dot_) / board.tick_period_s : 0.0F;
+  last_theta1_dot_ = theta1_dot;
+  const float check_rate = theta1_dot + cfg_.normal_force_lead_s * theta1_ddot;
 
-  Telemetry& t = telemetry_;
   t.tick += 1U;
   t.theta1_rad = theta1;
   t.theta2_rad = theta2;
   t.theta1_dot_rad_s = theta1_dot;
   t.theta2_dot_rad_s = theta2_dot;
-  t.normal_force_n = model::normal_force_n(cfg_.plant, theta1, theta1_dot);
+  {
+    const model::PlantParameters<float>& P = cfg_.plant;
+    const float gravity_n = P.ball_mass_kg * P.gravity_m_s2 * std::cos(theta1);
+    const float centripetal = P.ball_mass_kg * (P.wheel_radius_m + P.ball_radius_m);
+    t.normal_force_n = gravity_n - centripetal * theta1_dot * theta1_dot;  // (16)
+    t.normal_force_check_n = gravity_n - centripetal * check_rate * check_rate;
+  }
   t.law_v = 0.0F;
   t.law_flags = control::kLawOk;
 
-  // 4. Checks, then 5. the law: only while balancing.
+  // 4. Arming: a pending request is decided on this tick's measurements.
+  if (arm_requested_) update_arming(theta1, theta1_dot);
+
+  // 5. Checks, then the law: only while balancing. The first failing check
+  // latches its reason; the output below is then 0 V, amplifier off.
   float u_v = 0.0F;
   if (t.mode == Mode::kBalancing) {
-    const FaultReason reason = check(x);
-    if (reason != FaultReason::kNone) {
-      latch_fault(reason);
-    } else {
+    FaultReason reason = FaultReason::kNone;
+    if (cfg_.supervise_tick_timing && !timing_ok) reason = FaultReason::kTickSkipped;
+    if (reason == FaultReason::kNone) reason = check_sensors(adc, encoder_step, frozen);
+    if (reason == FaultReason::kNone) reason = check_state(x);
+    if (reason == FaultReason::kNone) {
       const control::LawOutput<float> out = control::evaluate(cfg_.law, x);
       t.law_flags = out.flags;
       t.law_v = out.unsaturated_v;
+      t.saturated_ticks = (out.flags & control::kLawSaturated) != 0U ? t.saturated_ticks + 1U : 0U;
       if ((out.flags & control::kLawNonFinite) != 0U) {
-        latch_fault(FaultReason::kNonFinite);
+        reason = FaultReason::kNonFinite;
       } else if ((out.flags & control::kLawOutsideDomain) != 0U) {
-        latch_fault(FaultReason::kLawOutsideDomain);
+        reason = FaultReason::kLawOutsideDomain;
+      } else if (t.saturated_ticks > cfg_.max_saturated_ticks) {
+        reason = FaultReason::kSaturationTooLong;
       } else {
         u_v = out.voltage_v;
       }
     }
+    if (reason != FaultReason::kNone) latch_fault(reason);
+  } else {
+    t.saturated_ticks = 0;
   }
+  primed_ = true;
+  last_adc_ = adc;
+  last_theta1_ = theta1;
 
   // 6. Output: 0 V and the amplifier off unless balancing.
-  const bool drive = t.mode == Mode::kBalancing;
+  bool drive = t.mode == Mode::kBalancing;
   if (!drive) u_v = 0.0F;
   t.commanded_v = u_v;
   t.dac_code = board.dac_code_for_voltage(u_v);
   hw_.write_motor_dac(t.dac_code);
   hw_.set_amplifier_enabled(drive);
+
+  // 7. Overrun: the next period began before this tick finished. Its output
+  // is replaced by 0 V, amplifier off, at once.
+  if (drive && cfg_.supervise_tick_timing && hw_.tick_period_count() != period) {
+    latch_fault(FaultReason::kTickOverrun);
+    drive = false;
+    t.commanded_v = 0.0F;
+    t.dac_code = board.dac_code_for_voltage(0.0F);
+    hw_.write_motor_dac(t.dac_code);
+    hw_.set_amplifier_enabled(false);
+  }
+  hw_.tick_completed();
 }
 
 }  // namespace ballwheel::firmware

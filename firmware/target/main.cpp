@@ -4,8 +4,10 @@
 //
 // Contexts:
 //   TIM2_IRQHandler (1 kHz, highest priority in use): starts the ball-sensor
-//     conversion, applies a pending command, runs the loop's tick, refreshes
-//     the watchdog, measures its own cost, and every status_period_ticks hands
+//     conversion, applies a pending command, runs the loop's tick (which ends
+//     by refreshing the watchdog through the HAL's tick_completed(): only a
+//     completed tick keeps the board alive), measures its own cost, and every
+//     status_period_ticks hands
 //     a snapshot to the main loop through a one-slot mailbox. It never formats
 //     text, never waits on the UART, never blocks.
 //   main() (thread mode): formats the snapshots, drains the UART ring buffer,
@@ -55,10 +57,23 @@ using fw::target::TextLine;
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 
 /// Table 1, the paper's gains and filter (default_loop_config), with this
-/// rig's conversions and sensor zero.
+/// rig's conversions and sensor zero, and the supervisor's defaults.
 fw::LoopConfig make_loop_config() {
   fw::LoopConfig cfg = fw::default_loop_config();
   cfg.board = kBoard.description();
+  fw::derive_physical_limits(cfg);
+#if BALLWHEEL_EMULATOR_RUN
+  // QEMU has no plant: its ADC is a ramp of +7 codes per read, TIM3 a free
+  // running counter, and TIM5 does not count TIM2's updates (no slave mode).
+  // So that the law's branch runs at all, the emulator image opens the arming
+  // window and turns off the checks those synthetic values would trip at every
+  // tick (encoder jump, tick timing). The checks are still computed every tick,
+  // so the measured cost is the board image's.
+  cfg.arm_max_abs_theta1_rad = 2.0F;
+  cfg.arm_max_abs_theta1_dot_rad_s = 1.0e6F;
+  cfg.max_encoder_step_counts = 65536;
+  cfg.supervise_tick_timing = false;
+#endif
   return cfg;
 }
 
@@ -152,8 +167,7 @@ extern "C" void TIM2_IRQHandler() {
   if (g_loop.mode() == fw::Mode::kFault) g_loop.reset_fault();
   g_loop.arm();
 #endif
-  g_loop.tick();
-  bw::watchdog::refresh();  // only a completed tick keeps the board alive
+  g_loop.tick();  // ends with g_board.tick_completed(): the watchdog refresh
   const fw::Telemetry& t = g_loop.telemetry();
   update_leds(t);
   const std::uint32_t cost = bw::cycles::since(entry);
@@ -203,10 +217,12 @@ void print_boot(const bw::ClockTree& clocks, const bw::TickTimerSetup& tick, con
 void print_status(const Snapshot& s) {
   const fw::Telemetry& t = s.telemetry;
   const TickWindow& w = s.window;
-  TextLine<320> l;
+  TextLine<384> l;
   l.text("BW t=").u32(t.tick);
   l.text(" mode=").text(fw::to_string(t.mode));
   l.text(" fault=").text(fw::to_string(t.fault));
+  l.text(" arm=").text(fw::to_string(t.arm));
+  l.text(" skip=").u32(t.skipped_periods);
   l.text(" th1_rad=").fixed(t.theta1_rad, 4);
   l.text(" th2_rad=").fixed(t.theta2_rad, 3);
   l.text(" u_v=").fixed(t.commanded_v, 2);

@@ -3,6 +3,8 @@
 #include "stm32f4/cycle_counter.hpp"
 #include "stm32f4/gpio.hpp"
 #include "stm32f4/registers.hpp"
+#include "stm32f4/tick_timer.hpp"
+#include "stm32f4/watchdog.hpp"
 
 namespace ballwheel::hal::stm32f4 {
 
@@ -103,6 +105,12 @@ void BoardPeripherals::set_amplifier_enabled(bool enabled) {
   gpio::write(board_->amplifier_enable, on);
   gpio::write(board_->led_enabled, on);
 }
+
+std::uint16_t BoardPeripherals::tick_period_count() {
+  return static_cast<std::uint16_t>(stm32f4::tick_period_count() & 0xFFFFU);
+}
+
+void BoardPeripherals::tick_completed() { watchdog::refresh(); }
 
 void emergency_stop() {
   constexpr const Stm32f4Board& b = kStm32f4Board;

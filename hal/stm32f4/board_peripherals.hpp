@@ -3,6 +3,10 @@
 // mode), the ball sensor (ADC1), the motor command (DAC channel 1) and the
 // amplifier enable (a GPIO), as kStm32f4Board wires them.
 //
+// Timing: tick_period_count() is TIM5's count of TIM2's update events
+// (tick_timer.hpp), and tick_completed() refreshes the independent watchdog:
+// only a tick that completes keeps the board out of reset.
+//
 // Calling context: init() once from main() after configure_clocks(), with
 // interrupts disabled. Everything else from the 1 kHz tick interrupt only
 // (start_ball_conversion() first, then ControlLoop::tick() calls the
@@ -39,6 +43,8 @@ class BoardPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguide
   std::uint16_t ball_adc_code() override;
   void write_motor_dac(std::uint16_t code) override;
   void set_amplifier_enabled(bool enabled) override;
+  std::uint16_t tick_period_count() override;
+  void tick_completed() override;
 
   [[nodiscard]] std::uint32_t adc_timeouts() const { return adc_timeouts_; }
   [[nodiscard]] bool sensor_fault() const { return sensor_fault_; }

@@ -24,6 +24,7 @@ using Reg = volatile std::uint32_t;
 // Base addresses: RM0090 §2.3 "Memory map", Table 1.
 inline constexpr std::uintptr_t kTim2Base = 0x4000'0000U;
 inline constexpr std::uintptr_t kTim3Base = 0x4000'0400U;
+inline constexpr std::uintptr_t kTim5Base = 0x4000'0C00U;
 inline constexpr std::uintptr_t kIwdgBase = 0x4000'3000U;
 inline constexpr std::uintptr_t kPwrBase = 0x4000'7000U;
 inline constexpr std::uintptr_t kDacBase = 0x4000'7400U;
@@ -132,6 +133,7 @@ inline constexpr std::uint32_t kGpioaen = 1U << 0;  ///< port n: bit n (A..I)
 namespace rcc_apb1enr {
 inline constexpr std::uint32_t kTim2en = 1U << 0;
 inline constexpr std::uint32_t kTim3en = 1U << 1;
+inline constexpr std::uint32_t kTim5en = 1U << 3;
 inline constexpr std::uint32_t kPwren = 1U << 28;
 inline constexpr std::uint32_t kDacen = 1U << 29;
 }  // namespace rcc_apb1enr
@@ -203,6 +205,11 @@ inline constexpr std::uint32_t kUrs = 1U << 2;  ///< only over/underflow raises 
 }  // namespace tim_cr1
 namespace tim_smcr {
 inline constexpr std::uint32_t kSmsEncoderMode3 = 0x3U;  ///< §18.3.12: count on TI1 and TI2 edges
+inline constexpr std::uint32_t kSmsExternalClock1 = 0x7U;  ///< §18.3.14: count rising edges of TRGI
+inline constexpr unsigned kTsShift = 4;  ///< TS[2:0]: trigger input; 000 = ITR0 (for TIM5: TIM2's TRGO; RM0090 §18.4.3, the TIMx internal trigger connection table)
+}
+namespace tim_cr2 {
+inline constexpr std::uint32_t kMmsUpdate = 0x2U << 4;  ///< §18.4.2 MMS = 010: the update event is TRGO
 }
 namespace tim_dier {
 inline constexpr std::uint32_t kUie = 1U << 0;
@@ -366,6 +373,7 @@ inline Gpio& gpio(std::uint32_t port) {
 }
 inline Tim& tim2() { return *reinterpret_cast<Tim*>(kTim2Base); }
 inline Tim& tim3() { return *reinterpret_cast<Tim*>(kTim3Base); }
+inline Tim& tim5() { return *reinterpret_cast<Tim*>(kTim5Base); }
 inline Iwdg& iwdg() { return *reinterpret_cast<Iwdg*>(kIwdgBase); }
 inline Dac& dac() { return *reinterpret_cast<Dac*>(kDacBase); }
 inline Usart& usart1() { return *reinterpret_cast<Usart*>(kUsart1Base); }

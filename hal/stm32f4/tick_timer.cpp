@@ -22,6 +22,19 @@ TickTimerSetup configure_tick_timer(const ClockTree& clocks, const Stm32f4Board&
   t.EGR = tim_egr::kUg;  // PSC is buffered: load it now
   t.SR = 0;
   t.DIER = tim_dier::kUie;
+  t.CR2 = tim_cr2::kMmsUpdate;  // each update event is a TRGO pulse for TIM5
+
+  // TIM5 counts those pulses: external clock mode 1 on ITR0 (TIM2), no prescaler.
+  rcc.APB1ENR = rcc.APB1ENR | rcc_apb1enr::kTim5en;
+  (void)rcc.APB1ENR;
+  Tim& count = tim5();
+  count.CR1 = 0;
+  count.PSC = 0;
+  count.ARR = 0xFFFF'FFFFU;
+  count.EGR = tim_egr::kUg;  // PSC and ARR take effect now
+  count.CNT = 0;
+  count.SR = 0;
+  count.SMCR = (0U << tim_smcr::kTsShift) | tim_smcr::kSmsExternalClock1;
 
   Nvic& n = nvic();
   n.IPR[board.tick_irq] = board.tick_priority;
@@ -31,12 +44,17 @@ TickTimerSetup configure_tick_timer(const ClockTree& clocks, const Stm32f4Board&
   return s;
 }
 
-void enable_tick_timer() { reg::tim2().CR1 = reg::tim_cr1::kUrs | reg::tim_cr1::kCen; }
+void enable_tick_timer() {
+  reg::tim5().CR1 = reg::tim_cr1::kCen;  // first: it must see TIM2's first update
+  reg::tim2().CR1 = reg::tim_cr1::kUrs | reg::tim_cr1::kCen;
+}
 
 void acknowledge_tick() {
   reg::tim2().SR = ~reg::tim_sr::kUif;  // rc_w0: writing 1 elsewhere changes nothing
 }
 
 bool tick_overrun() { return (reg::tim2().SR & reg::tim_sr::kUif) != 0U; }
+
+std::uint32_t tick_period_count() { return reg::tim5().CNT; }
 
 }  // namespace ballwheel::hal::stm32f4

@@ -4,8 +4,16 @@
 // tick_counts (ARR = 999), so the interrupt fires every 1000 counter cycles,
 // exactly 1 ms of the timer's clock. TIM2 is one of the timers QEMU emulates.
 //
+// The period count: TIM5 (32-bit) in external clock mode 1 on ITR0, which is
+// TIM2's TRGO, with TIM2's update event as TRGO: TIM5 counts TIM2's update
+// events in hardware, one per elapsed period whether or not the interrupt ran
+// (RM0090 §18.3.15 "Timer synchronization" and the internal trigger table of §18.4.3). Started before TIM2, so
+// it reads k during the k-th period's tick. (QEMU does not emulate the slave
+// mode: there TIM5 free-runs and the count is meaningless; docs/emulator.md.)
+//
 // Calling context: start() once from main() (interrupts may be enabled
-// afterwards); acknowledge() and overrun() from TIM2_IRQHandler only.
+// afterwards); acknowledge(), overrun() and period_count() from
+// TIM2_IRQHandler only.
 
 #include <cstdint>
 
@@ -20,8 +28,8 @@ struct TickTimerSetup {
   std::uint32_t reload = 0;     ///< ARR written
 };
 
-/// Configures TIM2 and enables its interrupt in the NVIC at board.tick_priority.
-/// The counter does not run until enable().
+/// Configures TIM2 and TIM5 (the period count) and enables TIM2's interrupt in
+/// the NVIC at board.tick_priority. The counters do not run until enable().
 [[nodiscard]] TickTimerSetup configure_tick_timer(const ClockTree& clocks, const Stm32f4Board& board);
 
 /// Starts counting: the first interrupt comes one period later.
@@ -32,5 +40,9 @@ void acknowledge_tick();
 
 /// True when the next update already happened while this tick ran (an overrun).
 [[nodiscard]] bool tick_overrun();
+
+/// TIM2 update events since enable_tick_timer(), modulo 2^32 (TIM5's counter).
+/// One register read.
+[[nodiscard]] std::uint32_t tick_period_count();
 
 }  // namespace ballwheel::hal::stm32f4

@@ -1,16 +1,21 @@
 // The 1 kHz loop against a scripted fake of the HAL: the conversions from raw
-// codes, the encoder unwrapping, the operating states, and that every check
-// trips when its condition is provoked and the DAC then commands 0 V.
+// codes, the encoder unwrapping, the arming window, and that every supervisor
+// check trips when its condition is provoked (and not just inside its bound),
+// in the tick its definition says, and that the DAC then commands 0 V with the
+// amplifier off. The bounds are computed here from the paper's Table 1 and the
+// rig's numbers written out, independently of firmware/'s own derivation.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdint>
+#include <algorithm>
 #include <limits>
 
 #include "ballwheel/firmware/control_loop.hpp"
 
 namespace {
 
+using ballwheel::firmware::ArmResult;
 using ballwheel::firmware::ControlLoop;
 using ballwheel::firmware::default_loop_config;
 using ballwheel::firmware::FaultReason;
@@ -33,6 +38,9 @@ std::uint16_t adc_code_for(double theta1_rad) {
 constexpr double kAdcLsbRad = 1.0 / (kCodesPerVolt * 0.1507 * 9.2);  // 5.28e-4 rad
 constexpr double kEncoderRadPerCount = 2.0 * 3.14159265358979323846 / 8000.0;
 
+// The fake's tick timer advances one period per completed tick (the next
+// tick starts in the next period); a test adds periods to skip ticks, or sets
+// `overrun` to make the period end inside the next tick.
 class FakePeripherals final : public ballwheel::hal::Peripherals {
  public:
   std::uint16_t encoder = 0;
@@ -40,6 +48,11 @@ class FakePeripherals final : public ballwheel::hal::Peripherals {
   std::uint16_t dac = 0xFFFF;  // nothing written yet
   bool amplifier = true;       // must be switched off by the loop
   int writes = 0;
+  std::uint16_t period = 0;
+  bool overrun = false;        // one tick: the second read in that tick sees the next period
+  int period_reads = 0;        // in the current tick
+  int completed = 0;           // tick_completed() calls
+  int writes_at_completion = -1;  // DAC writes when tick_completed() came last
 
   std::uint16_t encoder_count() override { return encoder; }
   std::uint16_t ball_adc_code() override { return adc; }
@@ -48,7 +61,36 @@ class FakePeripherals final : public ballwheel::hal::Peripherals {
     ++writes;
   }
   void set_amplifier_enabled(bool enabled) override { amplifier = enabled; }
+  std::uint16_t tick_period_count() override {
+    const bool late = overrun && period_reads++ > 0;
+    return late ? static_cast<std::uint16_t>(period + 1U) : period;
+  }
+  bool exact_angles(float& theta1_rad, float& theta2_rad) override {
+    if (!use_exact) return false;
+    theta1_rad = exact_theta1;
+    theta2_rad = exact_theta2;
+    return true;
+  }
+  bool use_exact = false;  // the host's quantization-free seam, for tests that need exact angles
+  float exact_theta1 = 0.0F;
+  float exact_theta2 = 0.0F;
+  void tick_completed() override {
+    ++completed;
+    writes_at_completion = writes;
+    if (overrun) overrun = false;
+    period_reads = 0;
+    period = static_cast<std::uint16_t>(period + 1U);
+  }
 };
+
+/// The configuration of a research run far from the top: the arming window
+/// opened (the tests below that start out there say so).
+LoopConfig wide_window_config() {
+  LoopConfig cfg = default_loop_config();
+  cfg.arm_max_abs_theta1_rad = 1.5F;
+  cfg.arm_max_abs_theta1_dot_rad_s = 100.0F;
+  return cfg;
+}
 
 TEST(ControlLoop, IdleCommandsZeroVoltsWithAmplifierOff) {
   FakePeripherals hw;
@@ -160,7 +202,9 @@ void expect_safe(const ControlLoop& loop, const FakePeripherals& hw, FaultReason
 
 TEST(ControlLoopFaults, Theta1BeyondTheSensorRangeTrips) {
   FakePeripherals hw;
-  ControlLoop loop(hw, default_loop_config());
+  LoopConfig cfg = wide_window_config();
+  cfg.max_saturated_ticks = 100000;  // the law saturates beyond ~0.75 rad: that check would come first
+  ControlLoop loop(hw, cfg);
   // Walk the ball slowly outwards (0.1 mrad/tick, so N stays ~ m g cos theta1).
   const int k = ticks_until_fault(loop, 20000, [&](int tick) {
     hw.adc = adc_code_for(0.5 + 1e-4 * tick);
@@ -173,12 +217,13 @@ TEST(ControlLoopFaults, Theta1BeyondTheSensorRangeTrips) {
 }
 
 TEST(ControlLoopFaults, LowNormalForceTrips) {
-  // A ball moving at 12 rad/s: (16) gives N = m_b (g cos th1 - (r_w + r_b) th1'^2)
-  // = 0.042 (9.81 cos th1 - 0.086 * 144) < 0 for every th1: the ball is leaving.
+  // A ball moving at 11 rad/s: (16) gives N = m_b (g cos th1 - (r_w + r_b) th1'^2)
+  // = 0.042 (9.81 cos th1 - 0.086 * 121) < 0 for every th1: the ball is leaving.
+  // (11 mrad per tick is 20.8 codes, inside the 23-code jump bound.)
   FakePeripherals hw;
-  ControlLoop loop(hw, default_loop_config());
+  ControlLoop loop(hw, wide_window_config());
   const int k = ticks_until_fault(loop, 150, [&](int tick) {
-    hw.adc = adc_code_for(-0.7 + 0.012 * tick);
+    hw.adc = adc_code_for(-0.7 + 0.011 * tick);
   });
   ASSERT_GT(k, 0);
   expect_safe(loop, hw, FaultReason::kNormalForceLow);
@@ -186,13 +231,13 @@ TEST(ControlLoopFaults, LowNormalForceTrips) {
   // a few filter time constants (50 Hz: ~3 ms each), well before theta1 leaves the range.
   EXPECT_GT(k, 2);
   EXPECT_LT(k, 40);
-  EXPECT_LT(loop.telemetry().normal_force_n, 0.02F);
+  EXPECT_LT(loop.telemetry().normal_force_check_n, 0.02F);
 }
 
 TEST(ControlLoopFaults, SlowBallKeepsNormalForcePositive) {
   // Control for the test above: the same sweep at 1.2 rad/s (N ~ 0.41 N) runs clean.
   FakePeripherals hw;
-  ControlLoop loop(hw, default_loop_config());
+  ControlLoop loop(hw, wide_window_config());
   const int k = ticks_until_fault(loop, 1000, [&](int tick) {
     hw.adc = adc_code_for(-0.6 + 0.0012 * tick);
   });
@@ -200,11 +245,26 @@ TEST(ControlLoopFaults, SlowBallKeepsNormalForcePositive) {
   EXPECT_EQ(loop.mode(), Mode::kBalancing);
 }
 
-TEST(ControlLoopFaults, NonFiniteCalibrationTrips) {
+TEST(ControlLoopFaults, NonFiniteCalibrationIsNeverArmed) {
+  // A NaN ball angle is outside every window: the loop refuses to arm.
   LoopConfig cfg = default_loop_config();
   cfg.board.ball_zero_offset_rad = std::numeric_limits<float>::quiet_NaN();
   FakePeripherals hw;
   ControlLoop loop(hw, cfg);
+  EXPECT_EQ(ticks_until_fault(loop, 5, [](int) {}), 0);
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_EQ(loop.telemetry().arm, ArmResult::kRefusedTheta1);
+  EXPECT_EQ(hw.dac, kZeroVoltCode);
+  EXPECT_FALSE(hw.amplifier);
+}
+
+TEST(ControlLoopFaults, NonFiniteMeasurementTrips) {
+  // A NaN wheel angle (through the exact-angle seam: no code can be NaN) while
+  // the ball reading is fine: armed, then the state check trips in that tick.
+  FakePeripherals hw;
+  hw.use_exact = true;
+  hw.exact_theta2 = std::numeric_limits<float>::quiet_NaN();
+  ControlLoop loop(hw, default_loop_config());
   EXPECT_EQ(ticks_until_fault(loop, 5, [](int) {}), 1);
   expect_safe(loop, hw, FaultReason::kNonFinite);
 }
@@ -226,6 +286,8 @@ TEST(ControlLoopFaults, LawDomainGuardTrips) {
   cfg.max_abs_theta1_rad = 10.0F;
   cfg.normal_force_margin_n = -1.0F;
   cfg.law.min_cos_theta1 = std::cos(0.95F);
+  cfg.adc_rail_margin_codes = 0;  // and the rail check off: 4095 is a rail
+  cfg.arm_max_abs_theta1_rad = 1.5F;
   FakePeripherals hw;
   hw.adc = 4095;  // the top of the ADC: 1.08 rad
   ControlLoop loop(hw, cfg);
@@ -235,17 +297,20 @@ TEST(ControlLoopFaults, LawDomainGuardTrips) {
 
 TEST(ControlLoopFaults, FaultStaysLatchedUntilReset) {
   FakePeripherals hw;
-  ControlLoop loop(hw, default_loop_config());
+  ControlLoop loop(hw, wide_window_config());
   hw.adc = adc_code_for(0.95);
   loop.arm();
   loop.tick();
   ASSERT_EQ(loop.mode(), Mode::kFault);
   // The condition goes away; the fault does not, and neither arm() nor time clears it.
   hw.adc = adc_code_for(0.0);
+  loop.tick();
   loop.arm();
   for (int i = 0; i < 100; ++i) loop.tick();
   expect_safe(loop, hw, FaultReason::kTheta1OutOfRange);
+  EXPECT_EQ(loop.telemetry().arm, ArmResult::kRefusedFault);
   loop.reset_fault();
+  hw.adc = static_cast<std::uint16_t>(hw.adc + 1U);  // the sensor moves (a frozen code would trip)
   loop.tick();
   EXPECT_EQ(loop.mode(), Mode::kIdle);
   EXPECT_EQ(loop.telemetry().fault, FaultReason::kNone);
@@ -259,7 +324,7 @@ TEST(ControlLoopFaults, FaultStaysLatchedUntilReset) {
 TEST(ControlLoop, DisarmReturnsToIdleAtZeroVolts) {
   FakePeripherals hw;
   ControlLoop loop(hw, default_loop_config());
-  hw.adc = adc_code_for(0.2);
+  hw.adc = adc_code_for(0.12);
   loop.arm();
   loop.tick();
   ASSERT_NE(hw.dac, kZeroVoltCode);
@@ -268,6 +333,361 @@ TEST(ControlLoop, DisarmReturnsToIdleAtZeroVolts) {
   EXPECT_EQ(loop.mode(), Mode::kIdle);
   EXPECT_EQ(hw.dac, kZeroVoltCode);
   EXPECT_FALSE(hw.amplifier);
+}
+
+// ---------------------------------------------------------------------------
+// Arming
+
+/// Ticks with the ball held at theta1 (at rest), then an arm request and one tick.
+ArmResult arm_at(FakePeripherals& hw, ControlLoop& loop, double theta1_rad) {
+  hw.adc = adc_code_for(theta1_rad);
+  for (int i = 0; i < 20; ++i) loop.tick();  // the rate estimate settles at 0
+  loop.arm();
+  loop.tick();
+  return loop.telemetry().arm;
+}
+
+TEST(ControlLoopArming, ThePapersStartIsArmable) {
+  // Fig. 6: theta1(0) = -0.08 rad at rest must be inside the default window.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  EXPECT_EQ(arm_at(hw, loop, -0.08), ArmResult::kArmed);
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+  EXPECT_TRUE(hw.amplifier);
+}
+
+TEST(ControlLoopArming, TheWindowIsTheDocumentedAngle) {
+  // 0.15 rad (docs/safety.md); the measured angle is the code's, within half an LSB.
+  for (const double theta1 : {0.15 - kAdcLsbRad, -(0.15 - kAdcLsbRad)}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    EXPECT_EQ(arm_at(hw, loop, theta1), ArmResult::kArmed) << theta1;
+  }
+  for (const double theta1 : {0.15 + kAdcLsbRad, -(0.15 + kAdcLsbRad), 0.2617, 0.8}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    EXPECT_EQ(arm_at(hw, loop, theta1), ArmResult::kRefusedTheta1) << theta1;
+    EXPECT_EQ(loop.mode(), Mode::kIdle);
+    EXPECT_EQ(hw.dac, kZeroVoltCode);
+    EXPECT_FALSE(hw.amplifier);
+  }
+}
+
+TEST(ControlLoopArming, AMovingBallIsRefusedAndTheRequestIsNotKept) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  // 1 rad/s = 1.89 codes per tick, inside the angle window: refused on the rate.
+  double theta1 = -0.1;
+  for (int i = 0; i < 50; ++i) {
+    theta1 += 1e-3;
+    hw.adc = adc_code_for(theta1);
+    loop.tick();
+  }
+  loop.arm();
+  theta1 += 1e-3;
+  hw.adc = adc_code_for(theta1);
+  loop.tick();
+  EXPECT_EQ(loop.telemetry().arm, ArmResult::kRefusedRate);
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  // The ball stops inside the window: a refused request does not arm it later.
+  for (int i = 0; i < 100; ++i) {
+    hw.adc = static_cast<std::uint16_t>(adc_code_for(0.0) + (i % 2));  // at rest, one code of flicker
+    loop.tick();
+  }
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_FALSE(hw.amplifier);
+}
+
+TEST(ControlLoopArming, DisarmStopsAtOnceAndDropsAPendingRequest) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  loop.arm();
+  loop.disarm();
+  loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_EQ(loop.telemetry().arm, ArmResult::kNone);
+}
+
+// ---------------------------------------------------------------------------
+// The supervisor's checks. Each starts balancing at the top, then provokes
+// one condition; the fault must come in the tick the check's definition says.
+
+/// Arms at theta1 = 0 and runs `ticks` quiet ticks (the code flickers by one
+/// so that no check but the one under test can trip).
+void balance_at_top(FakePeripherals& hw, ControlLoop& loop, int ticks = 30) {
+  hw.adc = adc_code_for(0.0);
+  loop.arm();
+  for (int i = 0; i < ticks; ++i) {
+    hw.adc = static_cast<std::uint16_t>(adc_code_for(0.0) + (i % 2));
+    loop.tick();
+    ASSERT_EQ(loop.mode(), Mode::kBalancing) << i;
+  }
+}
+
+TEST(ControlLoopSupervisor, BallSensorAtARailTripsInThatTick) {
+  // Rails: codes 0..7 and 4088..4095 (an 8-code margin).
+  for (const std::uint16_t code : {std::uint16_t{4095}, std::uint16_t{4088}, std::uint16_t{0}, std::uint16_t{7}}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    balance_at_top(hw, loop);
+    hw.adc = code;
+    loop.tick();
+    expect_safe(loop, hw, FaultReason::kBallSensorRail);
+  }
+}
+
+TEST(ControlLoopSupervisor, JustInsideTheRailsIsNoRail) {
+  // 8 and 4087 are no rail; walk there slowly (3 codes per tick) with the
+  // angle check opened so that only the rail check could trip.
+  for (const int target : {8, 4087}) {
+    LoopConfig cfg = default_loop_config();
+    cfg.max_abs_theta1_rad = 10.0F;
+    cfg.normal_force_margin_n = -1.0F;
+    cfg.law.min_cos_theta1 = -1.0F;
+    cfg.max_saturated_ticks = 100000;
+    FakePeripherals hw;
+    ControlLoop loop(hw, cfg);
+    balance_at_top(hw, loop);
+    int code = 2048;
+    while (code != target) {
+      code += target > code ? std::min(3, target - code) : -std::min(3, code - target);
+      hw.adc = static_cast<std::uint16_t>(code);
+      loop.tick();
+      ASSERT_NE(loop.telemetry().fault, FaultReason::kBallSensorRail) << code;
+    }
+  }
+}
+
+/// The largest physically possible change of the ball code in one tick:
+/// N > 0 needs theta1_dot^2 < g / (r_w + r_b) (16), and one tick is 1 ms;
+/// plus 2 codes for quantization and noise. Table 1 written out.
+int max_ball_step_codes() {
+  const double max_rate = std::sqrt(9.81 / (0.075 + 0.011));  // 10.68 rad/s
+  return static_cast<int>(std::ceil(max_rate * 1e-3 / kAdcLsbRad)) + 2;  // 21 + 2
+}
+
+TEST(ControlLoopSupervisor, BallSensorJumpBeyondThePhysicalBoundTripsInThatTick) {
+  ASSERT_EQ(max_ball_step_codes(), 23);
+  for (const int sign : {1, -1}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    balance_at_top(hw, loop);
+    hw.adc = static_cast<std::uint16_t>(hw.adc + sign * (max_ball_step_codes() + 1));
+    loop.tick();
+    expect_safe(loop, hw, FaultReason::kBallSensorJump);
+  }
+}
+
+TEST(ControlLoopSupervisor, BallStepAtThePhysicalBoundIsNoJump) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  hw.adc = static_cast<std::uint16_t>(hw.adc + max_ball_step_codes());
+  loop.tick();
+  EXPECT_NE(loop.telemetry().fault, FaultReason::kBallSensorJump);
+}
+
+TEST(ControlLoopSupervisor, FrozenBallSensorTripsAfterHalfASecond) {
+  // The reading never changes while balancing: check (b) trips when it has
+  // been the same for 500 consecutive samples, i.e. 500 ticks after the last
+  // change, not before.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  const std::uint16_t frozen = static_cast<std::uint16_t>(hw.adc + 1U);  // the last change
+  int k = 0;
+  for (; k < 600 && loop.mode() != Mode::kFault; ++k) {
+    hw.adc = frozen;
+    loop.tick();
+  }
+  // Tick 0 is the change itself; ticks 1..500 repeat it.
+  EXPECT_EQ(k, 501);
+  expect_safe(loop, hw, FaultReason::kBallSensorFrozen);
+}
+
+/// Check (a)'s bound, from (14) and the paper's Table 1: the ball inside one
+/// code q can change its rate by at most 2 sqrt(2 q a_max), a_max its largest
+/// acceleration ((14)-(15) with sin theta1 = 1 and the torque 2 K_m 20 V / R_a);
+/// the wheel's rate then by (7 R / 2 r_w) times that plus (5 g W / 2 r_w)(|theta1| + q),
+/// with a 0.25 rad/s margin for the estimate. W = 50 ms.
+double frozen_rate_bound(double theta1) {
+  const double Iw = 1.71e-3, rw = 0.075, mb = 0.042, rb = 0.011, Ra = 0.6558, Km = 0.0662, g = 9.81;
+  const double R = rw + rb;
+  const double tau = 2.0 * Km * 20.0 / Ra;
+  const double m11 = 7.0 * R, m12 = -2.0 * rw, m21 = -0.4 * mb * rw * R, m22 = Iw + 0.4 * rw * rw * mb;
+  const double a_max = (5.0 * g * m22 - m12 * tau) / (m11 * m22 - m12 * m21);  // Cramer, (14)-(15)
+  return 0.25 + 7.0 * R / (2.0 * rw) * 2.0 * std::sqrt(2.0 * kAdcLsbRad * a_max) +
+         5.0 * g * 0.05 / (2.0 * rw) * (std::fabs(theta1) + kAdcLsbRad);
+}
+
+/// Balancing at the top, the ball code frozen while the encoder follows a
+/// parabola of angular acceleration accel (rad/s^2). Returns the number of
+/// frozen samples at the fault (0: none within 400).
+int frozen_with_wheel_acceleration(double accel) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  const std::uint16_t frozen = static_cast<std::uint16_t>(hw.adc + 1U);
+  for (int n = 0; n <= 400; ++n) {
+    const double t = n * 1e-3;
+    hw.adc = frozen;
+    hw.encoder = static_cast<std::uint16_t>(static_cast<int>(std::floor(0.5 * accel * t * t / kEncoderRadPerCount)) & 0xFFFF);
+    loop.tick();
+    if (loop.mode() == Mode::kFault) {
+      EXPECT_EQ(loop.telemetry().fault, FaultReason::kBallSensorFrozen);
+      EXPECT_EQ(hw.dac, kZeroVoltCode);
+      EXPECT_FALSE(hw.amplifier);
+      return n;
+    }
+  }
+  return 0;
+}
+
+TEST(ControlLoopSupervisor, FrozenBallSensorWhileTheWheelAcceleratesTripsAtTheFirstWindow) {
+  // About 6.9 rad/s per 50 ms at the top: a wheel accelerating at 1.5x that
+  // trips at the first check, 20 samples of lead-in + 50 of window after the
+  // last change; at 0.5x it does not (check (b) would, at 500).
+  const double bound = frozen_rate_bound(kAdcLsbRad);
+  EXPECT_NEAR(bound, 6.9, 0.1);
+  EXPECT_EQ(frozen_with_wheel_acceleration(1.5 * bound / 0.05), 70);
+  EXPECT_EQ(frozen_with_wheel_acceleration(0.5 * bound / 0.05), 0);
+}
+
+TEST(ControlLoopSupervisor, EncoderJumpBeyondTheMotorsNoLoadSpeedTrips) {
+  // u / K_m = 20 / 0.0662 = 302 rad/s, 384.6 counts per 1 ms tick; +25 %: 481.
+  const double no_load_counts = 20.0 / 0.0662 * 1e-3 / kEncoderRadPerCount;
+  const int bound = static_cast<int>(std::ceil(1.25 * no_load_counts));
+  ASSERT_EQ(bound, 481);
+  for (const int step : {bound + 1, -(bound + 1), 30000}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    balance_at_top(hw, loop);
+    hw.encoder = static_cast<std::uint16_t>(hw.encoder + step);
+    loop.tick();
+    expect_safe(loop, hw, FaultReason::kEncoderJump);
+  }
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  hw.encoder = static_cast<std::uint16_t>(hw.encoder + bound);
+  loop.tick();
+  EXPECT_NE(loop.telemetry().fault, FaultReason::kEncoderJump);
+}
+
+TEST(ControlLoopSupervisor, SkippedTicksTripAtTheNextTick) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  hw.period = static_cast<std::uint16_t>(hw.period + 2U);  // two periods without a tick
+  loop.tick();
+  expect_safe(loop, hw, FaultReason::kTickSkipped);
+  EXPECT_EQ(loop.telemetry().skipped_periods, 2U);
+}
+
+TEST(ControlLoopSupervisor, TheCountWrapsWithoutAFault) {
+  // The period count is 16 bits: 65535 -> 0 is one period.
+  FakePeripherals hw;
+  hw.period = 65530;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop, 20);
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+  EXPECT_LT(hw.period, 65530U);
+}
+
+TEST(ControlLoopSupervisor, AnOverrunTripsInTheTickThatOverranAndItsOutputIsZero) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  for (int i = 0; i < 10; ++i) {  // walk out to 100 codes (0.053 rad): the law commands about -1.2 V
+    hw.adc = static_cast<std::uint16_t>(hw.adc + 10U);
+    loop.tick();
+  }
+  ASSERT_EQ(loop.mode(), Mode::kBalancing);
+  ASSERT_LT(loop.telemetry().commanded_v, -0.5F);
+  hw.adc = static_cast<std::uint16_t>(hw.adc + 10U);
+  hw.overrun = true;
+  const int writes_before = hw.writes;
+  loop.tick();
+  expect_safe(loop, hw, FaultReason::kTickOverrun);
+  // The law's voltage was written, then replaced by 0 V within the same tick.
+  EXPECT_EQ(hw.writes, writes_before + 2);
+}
+
+TEST(ControlLoopSupervisor, TimingChecksCanBeTurnedOffForTheEmulator) {
+  LoopConfig cfg = default_loop_config();
+  cfg.supervise_tick_timing = false;
+  FakePeripherals hw;
+  ControlLoop loop(hw, cfg);
+  balance_at_top(hw, loop);
+  hw.period = static_cast<std::uint16_t>(hw.period + 7U);
+  loop.tick();
+  hw.overrun = true;
+  loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+}
+
+TEST(ControlLoopSupervisor, SaturationLongerThanTheLimitTrips) {
+  // The law limited to 1 V and the ball held at 0.1 rad: (37) asks for about
+  // -2.3 V, so every tick saturates; the fault comes when the count exceeds
+  // 100, i.e. at the 101st saturated tick, and not before.
+  LoopConfig cfg = default_loop_config();
+  cfg.law.saturation_v = 1.0F;
+  FakePeripherals hw;
+  ControlLoop loop(hw, cfg);
+  int k = 0;
+  const int fault_tick = ticks_until_fault(loop, 200, [&](int tick) {
+    k = tick;
+    hw.adc = static_cast<std::uint16_t>(adc_code_for(0.1) + (tick % 2));
+  });
+  EXPECT_EQ(fault_tick, 101);
+  expect_safe(loop, hw, FaultReason::kSaturationTooLong);
+  EXPECT_EQ(k, 101);
+}
+
+TEST(ControlLoopSupervisor, EveryTickEndsWithOneCompletionAfterItsLastWrite) {
+  // The watchdog is refreshed by tick_completed() only: once per tick, in
+  // every mode, after the tick's outputs.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  for (int i = 0; i < 5; ++i) loop.tick();  // idle
+  balance_at_top(hw, loop, 5);
+  hw.adc = 4095;
+  loop.tick();  // fault
+  loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kFault);
+  EXPECT_EQ(hw.completed, 12);
+  EXPECT_EQ(hw.writes_at_completion, hw.writes);
+}
+
+TEST(ControlLoopNormalForce, TheLagCompensatedRateIsExactForAConstantAcceleration) {
+  // A ball accelerating uniformly, theta1 = -0.5 + 0.5 a t^2 (exact angles, no
+  // quantization): the filtered backward difference lags the true rate by
+  // T/2 + the filter's DC group delay (sqrt 2 / w_c for a 2nd-order Butterworth,
+  // ~4.5 ms; 5.0 ms in all), and the lag-compensated rate the N check uses has
+  // no lag once the filter has settled. N of (16) from the true state:
+  const double a = 60.0, mb = 0.042, g = 9.81, R = 0.086;
+  FakePeripherals hw;
+  hw.use_exact = true;
+  ControlLoop loop(hw, wide_window_config());
+  loop.arm();
+  double err_check = 0.0;
+  double err_plain = 0.0;
+  for (int k = 0; k <= 120; ++k) {
+    const double t = k * 1e-3;
+    const double theta1 = -0.5 + 0.5 * a * t * t;
+    hw.exact_theta1 = static_cast<float>(theta1);
+    loop.tick();
+    if (k >= 60) {  // 60 ms: ten filter time constants
+      const double n_true = mb * (g * std::cos(theta1) - R * (a * t) * (a * t));
+      err_check = std::max(err_check, std::fabs(loop.telemetry().normal_force_check_n - n_true));
+      err_plain = std::max(err_plain, std::fabs(loop.telemetry().normal_force_n - n_true));
+    }
+  }
+  // The plain estimate is 5 ms x 60 rad/s^2 = 0.3 rad/s slow at 7.2 rad/s:
+  // dN = 2 m_b R w dw = 0.016 N. The compensated one only suffers float
+  // rounding of the rate (1e-6 rad / 1 ms ~ 1e-3 rad/s, x 2 m_b R w): < 1e-3 N.
+  EXPECT_GT(err_plain, 0.01);
+  EXPECT_LT(err_check, 1e-3);
 }
 
 }  // namespace

@@ -10,7 +10,8 @@
   emulator    boot the emulator image in QEMU (netduinoplus2 = STM32F405) and
               check what it prints on USART1 (docs/emulator.md)
   board       boot the board image in QEMU: it stays idle with the amplifier
-              off until commanded, and the UART commands reach the loop
+              off, the UART commands reach the loop, and 'a' is refused on
+              QEMU's synthetic sensor (outside the arming window)
   cost        the instruction count of a tick under -icount against the budget
 
 Every QEMU run has its own time-out; exit status 0 = pass, 1 = fail.
@@ -252,9 +253,18 @@ def cmd_board(a):
         # Zero volts is the DAC code of 1.5 V at a 3.0 V reference: 4096 / 2 = 2048.
         check(all(s.get("mode") == "idle" and s.get("amp") == "off" and s.get("dac") == "2048"
                   for s in first), "the board image starts idle: amplifier off, DAC at the 0 V code")
+        check(all(s.get("arm") == "none" for s in first), "no arm request before the first 'a'")
+        # QEMU's ADC is a ramp of +7 codes per read (3.7 rad/s, sweeping +-1.08 rad):
+        # never inside the arming window (|theta1| <= 0.15 rad, |theta1_dot| <=
+        # 0.5 rad/s), so the command must reach the loop and be refused, with the
+        # reason on the status line, the amplifier staying off.
         send("a")
-        armed = until(lambda s: s.get("mode") != "idle", 100)
-        check(armed is not None, "the 'a' command arms the loop (mode leaves idle)")
+        answered = until(lambda s: s.get("arm") != "none", 100)
+        check(answered is not None and answered.get("arm") in ("refused_theta1", "refused_rate"),
+              "the 'a' command reaches the loop, which refuses to arm outside its window "
+              f"(arm={answered.get('arm') if answered else None})")
+        check(answered is not None and answered.get("mode") == "idle" and answered.get("amp") == "off"
+              and answered.get("dac") == "2048", "refused: still idle, amplifier off, 0 V")
         send("d")
         until(lambda s: True, 3)
         send("r")

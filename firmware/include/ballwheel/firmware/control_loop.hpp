@@ -2,15 +2,25 @@
 // The 1 kHz control loop: the very code the STM32F4's timer interrupt runs and
 // the simulator calls between integration steps.
 //
-// One tick: read encoder and ball ADC -> angles (encoder unwrapping, ball-zero
-// calibration) -> velocity estimates (backward difference + low-pass) ->
-// checks -> the linearizing law with saturation -> DAC code -> write.
+// One tick: read the tick-timer's period count, encoder and ball ADC -> angles
+// (encoder unwrapping, ball-zero calibration) -> velocity estimates (backward
+// difference + low-pass) -> arming -> supervision -> the linearizing law with
+// saturation -> DAC code -> write -> overrun check -> tick_completed().
 //
-// Operating states: idle (0 V, amplifier off) -> balancing (the law) ->
-// fault (latched, 0 V, amplifier off, a reason code) -> idle only by reset_fault().
+// The supervisor (docs/safety.md has every check, its bound and its speed):
+//   idle       0 V, amplifier off. arm() asks for balancing; the next tick grants
+//              it only if the measured ball is inside the arming window (near
+//              the top and nearly still), else it records why not (ArmResult).
+//   balancing  the law; every check runs every tick. The first that fails
+//              latches its FaultReason, and that same tick writes the 0 V code
+//              and disables the amplifier.
+//   fault      latched: 0 V, amplifier off, the reason kept until reset_fault()
+//              (-> idle). arm() is refused while a fault is latched.
+// disarm() returns to idle at any time (a latched fault stays latched).
 //
 // No heap, no exceptions, no clock reads (the period is the constant
-// BoardDescription::tick_period_s), no OS calls. Single precision throughout.
+// BoardDescription::tick_period_s; the hardware period count only tells
+// whether ticks were skipped or overran), no OS calls. Single precision throughout.
 
 #include <cstdint>
 
@@ -24,30 +34,113 @@ namespace ballwheel::firmware {
 
 enum class Mode : std::uint8_t { kIdle = 0, kBalancing = 1, kFault = 2 };
 
-/// Why the loop latched a fault. Stable numbers: they appear in telemetry and CSV.
+/// Why the loop latched a fault. Stable numbers: they appear in telemetry, the
+/// CSV and the board's status line; new reasons are only ever appended.
 enum class FaultReason : std::uint8_t {
   kNone = 0,
-  kNormalForceLow = 1,    ///< estimated N of (16) below the margin: the ball is about to leave
-  kTheta1OutOfRange = 2,  ///< |theta1| beyond what the sensor and the law handle
-  kNonFinite = 3,         ///< a NaN or infinity in the measured state or the law
-  kLawOutsideDomain = 4,  ///< the law's guard at the edge of (24) tripped
+  kNormalForceLow = 1,     ///< estimated N of (16) below the margin: the ball is about to leave
+  kTheta1OutOfRange = 2,   ///< |theta1| beyond what the sensor and the law handle
+  kNonFinite = 3,          ///< a NaN or infinity in the measured state or the law
+  kLawOutsideDomain = 4,   ///< the law's guard at the edge of (24) tripped
+  kBallSensorRail = 5,     ///< ball ADC code at or near 0 or full scale: open or shorted sensor, slip ring
+  kBallSensorJump = 6,     ///< ball angle moved between two samples faster than N > 0 allows
+  kBallSensorFrozen = 7,   ///< ball ADC code unchanged while the wheel's motion, or the time, says it must move
+  kEncoderJump = 8,        ///< encoder moved between two samples faster than the motor can turn it
+  kTickSkipped = 9,        ///< tick-timer periods passed without a tick (or two ticks in one period)
+  kTickOverrun = 10,       ///< the tick did not finish within its period
+  kSaturationTooLong = 11, ///< the law's output held at saturation longer than the limit
+};
+
+/// What became of the latest arm() request (telemetry and the status line).
+enum class ArmResult : std::uint8_t {
+  kNone = 0,           ///< no request since construction
+  kArmed = 1,          ///< granted: idle -> balancing
+  kRefusedFault = 2,   ///< a fault is latched: reset_fault() first
+  kRefusedTheta1 = 3,  ///< |theta1| outside the arming window
+  kRefusedRate = 4,    ///< |theta1_dot| outside the arming window
 };
 
 [[nodiscard]] const char* to_string(Mode m);
 [[nodiscard]] const char* to_string(FaultReason r);
+[[nodiscard]] const char* to_string(ArmResult a);
 
 struct LoopConfig {
   control::LawConfig<float> law;               ///< coefficients, K, saturation, guard
   control::LowPassDesign<float> velocity_filter;  ///< both velocity estimators
-  model::PlantParameters<float> plant;         ///< for the normal-force estimate (16)
+  model::PlantParameters<float> plant;         ///< for the normal-force estimate (16) and the bounds below
   hal::BoardDescription board = hal::kBoard;  ///< conversions, signs, ball-sensor zero
+
+  // ---- Arming window: arm() is granted only inside it ----
+  /// |theta1| at most this [rad]. Default 0.15 rad: the paper's experiment
+  /// starts at 0.08 rad; with the rate limit below the ball's unstable mode
+  /// |theta1| + |theta1_dot| / lambda (lambda = sqrt(5 g / (7 (r_w + r_b))) =
+  /// 9.03 /s, (14) with the wheel held) is at most 0.15 + 0.5 / 9.03 = 0.205
+  /// rad, below the 0.2617 rad the paper's rig could still stabilize from rest.
+  float arm_max_abs_theta1_rad = 0.15F;
+  /// |theta1_dot| at most this [rad/s]. Default 0.5 rad/s: 6.7x the 0.075 rad/s
+  /// pulse one ball-ADC code step gives the filtered estimate at rest.
+  float arm_max_abs_theta1_dot_rad_s = 0.5F;
+
+  // ---- Operating state ----
   /// Fault when the estimated normal force falls below this [N]. Default
   /// 0.02 N, 5 % of m_b g: far below the 0.41 N of the paper's experiment.
   float normal_force_margin_n = 0.02F;
-  /// Fault when |theta1| exceeds this [rad]: the ADC's range ends at 1 rad and
+  /// The N check uses theta1_dot + lead * (its change per second) [s], which
+  /// cancels the estimator's lag for a constant acceleration. Default (set by
+  /// derive_physical_limits): the estimator's ramp lag, T/2 + the filter's DC
+  /// group delay (5.0 ms for the default filter). 0: the plain estimate.
+  float normal_force_lead_s = 0.0F;
+  /// Fault when |theta1| exceeds this [rad]: the ADC's range ends at 1.08 rad and
   /// beyond 0.8 rad the ball leaves the wheel (Fig. 10).
   float max_abs_theta1_rad = 0.9F;
+  /// Fault when the law's output has been saturated for more than this many
+  /// consecutive ticks. Default 100 (0.1 s, about one time constant 1/lambda
+  /// = 0.11 s of the ball's unstable mode): recoverable starts saturate for at
+  /// most 20 ticks (docs/safety.md).
+  std::uint32_t max_saturated_ticks = 100;
+
+  // ---- Ball sensor plausibility ----
+  /// Fault when the ADC code is within this many codes of 0 or of full scale
+  /// [codes]. Default 8: the in-range angles (|theta1| <= 0.9 rad) map to
+  /// codes 344..3752, so no valid reading comes near a rail.
+  std::uint16_t adc_rail_margin_codes = 8;
+  /// Fault when the code changes by more than this between two ticks [codes].
+  /// Set by derive_physical_limits: N > 0 in (16) needs (r_w + r_b) theta1_dot^2
+  /// < g, i.e. |theta1_dot| < sqrt(g / (r_w + r_b)) = 10.7 rad/s, 10.7 mrad or
+  /// 20.2 codes per tick; rounded up, plus 2 codes for quantization and noise: 23.
+  std::uint16_t max_adc_step_codes = 23;
+  /// Frozen sensor, (a): once the code has not changed for frozen_lead_in_ticks
+  /// (so that the wheel-rate estimate's 5 ms lag has passed), the wheel's rate
+  /// estimate may change over each further frozen_window_ticks only as much as
+  /// (14) allows while the ball stays within one code (docs/safety.md):
+  /// margin + (7 R / 2 r_w) 2 sqrt(2 q a_max) + (5 g W / 2 r_w) (|theta1| + q).
+  std::uint32_t frozen_lead_in_ticks = 20;
+  std::uint32_t frozen_window_ticks = 50;
+  float frozen_wheel_rate_margin_rad_s = 0.25F;  ///< for the estimate's noise [rad/s]
+  /// Frozen sensor, (b): fault when the code has not changed for this many
+  /// ticks while balancing. Default 500 (0.5 s): the balancing loop moves the
+  /// ball across codes (the longest constant run in 30 s of the noise-free
+  /// paper experiment is 0.27 s; with 5e-4 rad of sensor noise 8 ms), and a
+  /// ball the wheel does not hold grows e-fold every 0.11 s.
+  std::uint32_t max_frozen_ticks = 500;
+
+  // ---- Encoder plausibility ----
+  /// Fault when the count changes by more than this between two ticks
+  /// [counts]. Set by derive_physical_limits: the motor's no-load speed at the
+  /// amplifier's limit, u / K_m = 20 / 0.0662 = 302 rad/s = 384.6 counts per
+  /// tick, with 25 % for the uncertainty of K_m: 481.
+  std::int32_t max_encoder_step_counts = 481;
+
+  // ---- Timing ----
+  /// Skipped-tick and overrun checks (hal::Peripherals::tick_period_count()).
+  /// Only the emulator image turns them off (QEMU's timers do not keep the period).
+  bool supervise_tick_timing = true;
 };
+
+/// Recomputes the bounds that follow from physics (max_adc_step_codes,
+/// max_encoder_step_counts, normal_force_lead_s) from cfg.plant, cfg.board and
+/// cfg.velocity_filter. Start-up context (uses sqrt).
+void derive_physical_limits(LoopConfig& cfg);
 
 /// Table 1, the paper's gains [2019.25 808.5 215.25 6], +-20 V, the default filter.
 [[nodiscard]] LoopConfig default_loop_config();
@@ -57,28 +150,38 @@ struct Telemetry {
   std::uint32_t tick = 0;           ///< ticks since construction
   Mode mode = Mode::kIdle;
   FaultReason fault = FaultReason::kNone;
+  ArmResult arm = ArmResult::kNone;  ///< result of the latest arm() request
   float theta1_rad = 0.0F;          ///< measured ball angle
   float theta2_rad = 0.0F;          ///< measured (unwrapped) wheel angle
   float theta1_dot_rad_s = 0.0F;    ///< estimated
   float theta2_dot_rad_s = 0.0F;    ///< estimated
   float normal_force_n = 0.0F;      ///< estimated from the measured state, (16)
+  float normal_force_check_n = 0.0F;  ///< the value the N check compares: with the lag-compensated rate
   float law_v = 0.0F;               ///< (37) before saturation (0 when not balancing)
   float commanded_v = 0.0F;         ///< after saturation and the mode: what the DAC is asked for
   std::uint16_t dac_code = 0;       ///< written this tick
   std::uint8_t law_flags = 0;       ///< control::LawFlags of this tick
+  std::uint16_t skipped_periods = 0;  ///< periods without a tick before this one (0 normally)
+  std::uint32_t saturated_ticks = 0;  ///< consecutive balancing ticks with the law saturated
+  std::uint32_t adc_unchanged_ticks = 0;  ///< consecutive ticks with the same ball reading (ADC code)
 };
 
 class ControlLoop {
  public:
   /// Does not touch the hardware; the first tick() does. Computes the filter
-  /// coefficients (start-up context, not the interrupt).
+  /// coefficients and the supervisor's constants (start-up context, not the interrupt).
   ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg);
 
-  /// idle -> balancing. Ignored in fault (reset first).
+  /// Asks for idle -> balancing. Evaluated by the next tick(): granted inside
+  /// the arming window, refused otherwise or while a fault is latched
+  /// (Telemetry::arm says which). A refused request is dropped, not kept.
+  /// Calling context: the tick interrupt (before tick()) or thread mode with
+  /// the tick masked; a few stores.
   void arm();
-  /// -> idle (0 V, amplifier off); a fault stays latched.
+  /// -> idle (0 V, amplifier off) from the next tick on; drops a pending arm
+  /// request; a fault stays latched.
   void disarm();
-  /// fault -> idle; clears the reason.
+  /// fault -> idle; clears the reason. Does not arm.
   void reset_fault();
 
   /// The 1 kHz step. Calling context: the timer interrupt on the board, the
@@ -92,7 +195,11 @@ class ControlLoop {
 
  private:
   void latch_fault(FaultReason reason);
-  [[nodiscard]] FaultReason check(const model::State<float>& x) const;
+  void update_arming(float theta1, float theta1_dot);
+  [[nodiscard]] FaultReason check_sensors(std::uint16_t adc, std::int32_t encoder_step,
+                                          bool frozen) const;
+  [[nodiscard]] FaultReason check_state(const model::State<float>& x) const;
+  [[nodiscard]] bool frozen_reading(float theta1, float theta2_dot);
 
   hal::Peripherals& hw_;
   LoopConfig cfg_;
@@ -100,7 +207,15 @@ class ControlLoop {
   control::VelocityEstimator<float> wheel_rate_{};
   std::int32_t wheel_counts_ = 0;       ///< unwrapped encoder position
   std::uint16_t last_encoder_ = 0;
+  std::uint16_t last_adc_ = 0;
+  float last_theta1_ = 0.0F;            ///< the previous tick's ball reading (frozen-sensor check)
+  std::uint16_t last_period_ = 0;       ///< tick_period_count() at the previous tick's start
   bool primed_ = false;                 ///< first sample taken
+  bool arm_requested_ = false;
+  float last_theta1_dot_ = 0.0F;        ///< for the N check's lag compensation
+  float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
+  float frozen_bound_0_rad_s_ = 0.0F;   ///< frozen (a): rate-change bound at theta1 = 0
+  float frozen_bound_per_rad_ = 0.0F;   ///< ... and its growth per rad of |theta1|
   Telemetry telemetry_{};
 };
 

@@ -41,6 +41,24 @@ class Peripherals {
   /// removes power from the motor whatever the DAC says.
   virtual void set_amplifier_enabled(bool enabled) = 0;
 
+  /// Hardware count of elapsed tick-timer periods (the 1 kHz tick of
+  /// board.hpp's tick_period_s), modulo 2^16. It advances by one at every
+  /// period boundary whether or not the tick ran, and nothing in software
+  /// advances it. The loop reads it at the start of tick(): an advance of more
+  /// than one since the previous tick's start means periods passed without a
+  /// tick (skipped ticks); and at the end of tick(): a change within the tick
+  /// means the tick ran into the next period (an overrun). It is never used as
+  /// a clock for control: the period stays the constant tick_period_s.
+  /// (Board: TIM5 counting TIM2's update events; host: the simulated timer.)
+  virtual std::uint16_t tick_period_count() = 0;
+
+  /// Called once at the very end of every tick() that completes, after the
+  /// outputs of the tick are written. On the board it refreshes the
+  /// independent watchdog, so only completed ticks keep the MCU out of reset
+  /// (a hung or missing tick interrupt resets the board into idle with the
+  /// amplifier off); the host counts the calls.
+  virtual void tick_completed() = 0;
+
   /// Test seam for the simulator's quantization-free runs (hal/host only; the
   /// board's backend keeps this default). Returning true hands the loop the
   /// exact angles [rad] of this tick's sample, which it then uses instead of

@@ -184,6 +184,10 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   c["max_abs_theta1_rad"] = s.max_abs_theta1_rad;
   c["velocity_filter_cutoff_hz"] = s.velocity_filter_cutoff_hz;
   c["velocity_filter_order"] = s.velocity_filter_order;
+  c["arm_max_abs_theta1_rad"] = s.arm_max_abs_theta1_rad;
+  c["arm_max_abs_theta1_dot_rad_s"] = s.arm_max_abs_theta1_dot_rad_s;
+  c["max_saturation_s"] = s.max_saturation_s;
+  c["normal_force_lead_s"] = s.normal_force_lead_s;
   c["model"] = parameters_json(s.controller_model);
   j["controller"] = c;
   j["plant"] = parameters_json(s.plant);
@@ -202,6 +206,32 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
     t2.push_back(t.theta2_dot_jump_rad_s);
   }
   j["disturbance"] = {{"tap_time_s", taps}, {"tap_theta1_dot_rad_s", t1}, {"tap_theta2_dot_rad_s", t2}};
+  const FaultSchedule& f = s.faults;
+  j["faults"] = {{"adc_rail_time_s", f.adc_rail_time_s},
+                 {"adc_rail_code", f.adc_rail_code},
+                 {"adc_stuck_time_s", f.adc_stuck_time_s},
+                 {"ball_jump_time_s", f.ball_jump_time_s},
+                 {"ball_jump_rad", f.ball_jump_rad},
+                 {"noise_burst_time_s", f.noise_burst_time_s},
+                 {"noise_burst_duration_s", f.noise_burst_duration_s},
+                 {"noise_burst_std_rad", f.noise_burst_std_rad},
+                 {"encoder_jump_time_s", f.encoder_jump_time_s},
+                 {"encoder_jump_counts", f.encoder_jump_counts},
+                 {"encoder_missed_time_s", f.encoder_missed_time_s},
+                 {"encoder_missed_counts", f.encoder_missed_counts},
+                 {"dac_stuck_time_s", f.dac_stuck_time_s},
+                 {"weak_amplifier_time_s", f.weak_amplifier_time_s},
+                 {"weak_amplifier_limit_v", f.weak_amplifier_limit_v},
+                 {"skip_ticks_time_s", f.skip_ticks_time_s},
+                 {"skip_ticks_count", f.skip_ticks_count},
+                 {"overrun_time_s", f.overrun_time_s}};
+  const Mismatch& m = s.mismatch;
+  j["mismatch"] = {{"time_s", m.time_s},
+                   {"wheel_inertia_fraction", m.wheel_inertia_fraction},
+                   {"motor_constant_fraction", m.motor_constant_fraction},
+                   {"armature_resistance_fraction", m.armature_resistance_fraction},
+                   {"ball_mass_fraction", m.ball_mass_fraction},
+                   {"ball_radius_fraction", m.ball_radius_fraction}};
   j["integrator"] = {{"relative_tolerance", s.relative_tolerance},
                      {"absolute_tolerance", s.absolute_tolerance}};
   j["settling"] = {{"fraction", s.settling_fraction},
@@ -257,6 +287,11 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
                   {"tick", r.fault->tick}};
   } else {
     j["fault"] = nullptr;
+  }
+  if (r.watchdog_reset) {
+    j["watchdog_reset"] = {{"time_s", r.watchdog_reset->time_s}, {"tick", r.watchdog_reset->tick}};
+  } else {
+    j["watchdog_reset"] = nullptr;
   }
   j["final_state"] = r.rows.empty() ? nlohmann::ordered_json(nullptr) : state_json(r.rows.back().x);
   j["integrator"] = {{"method", PlantIntegrator::method_name()},

@@ -22,6 +22,16 @@ const char* to_string(Mode m) {
   return "unknown";
 }
 
+model::PlantParameters<double> Mismatch::apply(const model::PlantParameters<double>& plant) const {
+  model::PlantParameters<double> p = plant;
+  p.wheel_inertia_kg_m2 *= 1.0 + wheel_inertia_fraction;
+  p.motor_constant_n_m_per_a *= 1.0 + motor_constant_fraction;
+  p.armature_resistance_ohm *= 1.0 + armature_resistance_fraction;
+  p.ball_mass_kg *= 1.0 + ball_mass_fraction;
+  p.ball_radius_m *= 1.0 + ball_radius_fraction;
+  return p;
+}
+
 control::Gains<double> Scenario::feedback_gains() const {
   if (gains) return *gains;
   return control::place_chain_of_integrators(poles).gains;
@@ -209,6 +219,30 @@ Setter set_number(double Scenario::*member) {
   };
 }
 
+Setter set_fault_number(double FaultSchedule::*member) {
+  return [member](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
+    s.faults.*member = number(k, n);
+  };
+}
+
+Setter set_mismatch(double Mismatch::*member) {
+  return [member](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
+    s.mismatch.*member = number(k, n);
+  };
+}
+
+/// An integer key in lo..hi.
+template <typename I>
+Setter set_fault_integer(I FaultSchedule::*member, std::int64_t lo, std::int64_t hi) {
+  return [member, lo, hi](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
+    const std::int64_t v = integer(k, n);
+    if (v < lo || v > hi) {
+      throw ScenarioError(k, "must be in " + std::to_string(lo) + ".." + std::to_string(hi) + where(n));
+    }
+    s.faults.*member = static_cast<I>(v);
+  };
+}
+
 Setter set_plant(model::PlantParameters<double> Scenario::*which,
                  double model::PlantParameters<double>::*member) {
   return [which, member](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
@@ -330,6 +364,21 @@ std::vector<Entry> make_entries() {
                  if (v < 1 || v > 4) throw ScenarioError(key, "must be 1, 2, 3 or 4" + where(n));
                  s.velocity_filter_order = static_cast<unsigned>(v);
                }});
+  k.push_back({{"controller.arm_max_abs_theta1_rad", "rad", "0.15",
+                "firmware mode: the loop arms only while its measured abs(theta1) is at most this "
+                "(research setting above 0.15: the paper's rig could not stabilize beyond 0.2617 rad)"},
+               set_number(&Scenario::arm_max_abs_theta1_rad)});
+  k.push_back({{"controller.arm_max_abs_theta1_dot_rad_s", "rad/s", "0.5",
+                "firmware mode: ... and its estimated abs(theta1_dot) at most this"},
+               set_number(&Scenario::arm_max_abs_theta1_dot_rad_s)});
+  k.push_back({{"controller.max_saturation_s", "s", "0.1",
+                "firmware mode: the loop faults (saturation_too_long) when the law stays saturated "
+                "longer than this, 0..60"},
+               set_number(&Scenario::max_saturation_s)});
+  k.push_back({{"controller.normal_force_lead_s", "s", "-1 (the estimator's lag)",
+                "firmware mode: the N check uses theta1_dot + this x its rate of change; 0 the plain "
+                "estimate; negative: the loop's default, the estimator's ramp lag (5.0 ms)"},
+               set_number(&Scenario::normal_force_lead_s)});
   add_parameter_keys(k, "controller.model.", &Scenario::controller_model, " (the controller's model)");
   add_parameter_keys(k, "plant.", &Scenario::plant, " (the simulated plant)");
   k.push_back({{"sensors.quantize", "-", "true",
@@ -381,6 +430,69 @@ std::vector<Entry> make_entries() {
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_theta2_dot_rad_s = numbers(key, n);
                }});
+  using F = FaultSchedule;
+  const char* never = "-1 (never)";
+  k.push_back({{"faults.adc_rail_time_s", "s", never,
+                "firmware mode: from this time the ball ADC reads faults.adc_rail_code (a sensor "
+                "open or shorted, the slip ring losing contact); < 0: never"},
+               set_fault_number(&F::adc_rail_time_s)});
+  k.push_back({{"faults.adc_rail_code", "code", "4095", "...the code it reads then, 0..4095"},
+               set_fault_integer(&F::adc_rail_code, 0, 4095)});
+  k.push_back({{"faults.adc_stuck_time_s", "s", never, "firmware mode: from this time the ball ADC repeats its last code"},
+               set_fault_number(&F::adc_stuck_time_s)});
+  k.push_back({{"faults.ball_jump_time_s", "s", never,
+                "firmware mode: at this time the ball sensor's reading steps by faults.ball_jump_rad (and stays)"},
+               set_fault_number(&F::ball_jump_time_s)});
+  k.push_back({{"faults.ball_jump_rad", "rad", "0.05", "...the step, finite and nonzero"},
+               set_fault_number(&F::ball_jump_rad)});
+  k.push_back({{"faults.noise_burst_time_s", "s", never,
+                "firmware mode: from this time Gaussian noise of faults.noise_burst_std_rad is added to the ball sensor..."},
+               set_fault_number(&F::noise_burst_time_s)});
+  k.push_back({{"faults.noise_burst_duration_s", "s", "0.1", "...for this long, > 0"},
+               set_fault_number(&F::noise_burst_duration_s)});
+  k.push_back({{"faults.noise_burst_std_rad", "rad", "0.02", "...its standard deviation, > 0"},
+               set_fault_number(&F::noise_burst_std_rad)});
+  k.push_back({{"faults.encoder_jump_time_s", "s", never,
+                "firmware mode: at this time the encoder counter jumps by faults.encoder_jump_counts"},
+               set_fault_number(&F::encoder_jump_time_s)});
+  k.push_back({{"faults.encoder_jump_counts", "counts", "1000", "...the jump, -32767..32767, nonzero"},
+               set_fault_integer(&F::encoder_jump_counts, -32767, 32767)});
+  k.push_back({{"faults.encoder_missed_time_s", "s", never,
+                "firmware mode: from this time the encoder misses faults.encoder_missed_counts edges, "
+                "one per tick in which the wheel moves"},
+               set_fault_number(&F::encoder_missed_time_s)});
+  k.push_back({{"faults.encoder_missed_counts", "counts", "100", "...how many, 1..1000000"},
+               set_fault_integer(&F::encoder_missed_counts, 1, 1000000)});
+  k.push_back({{"faults.dac_stuck_time_s", "s", never,
+                "firmware mode: from this time the amplifier keeps the DAC code it has then (the enable still works)"},
+               set_fault_number(&F::dac_stuck_time_s)});
+  k.push_back({{"faults.weak_amplifier_time_s", "s", never,
+                "firmware mode: from this time the amplifier clips at +-faults.weak_amplifier_limit_v"},
+               set_fault_number(&F::weak_amplifier_time_s)});
+  k.push_back({{"faults.weak_amplifier_limit_v", "V", "10.0", "...that limit, > 0 and below the board's 20 V"},
+               set_fault_number(&F::weak_amplifier_limit_v)});
+  k.push_back({{"faults.skip_ticks_time_s", "s", never,
+                "firmware mode: from this time faults.skip_ticks_count ticks do not run (the timer "
+                "counts on; the DAC holds; the watchdog is not refreshed)"},
+               set_fault_number(&F::skip_ticks_time_s)});
+  k.push_back({{"faults.skip_ticks_count", "ticks", "3", "...how many, 1..1000"},
+               set_fault_integer(&F::skip_ticks_count, 1, 1000)});
+  k.push_back({{"faults.overrun_time_s", "s", never,
+                "firmware mode: the tick at this time runs into the next timer period"},
+               set_fault_number(&F::overrun_time_s)});
+  k.push_back({{"mismatch.time_s", "s", "0.0",
+                "the simulated plant's parameters change to plant.* x (1 + mismatch.*_fraction) at this time, >= 0"},
+               set_mismatch(&Mismatch::time_s)});
+  k.push_back({{"mismatch.wheel_inertia_fraction", "-", "0.0", "relative error of the plant's I_w, > -1 and <= 10"},
+               set_mismatch(&Mismatch::wheel_inertia_fraction)});
+  k.push_back({{"mismatch.motor_constant_fraction", "-", "0.0", "... of the plant's K_m"},
+               set_mismatch(&Mismatch::motor_constant_fraction)});
+  k.push_back({{"mismatch.armature_resistance_fraction", "-", "0.0", "... of the plant's R_a"},
+               set_mismatch(&Mismatch::armature_resistance_fraction)});
+  k.push_back({{"mismatch.ball_mass_fraction", "-", "0.0", "... of the plant's m_b"},
+               set_mismatch(&Mismatch::ball_mass_fraction)});
+  k.push_back({{"mismatch.ball_radius_fraction", "-", "0.0", "... of the plant's r_b"},
+               set_mismatch(&Mismatch::ball_radius_fraction)});
   k.push_back({{"integrator.relative_tolerance", "-", "1e-8", "ERKStep relative tolerance, 1e-14..1e-3"},
                set_number(&Scenario::relative_tolerance)});
   k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, > 0"},
@@ -500,6 +612,57 @@ void check_parameters(const model::PlantParameters<double>& P, const std::string
   }
 }
 
+void validate_faults(const FaultSchedule& f) {
+  const std::pair<const char*, double> times[] = {
+      {"faults.adc_rail_time_s", f.adc_rail_time_s},         {"faults.adc_stuck_time_s", f.adc_stuck_time_s},
+      {"faults.ball_jump_time_s", f.ball_jump_time_s},       {"faults.noise_burst_time_s", f.noise_burst_time_s},
+      {"faults.encoder_jump_time_s", f.encoder_jump_time_s}, {"faults.encoder_missed_time_s", f.encoder_missed_time_s},
+      {"faults.dac_stuck_time_s", f.dac_stuck_time_s},       {"faults.weak_amplifier_time_s", f.weak_amplifier_time_s},
+      {"faults.skip_ticks_time_s", f.skip_ticks_time_s},     {"faults.overrun_time_s", f.overrun_time_s},
+  };
+  for (const auto& [key, t] : times) {
+    if (!std::isfinite(t) || t > 3600.0) {
+      throw ScenarioError(key, "must be a time in s up to 3600, or negative for never (got " + num(t) + ")");
+    }
+  }
+  if (!(f.ball_jump_rad != 0.0) || !std::isfinite(f.ball_jump_rad) || std::fabs(f.ball_jump_rad) > 3.0) {
+    throw ScenarioError("faults.ball_jump_rad", "must be nonzero and at most 3 rad in magnitude (got " +
+                                                    num(f.ball_jump_rad) + " rad)");
+  }
+  if (!(f.noise_burst_duration_s > 0.0 && f.noise_burst_duration_s <= 3600.0)) {
+    throw ScenarioError("faults.noise_burst_duration_s",
+                        "must be positive, at most 3600 s (got " + num(f.noise_burst_duration_s) + " s)");
+  }
+  if (!(f.noise_burst_std_rad > 0.0 && f.noise_burst_std_rad <= 10.0)) {
+    throw ScenarioError("faults.noise_burst_std_rad",
+                        "must be positive, at most 10 rad (got " + num(f.noise_burst_std_rad) + " rad)");
+  }
+  if (f.encoder_jump_counts == 0) throw ScenarioError("faults.encoder_jump_counts", "must be nonzero");
+  if (!(f.weak_amplifier_limit_v > 0.0 && f.weak_amplifier_limit_v < 20.0)) {
+    throw ScenarioError("faults.weak_amplifier_limit_v",
+                        "must be above 0 and below the board's 20 V (got " + num(f.weak_amplifier_limit_v) + " V)");
+  }
+}
+
+void validate_mismatch(const Mismatch& m, const model::PlantParameters<double>& plant) {
+  if (!(m.time_s >= 0.0 && m.time_s <= 3600.0)) {
+    throw ScenarioError("mismatch.time_s", "must be in 0..3600 s (got " + num(m.time_s) + " s)");
+  }
+  const std::pair<const char*, double> fractions[] = {
+      {"mismatch.wheel_inertia_fraction", m.wheel_inertia_fraction},
+      {"mismatch.motor_constant_fraction", m.motor_constant_fraction},
+      {"mismatch.armature_resistance_fraction", m.armature_resistance_fraction},
+      {"mismatch.ball_mass_fraction", m.ball_mass_fraction},
+      {"mismatch.ball_radius_fraction", m.ball_radius_fraction},
+  };
+  for (const auto& [key, v] : fractions) {
+    if (!(v > -1.0 && v <= 10.0)) {
+      throw ScenarioError(key, "must be above -1 (the parameter stays positive) and at most 10 (got " + num(v) + ")");
+    }
+  }
+  check_parameters(m.apply(plant), "plant.");
+}
+
 }  // namespace
 
 const std::vector<KeyInfo>& scenario_keys() {
@@ -583,6 +746,24 @@ void validate(const Scenario& s) {
     throw ScenarioError("timing.tick_jitter_s",
                         "must be >= 0 and below half the 1 ms period (got " + num(s.tick_jitter_s) + " s)");
   }
+  if (!(s.arm_max_abs_theta1_rad >= 0.0 && s.arm_max_abs_theta1_rad < std::numbers::pi / 2.0)) {
+    throw ScenarioError("controller.arm_max_abs_theta1_rad",
+                        "must be >= 0 and below pi/2 = 1.5708 rad (got " + num(s.arm_max_abs_theta1_rad) + " rad)");
+  }
+  if (!(s.arm_max_abs_theta1_dot_rad_s >= 0.0) || !std::isfinite(s.arm_max_abs_theta1_dot_rad_s)) {
+    throw ScenarioError("controller.arm_max_abs_theta1_dot_rad_s",
+                        "must be >= 0 (got " + num(s.arm_max_abs_theta1_dot_rad_s) + " rad/s)");
+  }
+  if (!(s.max_saturation_s >= 0.0 && s.max_saturation_s <= 60.0)) {
+    throw ScenarioError("controller.max_saturation_s",
+                        "must be in 0..60 s (got " + num(s.max_saturation_s) + " s)");
+  }
+  if (!(s.normal_force_lead_s <= 0.1) || !std::isfinite(s.normal_force_lead_s)) {
+    throw ScenarioError("controller.normal_force_lead_s",
+                        "must be at most 0.1 s (negative: the default) (got " + num(s.normal_force_lead_s) + " s)");
+  }
+  validate_faults(s.faults);
+  validate_mismatch(s.mismatch, s.plant);
   for (const Tap& t : s.taps) {
     // A tap after the end simply does not happen (a shortened run of a scenario).
     if (!(t.time_s >= 0.0)) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "ballwheel/hal/host/seeded_noise.hpp"
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
@@ -23,6 +24,7 @@ class Plant final : public OdeSystem {
       : P_(P), law_(ideal_law) {}
 
   void set_drive(const hal::host::MotorDrive& d) { drive_ = d; }
+  void set_parameters(const model::PlantParameters<double>& P) { P_ = P; }
 
   void derivative(double /*t_s*/, const StateVector& x, StateVector& dx) override {
     double tau = 0.0;  // amplifier off: no current, no torque
@@ -54,6 +56,26 @@ class Plant final : public OdeSystem {
   double peak_abs_law_v_ = 0.0;
 };
 
+/// Whether a fault scheduled at time_s (< 0: never) is on at the tick at t_s.
+bool fault_on(double time_s, double t_s) { return time_s >= 0.0 && t_s >= time_s - kSnap_s; }
+
+/// The sensor and actuator faults of the schedule that are on at t_s.
+hal::host::InjectedFaults faults_at(const FaultSchedule& f, double t_s) {
+  hal::host::InjectedFaults a{};
+  if (fault_on(f.adc_rail_time_s, t_s)) a.adc_forced_code = static_cast<std::int32_t>(f.adc_rail_code);
+  a.adc_stuck = fault_on(f.adc_stuck_time_s, t_s);
+  if (fault_on(f.ball_jump_time_s, t_s)) a.ball_offset_rad = f.ball_jump_rad;
+  if (fault_on(f.noise_burst_time_s, t_s) &&
+      t_s < f.noise_burst_time_s + f.noise_burst_duration_s - kSnap_s) {
+    a.ball_noise_burst_std_rad = f.noise_burst_std_rad;
+  }
+  if (fault_on(f.encoder_jump_time_s, t_s)) a.encoder_jump_counts = f.encoder_jump_counts;
+  if (fault_on(f.encoder_missed_time_s, t_s)) a.encoder_missed_counts = f.encoder_missed_counts;
+  a.dac_stuck = fault_on(f.dac_stuck_time_s, t_s);
+  if (fault_on(f.weak_amplifier_time_s, t_s)) a.amplifier_limit_v = f.weak_amplifier_limit_v;
+  return a;
+}
+
 /// The reduced motor model (17): i = (u - K_m theta2_dot) / R_a; no current when off.
 double armature_current_a(const model::PlantParameters<double>& P, const Row& row) {
   if (!row.amplifier_on) return 0.0;
@@ -78,6 +100,12 @@ firmware::LoopConfig loop_config(const Scenario& s) {
   cfg.velocity_filter.cutoff_hz = static_cast<float>(s.velocity_filter_cutoff_hz);
   cfg.velocity_filter.order = s.velocity_filter_order;
   cfg.velocity_filter.sample_period_s = cfg.board.tick_period_s;
+  cfg.arm_max_abs_theta1_rad = static_cast<float>(s.arm_max_abs_theta1_rad);
+  cfg.arm_max_abs_theta1_dot_rad_s = static_cast<float>(s.arm_max_abs_theta1_dot_rad_s);
+  cfg.max_saturated_ticks =
+      static_cast<std::uint32_t>(std::llround(s.max_saturation_s / static_cast<double>(cfg.board.tick_period_s)));
+  firmware::derive_physical_limits(cfg);  // from the controller's model, as the board would
+  if (s.normal_force_lead_s >= 0.0) cfg.normal_force_lead_s = static_cast<float>(s.normal_force_lead_s);
   return cfg;
 }
 
@@ -108,21 +136,34 @@ RunResult simulate(const Scenario& s) {
                              IntegratorOptions{s.relative_tolerance, s.absolute_tolerance, 100000});
 
   hal::host::SimulatedPeripherals hw(board, s.sensors);
-  firmware::ControlLoop loop(hw, cfg);
-  loop.arm();
+  std::optional<firmware::ControlLoop> loop;  // optional: a watchdog reset boots a new one
+  loop.emplace(hw, cfg);
+  loop->arm();
   hal::host::SeededNoise jitter(hal::host::splitmix64(s.sensors.seed ^ kJitterStream));
 
   std::size_t next_tap = 0;
   double t_k = 0.0;
   bool restart = false;  // the constructor initialised the integrator at t = 0
   double t_now = 0.0;    // where the integrator is
+  model::PlantParameters<double> plant_now = s.plant;  // mismatch.* changes it
+  bool mismatch_applied = !s.mismatch.any();
+  hal::host::InjectedFaults faults{};
+  unsigned skip_left = 0;
+  bool skip_done = false;
+  bool overrun_done = false;
 
   for (std::uint32_t k = 0;; ++k) {
+    if (!mismatch_applied && t_k >= s.mismatch.time_s - kSnap_s) {
+      plant_now = s.mismatch.apply(s.plant);
+      plant.set_parameters(plant_now);
+      mismatch_applied = true;
+      restart = true;
+    }
     Row row{};
     row.tick = k;
     row.t_s = t_k;
     row.x = x;
-    row.normal_force_n = model::normal_force_n(s.plant, x[model::kTheta1], x[model::kTheta1Dot]);
+    row.normal_force_n = model::normal_force_n(plant_now, x[model::kTheta1], x[model::kTheta1Dot]);
     if (ideal || sampled) {
       const control::LawOutput<double> out = control::evaluate(law, x);
       if (sampled) {
@@ -142,10 +183,41 @@ RunResult simulate(const Scenario& s) {
       row.mode = static_cast<std::uint8_t>(firmware::Mode::kBalancing);
       row.law_flags = out.flags;
     } else {
-      hw.begin_tick(x[model::kTheta1], x[model::kTheta2]);
-      loop.tick();
-      const firmware::Telemetry& tel = loop.telemetry();
-      hw.use_exact_command(tel.commanded_v);
+      // Faults: the schedule's sensor and actuator faults, skipped ticks, an overrun.
+      const hal::host::InjectedFaults now = faults_at(s.faults, t_k);
+      if (!(now == faults)) {
+        hw.set_faults(now);
+        faults = now;
+      }
+      if (!skip_done && fault_on(s.faults.skip_ticks_time_s, t_k)) {
+        skip_left = s.faults.skip_ticks_count;
+        skip_done = true;
+      }
+      if (hw.watchdog_expired()) {  // the board reset in the previous period: it boots into idle
+        hw.reboot();
+        loop.emplace(hw, cfg);
+      }
+      const bool skipped = skip_left > 0U;
+      if (skipped) {
+        --skip_left;
+        hw.skip_tick();
+        row.event = RowEvent::kSkipped;
+        if (hw.watchdog_expired()) {
+          if (!r.watchdog_reset) r.watchdog_reset = WatchdogReset{t_k, k};
+          skip_left = 0;  // the reset ends whatever stopped the ticks
+        }
+      } else {
+        hw.begin_tick(x[model::kTheta1], x[model::kTheta2]);
+        if (!overrun_done && fault_on(s.faults.overrun_time_s, t_k)) {
+          hal::host::InjectedFaults late = faults;
+          late.overrun = true;  // this tick only (the next begin_tick clears it)
+          hw.set_faults(late);
+          overrun_done = true;
+        }
+        loop->tick();
+      }
+      const firmware::Telemetry& tel = loop->telemetry();
+      if (!skipped) hw.use_exact_command(tel.commanded_v);
       const hal::host::MotorDrive drive = hw.motor_drive();
       plant.set_drive(drive);
       row.u_v = drive.enabled ? drive.voltage_v : 0.0;
@@ -167,7 +239,7 @@ RunResult simulate(const Scenario& s) {
       if (tel.mode == firmware::Mode::kFault && !r.fault) r.fault = FaultEvent{tel.fault, t_k, k};
       restart = true;  // the held voltage changes here
     }
-    row.current_a = armature_current_a(s.plant, row);
+    row.current_a = armature_current_a(plant_now, row);
     r.rows.push_back(row);
     if (k == last_tick) break;
 
@@ -200,7 +272,7 @@ RunResult simulate(const Scenario& s) {
       x[model::kTheta1Dot] += tap.theta1_dot_jump_rad_s;
       x[model::kTheta2Dot] += tap.theta2_dot_jump_rad_s;
       restart = true;  // the state jumped
-      if (!(model::normal_force_n(s.plant, x[model::kTheta1], x[model::kTheta1Dot]) > 0.0)) {
+      if (!(model::normal_force_n(plant_now, x[model::kTheta1], x[model::kTheta1Dot]) > 0.0)) {
         r.separation = Separation{t_now, x};  // the tap itself threw the ball off
         on_wheel = false;
       }
@@ -213,20 +285,21 @@ RunResult simulate(const Scenario& s) {
       end.t_s = r.separation->time_s;
       end.x = r.separation->x;
       end.normal_force_n =
-          model::normal_force_n(s.plant, end.x[model::kTheta1], end.x[model::kTheta1Dot]);
+          model::normal_force_n(plant_now, end.x[model::kTheta1], end.x[model::kTheta1Dot]);
       if (ideal) {
         const control::LawOutput<double> out = control::evaluate(law, end.x);
         end.u_v = out.voltage_v;
         end.law_v = static_cast<float>(out.unsaturated_v);
         end.commanded_v = static_cast<float>(out.voltage_v);
       }
-      end.current_a = armature_current_a(s.plant, end);
+      end.current_a = armature_current_a(plant_now, end);
       r.rows.push_back(end);
       break;
     }
     t_k = t_next;
   }
   r.peak_abs_law_between_rows_v = plant.peak_abs_law_v();
+  r.completed_ticks = hw.completed_ticks();
   r.integrator = integrator.stats();
   return r;
 }

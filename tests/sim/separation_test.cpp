@@ -57,19 +57,19 @@ TEST(Fig10, LoopFaultsOnLowNormalForceBeforeThePlantsNReachesZero) {
   ASSERT_TRUE(r.separation.has_value());
   EXPECT_EQ(r.fault->reason, firmware::FaultReason::kNormalForceLow);
   // Golden values from this simulator (default scenario, rtol 1e-8; re-recorded
-  // when the rig moved to the Discovery's 3.0 V converters): the loop faults at
-  // tick 78 (its N estimate, from lagging velocity estimates, falls below 0.02 N
-  // while the true N is already lower) and the plant, coasting with the
-  // amplifier off, loses the ball at 0.13441 s. +-2 ticks: one ADC step moves the
-  // estimate's crossing of the margin by about a tick.
-  EXPECT_NEAR(static_cast<double>(r.fault->tick), 78.0, 2.0);
-  EXPECT_NEAR(r.separation->time_s, 0.13441, 2e-3);
+  // when the N check got its lag compensation, docs/safety.md): the loop faults
+  // at tick 67 and the plant, coasting with the amplifier off, loses the ball
+  // at 0.15433 s. +-2 ticks: one ADC step moves the estimate's crossing of the
+  // margin by about a tick.
+  EXPECT_NEAR(static_cast<double>(r.fault->tick), 67.0, 2.0);
+  EXPECT_NEAR(r.separation->time_s, 0.15433, 2e-3);
   // Independent of the golden numbers: the check fires before N reaches 0, and
-  // at the fault tick the true N is already below the margin.
+  // with the estimator's lag compensated the true N at the fault tick is near
+  // the 0.02 N margin (within 0.005 N: what is left is the change of the
+  // ball's acceleration over the 5 ms lag), not already far below it.
   EXPECT_LT(r.fault->time_s, r.separation->time_s);
   const sim::Row& at_fault = r.rows.at(r.fault->tick);
-  EXPECT_LT(at_fault.normal_force_n, 0.02);
-  EXPECT_GT(at_fault.normal_force_n, 0.0);
+  EXPECT_NEAR(at_fault.normal_force_n, 0.02, 0.005);
   // From the fault on the motor carries no current: the plant coasts, and the
   // energy and the wheel's momentum at separation equal those at the fault.
   const double e_fault = simtest::energy_j(at_fault.x);
@@ -77,6 +77,22 @@ TEST(Fig10, LoopFaultsOnLowNormalForceBeforeThePlantsNReachesZero) {
   EXPECT_NEAR(simtest::energy_j(r.separation->x), e_fault, 1e-9);
   EXPECT_NEAR(simtest::wheel_momentum(r.separation->x), p_fault, 1e-10);
   for (std::size_t i = r.fault->tick; i < r.rows.size(); ++i) EXPECT_FALSE(r.rows[i].amplifier_on);
+}
+
+TEST(Fig10, WithoutTheLagCompensationTheCheckTripsLaterWithTheTrueNFarBelowTheMargin) {
+  // The plain estimate (controller.normal_force_lead_s = 0) lags the
+  // accelerating ball by 5 ms: it trips 11 ticks later (golden: tick 78, the
+  // behaviour before the compensation), when the true N is already below a
+  // third of the margin.
+  const sim::RunResult plain =
+      simtest::run_file("fig10_ball_leaves.toml", {"run.mode=firmware", "controller.normal_force_lead_s=0"});
+  ASSERT_TRUE(plain.fault.has_value());
+  EXPECT_EQ(plain.fault->reason, firmware::FaultReason::kNormalForceLow);
+  EXPECT_NEAR(static_cast<double>(plain.fault->tick), 78.0, 2.0);
+  EXPECT_LT(plain.rows.at(plain.fault->tick).normal_force_n, 0.02 / 3.0);
+  const sim::RunResult lead = simtest::run_file("fig10_ball_leaves.toml", {"run.mode=firmware"});
+  ASSERT_TRUE(lead.fault.has_value());
+  EXPECT_GE(plain.fault->tick, lead.fault->tick + 5U);  // the 5 ms lag, in ticks
 }
 
 }  // namespace

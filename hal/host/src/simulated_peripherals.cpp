@@ -8,7 +8,10 @@ namespace ballwheel::hal::host {
 
 SimulatedPeripherals::SimulatedPeripherals(const BoardDescription& board,
                                            const SensorOptions& options)
-    : board_(board), options_(options), noise_(options.seed) {
+    : board_(board),
+      options_(options),
+      noise_(options.seed),
+      burst_noise_(splitmix64(options.seed ^ 0xB0A5ULL)) {
   // Before the first write the DAC sits at the code for 0 V, amplifier off.
   written_.code = board_.dac_code_for_voltage(0.0F);
   held_ = written_;
@@ -39,34 +42,107 @@ std::uint16_t SimulatedPeripherals::adc_code_for(const BoardDescription& board, 
 }
 
 double SimulatedPeripherals::amplifier_output_v(const BoardDescription& board, std::uint16_t code) {
+  return amplifier_output_v(board, code, static_cast<double>(board.amplifier_limit_v));
+}
+
+double SimulatedPeripherals::amplifier_output_v(const BoardDescription& board, std::uint16_t code,
+                                                double limit_v) {
   const std::uint32_t top = board.dac_codes - 1U;
   const std::uint32_t c = std::min<std::uint32_t>(code, top);
   const double v_dac = static_cast<double>(c) * static_cast<double>(board.dac_reference_v) /
                        static_cast<double>(board.dac_codes);
   const double u = static_cast<double>(board.amplifier_gain) *
                    (v_dac - static_cast<double>(board.amplifier_zero_v));
-  const auto limit = static_cast<double>(board.amplifier_limit_v);
-  return std::clamp(u, -limit, limit);
+  return std::clamp(u, -limit_v, limit_v);
 }
 
+void SimulatedPeripherals::start_period() {
+  period_count_ = static_cast<std::uint16_t>(period_count_ + 1U);
+  period_reads_ = 0;
+  faults_.overrun = false;  // one tick only
+  if (options_.output_delay_ticks > 0U) held_ = written_;
+  if (++periods_since_refresh_ > options_.watchdog_periods) watchdog_expired_ = true;
+}
+
+void SimulatedPeripherals::skip_tick() { start_period(); }
+
 void SimulatedPeripherals::begin_tick(double theta1_rad, double theta2_rad) {
+  start_period();
   noise_rad_ = options_.ball_noise_std_rad > 0.0
                    ? options_.ball_noise_std_rad * noise_.standard_normal()
                    : 0.0;
-  const double measured_theta1 = theta1_rad + noise_rad_;
-  encoder_ = encoder_count_for(board_, theta2_rad, options_.encoder_offset_counts);
-  adc_ = adc_code_for(board_, measured_theta1);
+  if (faults_.ball_noise_burst_std_rad > 0.0) {
+    noise_rad_ += faults_.ball_noise_burst_std_rad * burst_noise_.standard_normal();
+  }
+  const double measured_theta1 = theta1_rad + noise_rad_ + faults_.ball_offset_rad;
+  // Encoder: the true count, then the counter's faults (jumps, missed counts).
+  const std::uint16_t true_count = encoder_count_for(board_, theta2_rad, options_.encoder_offset_counts);
+  const auto moved = static_cast<std::int16_t>(static_cast<std::uint16_t>(true_count - last_true_encoder_));
+  if (sampled_ && missed_left_ > 0 && moved != 0) {
+    // The counter misses one edge of this tick's motion.
+    encoder_fault_counts_ -= moved > 0 ? 1 : -1;
+    --missed_left_;
+  }
+  last_true_encoder_ = true_count;
+  sampled_ = true;
+  encoder_ = static_cast<std::uint16_t>(
+      static_cast<std::uint32_t>(static_cast<std::int32_t>(true_count) + encoder_fault_counts_) & 0xFFFFU);
+  if (faults_.adc_forced_code >= 0) {
+    adc_ = static_cast<std::uint16_t>(
+        std::min<std::int32_t>(faults_.adc_forced_code, static_cast<std::int32_t>(board_.adc_codes - 1U)));
+  } else if (faults_.adc_stuck) {
+    adc_ = stuck_adc_;
+  } else {
+    adc_ = adc_code_for(board_, measured_theta1);
+  }
   // The seam's angles are what the codes would say without quantization: the
   // wheel angle seen from the counter's signed origin (ControlLoop takes the
   // first count as a signed 16-bit value).
   const double step_rad = 2.0 * std::numbers::pi / static_cast<double>(board_.encoder_counts_per_rev);
   const auto origin = static_cast<std::int16_t>(static_cast<std::uint16_t>(
       static_cast<std::uint32_t>(options_.encoder_offset_counts) & 0xFFFFU));
-  exact_theta1_rad_ = static_cast<float>(measured_theta1);
+  exact_theta1_rad_ = faults_.adc_stuck ? stuck_exact_theta1_rad_ : static_cast<float>(measured_theta1);
+  if (faults_.adc_forced_code >= 0) exact_theta1_rad_ = board_.ball_angle_rad(adc_) + board_.ball_zero_offset_rad;
   exact_theta2_rad_ = static_cast<float>(
-      theta2_rad + static_cast<double>(board_.encoder_sign) * static_cast<double>(origin) * step_rad);
-  if (options_.output_delay_ticks > 0U) held_ = written_;
+      theta2_rad + static_cast<double>(board_.encoder_sign) *
+                       (static_cast<double>(origin) + static_cast<double>(encoder_fault_counts_)) * step_rad);
   written_.has_exact = false;
+}
+
+void SimulatedPeripherals::set_faults(const InjectedFaults& faults) {
+  if (faults.adc_stuck && !faults_.adc_stuck) {
+    stuck_adc_ = adc_;
+    stuck_exact_theta1_rad_ = exact_theta1_rad_;
+  }
+  if (faults.dac_stuck && !faults_.dac_stuck) stuck_dac_ = (options_.output_delay_ticks > 0U ? held_ : written_).code;
+  encoder_fault_counts_ += faults.encoder_jump_counts - faults_.encoder_jump_counts;
+  missed_left_ += faults.encoder_missed_counts - faults_.encoder_missed_counts;
+  const bool overrun = faults_.overrun || faults.overrun;
+  faults_ = faults;
+  faults_.overrun = overrun;
+}
+
+void SimulatedPeripherals::reboot() {
+  watchdog_expired_ = false;
+  periods_since_refresh_ = 0;
+}
+
+std::uint16_t SimulatedPeripherals::tick_period_count() {
+  // With an overrun the period ends during the tick: every read after the
+  // first (the loop's check at the end of the tick) sees the next period.
+  const bool late = faults_.overrun && period_reads_ > 0U;
+  ++period_reads_;
+  return late ? static_cast<std::uint16_t>(period_count_ + 1U) : period_count_;
+}
+
+void SimulatedPeripherals::tick_completed() {
+  ++completed_ticks_;
+  periods_since_refresh_ = 0;
+}
+
+double SimulatedPeripherals::amplifier_limit_v() const {
+  const auto board_limit = static_cast<double>(board_.amplifier_limit_v);
+  return faults_.amplifier_limit_v > 0.0 ? std::min(faults_.amplifier_limit_v, board_limit) : board_limit;
 }
 
 void SimulatedPeripherals::write_motor_dac(std::uint16_t code) {
@@ -89,13 +165,15 @@ void SimulatedPeripherals::use_exact_command(float commanded_v) {
 MotorDrive SimulatedPeripherals::motor_drive() const {
   const Written& w = options_.output_delay_ticks > 0U ? held_ : written_;
   MotorDrive d{};
-  d.enabled = w.enabled;
-  if (!w.enabled) return d;
-  if (w.has_exact && std::isfinite(w.exact_v)) {
-    const auto limit = static_cast<double>(board_.amplifier_limit_v);
+  d.enabled = w.enabled && !watchdog_expired_;  // in reset the enable line is pulled low
+  if (!d.enabled) return d;
+  const double limit = amplifier_limit_v();
+  if (faults_.dac_stuck) {
+    d.voltage_v = amplifier_output_v(board_, stuck_dac_, limit);
+  } else if (w.has_exact && std::isfinite(w.exact_v)) {
     d.voltage_v = std::clamp(static_cast<double>(w.exact_v), -limit, limit);
   } else {
-    d.voltage_v = amplifier_output_v(board_, w.code);
+    d.voltage_v = amplifier_output_v(board_, w.code, limit);
   }
   return d;
 }

@@ -45,6 +45,48 @@ struct Tap {
   double theta2_dot_jump_rad_s = 0.0;
 };
 
+/// Faults injected at given times (firmware mode; [faults] keys). A time < 0
+/// means never. Sensor, actuator and timing faults are applied by hal/host
+/// (InjectedFaults), scheduled here by time; each lasts to the end of the run
+/// unless said otherwise.
+struct FaultSchedule {
+  double adc_rail_time_s = -1.0;       ///< the ADC reads adc_rail_code from then on
+  unsigned adc_rail_code = 4095;       ///< 0..4095 (4095: open sensor pulled up; 0: shorted)
+  double adc_stuck_time_s = -1.0;      ///< the ADC repeats its last code
+  double ball_jump_time_s = -1.0;      ///< the sensor's angle steps by ball_jump_rad
+  double ball_jump_rad = 0.05;
+  double noise_burst_time_s = -1.0;    ///< extra sensor noise for noise_burst_duration_s
+  double noise_burst_duration_s = 0.1;
+  double noise_burst_std_rad = 0.02;
+  double encoder_jump_time_s = -1.0;   ///< the counter jumps by encoder_jump_counts
+  std::int32_t encoder_jump_counts = 1000;
+  double encoder_missed_time_s = -1.0;  ///< the counter misses encoder_missed_counts, one per moving tick
+  std::int32_t encoder_missed_counts = 100;
+  double dac_stuck_time_s = -1.0;      ///< the amplifier keeps the DAC code it has then
+  double weak_amplifier_time_s = -1.0;  ///< the amplifier clips at weak_amplifier_limit_v
+  double weak_amplifier_limit_v = 10.0;
+  double skip_ticks_time_s = -1.0;     ///< skip_ticks_count ticks do not run
+  unsigned skip_ticks_count = 3;
+  double overrun_time_s = -1.0;        ///< the tick at that time runs into the next period
+};
+
+/// The simulated plant's parameters off by a fraction from plant.* ([mismatch]
+/// keys): value = plant.* x (1 + fraction) from time_s on.
+struct Mismatch {
+  double time_s = 0.0;
+  double wheel_inertia_fraction = 0.0;
+  double motor_constant_fraction = 0.0;
+  double armature_resistance_fraction = 0.0;
+  double ball_mass_fraction = 0.0;
+  double ball_radius_fraction = 0.0;
+  [[nodiscard]] bool any() const {
+    return wheel_inertia_fraction != 0.0 || motor_constant_fraction != 0.0 ||
+           armature_resistance_fraction != 0.0 || ball_mass_fraction != 0.0 || ball_radius_fraction != 0.0;
+  }
+  /// plant with the fractions applied.
+  [[nodiscard]] model::PlantParameters<double> apply(const model::PlantParameters<double>& plant) const;
+};
+
 struct Scenario {
   // [run]
   Mode mode = Mode::kFirmware;
@@ -62,6 +104,10 @@ struct Scenario {
   double max_abs_theta1_rad = 0.9;
   double velocity_filter_cutoff_hz = 50.0;
   unsigned velocity_filter_order = 2;
+  double arm_max_abs_theta1_rad = 0.15;        ///< the loop's arming window (firmware/)
+  double arm_max_abs_theta1_dot_rad_s = 0.5;
+  double max_saturation_s = 0.1;               ///< saturation_too_long after this long saturated
+  double normal_force_lead_s = -1.0;           ///< < 0: the loop's default (its estimator's lag)
   model::PlantParameters<double> controller_model = model::table1<double>();
 
   // [plant]  the simulated plant (differs from controller_model: model mismatch)
@@ -73,6 +119,10 @@ struct Scenario {
 
   // [disturbance]
   std::vector<Tap> taps;  ///< sorted by time
+
+  // [faults], [mismatch]
+  FaultSchedule faults{};
+  Mismatch mismatch{};
 
   // [integrator]
   double relative_tolerance = 1e-8;

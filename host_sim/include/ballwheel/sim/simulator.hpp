@@ -34,6 +34,8 @@ namespace ballwheel::sim {
 enum class RowEvent : std::uint8_t {
   kTick = 0,        ///< a tick (the loop ran at t_s)
   kSeparation = 1,  ///< the last row: the instant N reached 0 (not a tick)
+  kSkipped = 2,     ///< a timer period whose tick did not run (faults.skip_ticks_*): the
+                    ///< loop's columns repeat its last tick, u_V is what the amplifier held
 };
 
 /// One row of trajectory.csv.
@@ -74,12 +76,21 @@ struct FaultEvent {
   std::uint32_t tick = 0;
 };
 
+/// The simulated watchdog expired (ticks did not complete for longer than its
+/// period): the board reset, the amplifier went off, and the loop restarted in idle.
+struct WatchdogReset {
+  double time_s = 0.0;
+  std::uint32_t tick = 0;
+};
+
 struct RunResult {
   Scenario scenario;
   double tick_period_s = 0.001;
   std::vector<Row> rows;
   std::optional<Separation> separation;  ///< the ball left the wheel (N = 0)
   std::optional<FaultEvent> fault;       ///< the loop latched a fault (firmware mode)
+  std::optional<WatchdogReset> watchdog_reset;  ///< the board's watchdog reset it (firmware mode)
+  std::uint32_t completed_ticks = 0;     ///< ticks that completed (watchdog refreshes, firmware mode)
   /// Ideal mode: the largest |(37)| at any accepted internal step (between
   /// rows); firmware mode: 0.
   double peak_abs_law_between_rows_v = 0.0;

@@ -32,6 +32,19 @@
 // loop's unwrapping and telemetry run as usual). Only for tests of the
 // integrator: no real rig behaves like this.
 //
+// Timing: a simulated tick timer. begin_tick() starts a period whose tick
+// runs, skip_tick() one whose tick does not (the simulator then does not call
+// ControlLoop::tick()); tick_period_count() counts both, modulo 2^16, as the
+// board's TIM5 counts TIM2's update events. tick_completed() is counted, and a
+// simulated independent watchdog expires when more than watchdog_periods
+// periods pass without one: from then on the amplifier is off (the board is
+// in reset) until the simulator reboots it (reboot()).
+//
+// Fault injection (InjectedFaults): the simulator (host_sim/) schedules by time
+// which of these faults are active and passes them in with set_faults(); the
+// models above then read, count or drive accordingly. The loop (firmware/)
+// knows nothing of them.
+//
 // Single-threaded, no heap, no exceptions; each method is a few dozen flops.
 
 #include <cstdint>
@@ -55,6 +68,29 @@ struct SensorOptions {
   /// 0: the DAC code drives the motor from the tick that writes it on;
   /// 1: from the next tick on (a one-period output delay).
   unsigned output_delay_ticks = 0;
+  /// The simulated independent watchdog expires when more than this many
+  /// timer periods start without a tick_completed() in between. 13: the
+  /// board's IWDG (20 ms nominal) can expire from 13.6 ms on (board_stm32f4.hpp).
+  unsigned watchdog_periods = 13;
+};
+
+/// Sensor, actuator and timing faults active from the tick at which the
+/// simulator passes them to set_faults() (all off by default).
+struct InjectedFaults {
+  // Ball sensor and its ADC.
+  bool adc_stuck = false;            ///< the ADC repeats the code it had when this came on
+  std::int32_t adc_forced_code = -1; ///< 0..4095: the ADC reads this (a rail: open or shorted sensor); -1 off
+  double ball_offset_rad = 0.0;      ///< added to the sensor's angle (a step no motion explains)
+  double ball_noise_burst_std_rad = 0.0;  ///< extra Gaussian noise on the sensor while > 0 [rad]
+  // Encoder.
+  std::int32_t encoder_jump_counts = 0;    ///< added to the counter at once (a glitch)
+  std::int32_t encoder_missed_counts = 0;  ///< counts the counter misses in all, at most one per tick in which the wheel moves
+  // Actuator.
+  bool dac_stuck = false;            ///< the amplifier keeps the DAC code it had when this came on
+  double amplifier_limit_v = 0.0;    ///< > 0: the amplifier clips here instead of at board.amplifier_limit_v [V]
+  // Timing.
+  bool overrun = false;              ///< the running tick's period ends while it runs (one tick: the next begin_tick clears it)
+  bool operator==(const InjectedFaults&) const = default;
 };
 
 /// What the power amplifier does over the coming period.
@@ -75,6 +111,24 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   /// code from the true plant angles [rad] (drawing one noise value when noise
   /// is on) and, with the output delay, moves last tick's command to the motor.
   void begin_tick(double theta1_rad, double theta2_rad);
+
+  /// A timer period whose tick does not run (the simulator does not call
+  /// ControlLoop::tick()): the period count advances, the DAC holds its code,
+  /// and no tick_completed() comes for the watchdog.
+  void skip_tick();
+
+  /// The faults active from now on (host_sim schedules them). A fault that
+  /// holds a value (adc_stuck, dac_stuck) takes it when it comes on.
+  void set_faults(const InjectedFaults& faults);
+  [[nodiscard]] const InjectedFaults& faults() const { return faults_; }
+
+  /// The watchdog expired (see watchdog_periods): the amplifier is off.
+  [[nodiscard]] bool watchdog_expired() const { return watchdog_expired_; }
+  /// After a watchdog reset the board boots again: the watchdog runs anew
+  /// and the amplifier follows the (new) loop's writes.
+  void reboot();
+  /// tick_completed() calls so far (the watchdog refreshes of the board).
+  [[nodiscard]] std::uint32_t completed_ticks() const { return completed_ticks_; }
 
   /// Test seam (quantize = false only): the loop's commanded voltage [V] of the
   /// tick just run, applied instead of the DAC code's voltage. Call after tick().
@@ -100,6 +154,9 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   /// Amplifier output [V] for a DAC code (codes above the top are clamped),
   /// limited to +-amplifier_limit_v.
   [[nodiscard]] static double amplifier_output_v(const BoardDescription& board, std::uint16_t code);
+  /// The same with the amplifier's rails at +-limit_v instead of the board's.
+  [[nodiscard]] static double amplifier_output_v(const BoardDescription& board, std::uint16_t code,
+                                                 double limit_v);
 
   // ---- loop side: hal::Peripherals (called from ControlLoop::tick()) ----
   std::uint16_t encoder_count() override { return encoder_; }
@@ -107,8 +164,13 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   void write_motor_dac(std::uint16_t code) override;
   void set_amplifier_enabled(bool enabled) override { written_.enabled = enabled; }
   bool exact_angles(float& theta1_rad, float& theta2_rad) override;
+  std::uint16_t tick_period_count() override;
+  void tick_completed() override;
 
  private:
+  void start_period();
+  [[nodiscard]] double amplifier_limit_v() const;
+
   BoardDescription board_;
   SensorOptions options_;
   SeededNoise noise_;
@@ -125,6 +187,22 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   };
   Written written_{};  ///< what the loop wrote in the latest tick
   Written held_{};     ///< with the delay: what drives the motor this period
+  // Timing and watchdog.
+  std::uint16_t period_count_ = 0;
+  unsigned period_reads_ = 0;          ///< tick_period_count() calls in this period
+  unsigned periods_since_refresh_ = 0;
+  std::uint32_t completed_ticks_ = 0;
+  bool watchdog_expired_ = false;
+  // Faults.
+  InjectedFaults faults_{};
+  SeededNoise burst_noise_;
+  std::uint16_t stuck_adc_ = 0;
+  float stuck_exact_theta1_rad_ = 0.0F;
+  std::uint16_t stuck_dac_ = 0;
+  std::int32_t encoder_fault_counts_ = 0;  ///< jumps plus missed counts so far
+  std::int32_t missed_left_ = 0;           ///< counts still to be missed
+  std::uint16_t last_true_encoder_ = 0;    ///< the count without faults at the previous sample
+  bool sampled_ = false;                   ///< a begin_tick() has happened
 };
 
 }  // namespace ballwheel::hal::host

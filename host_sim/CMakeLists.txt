@@ -1,28 +1,43 @@
 # host_sim/: SUNDIALS and the command line.
 #   ballwheel_sim   the library: scenario parsing, the simulator (plant between
-#                   ticks, the real loop at the ticks), summary and output
+#                   ticks, the real loop at the ticks), summary and output; the
+#                   batch runs (worker pool, sweep, Monte Carlo)
 #   ballwheel-sim   the thin command-line tool over it
 #   paper-experiment  runs ballwheel-sim on scenarios/paper_experiment.toml
 find_package(CLI11 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
+find_package(Threads REQUIRED)
 
 add_library(ballwheel_sim STATIC
+  src/batch.cpp
   src/design.cpp
+  src/montecarlo.cpp
   src/output.cpp
   src/plant_integrator.cpp
+  src/progress.cpp
+  src/result_dir.cpp
   src/scenario.cpp
   src/simulator.cpp
   src/state_nvector.cpp
-  src/summary.cpp)
+  src/summary.cpp
+  src/sweep.cpp)
 add_library(ballwheel::sim ALIAS ballwheel_sim)
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
   PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
-  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus
+  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
+# GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for
+# "literal" + std::string (GCC bug 105329); the batch commands build their
+# messages and CSV rows so.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  set_source_files_properties(src/batch.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
+                              src/sweep.cpp src/main.cpp
+                              PROPERTIES COMPILE_OPTIONS -Wno-restrict)
+endif()
 
 add_executable(ballwheel-sim src/main.cpp)
 target_link_libraries(ballwheel-sim PRIVATE ballwheel::sim CLI11::CLI11)

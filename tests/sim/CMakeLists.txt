@@ -30,3 +30,25 @@ add_dependencies(sim_cli_test ballwheel-sim)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(sim_cli_test PRIVATE -Wno-restrict)
 endif()
+
+# The batch runs (sweep, merge, Monte Carlo): small grids and few runs, so that
+# the whole executable stays within a few seconds.
+ballwheel_add_test(sim_batch_test
+  SOURCES sweep_test.cpp montecarlo_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_batch_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_batch_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+
+ballwheel_add_test(sim_batch_cli_test
+  SOURCES batch_cli_test.cpp
+  LIBS ballwheel::sim)  # for nlohmann_json only
+target_compile_definitions(sim_batch_cli_test PRIVATE
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(sim_batch_cli_test ballwheel-sim)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_batch_cli_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()

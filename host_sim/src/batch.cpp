@@ -1,0 +1,137 @@
+#include "ballwheel/sim/batch.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <chrono>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "ballwheel/hal/host/seeded_noise.hpp"
+#include "ballwheel/model/plant.hpp"
+
+namespace ballwheel::sim {
+
+const char* to_string(Outcome o) {
+  switch (o) {
+    case Outcome::kSettled: return "settled";
+    case Outcome::kSettledAfterSaturating: return "settled_after_saturating";
+    case Outcome::kBallLeft: return "ball_left";
+    case Outcome::kFault: return "fault";
+    case Outcome::kNotSettled: return "not_settled";
+  }
+  return "unknown";
+}
+
+bool outcome_from_string(std::string_view text, Outcome& o) {
+  for (std::size_t i = 0; i < kOutcomeCount; ++i) {
+    const auto candidate = static_cast<Outcome>(i);
+    if (text == to_string(candidate)) {
+      o = candidate;
+      return true;
+    }
+  }
+  return false;
+}
+
+RunOutcome classify(const RunResult& r, const Summary& sm) {
+  RunOutcome o{};
+  o.peak_abs_law_v = sm.peak_abs_law_v;
+  o.min_normal_force_n = sm.min_normal_force_n;
+  o.ticks = static_cast<std::uint32_t>(sm.ticks);
+  for (const Row& row : r.rows) {
+    o.peak_abs_theta1_rad = std::max(o.peak_abs_theta1_rad, std::fabs(row.x[model::kTheta1]));
+  }
+  if (r.fault) {
+    o.outcome = Outcome::kFault;
+    o.time_s = r.fault->time_s;
+    o.fault = r.fault->reason;
+  } else if (r.separation) {
+    o.outcome = Outcome::kBallLeft;
+    o.time_s = r.separation->time_s;
+  } else if (sm.initial.settled) {
+    o.outcome = sm.saturated ? Outcome::kSettledAfterSaturating : Outcome::kSettled;
+    o.time_s = sm.initial.time_s;
+  } else {
+    o.outcome = Outcome::kNotSettled;
+    o.time_s = sm.end_time_s;
+  }
+  return o;
+}
+
+RunOutcome run_and_classify(const Scenario& s) {
+  const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1], s.initial[model::kTheta1Dot]);
+  if (!(n0 > 0.0)) {
+    RunOutcome o{};
+    o.outcome = Outcome::kBallLeft;
+    o.time_s = 0.0;
+    o.peak_abs_theta1_rad = std::fabs(s.initial[model::kTheta1]);
+    o.min_normal_force_n = n0;
+    return o;
+  }
+  const RunResult r = simulate(s);
+  return classify(r, summarize(r));
+}
+
+std::uint64_t run_seed(std::uint64_t base_seed, std::uint64_t index) {
+  return hal::host::splitmix64(hal::host::splitmix64(base_seed) ^ hal::host::splitmix64(~index));
+}
+
+unsigned worker_count(unsigned threads) {
+  if (threads > 0U) return threads;
+  return std::max(1U, std::thread::hardware_concurrency());
+}
+
+void run_parallel(std::size_t count, unsigned threads, const std::function<void(std::size_t)>& job,
+                  const ProgressFn& progress) {
+  const unsigned workers =
+      static_cast<unsigned>(std::min<std::size_t>(worker_count(threads), std::max<std::size_t>(count, 1U)));
+  std::atomic<std::size_t> next{0};
+  std::atomic<std::size_t> done{0};
+  std::atomic<bool> stop{false};
+  std::mutex m;
+  std::condition_variable cv;
+  std::exception_ptr error;
+  std::size_t finished_workers = 0;
+
+  auto work = [&] {
+    while (!stop.load(std::memory_order_relaxed)) {
+      const std::size_t i = next.fetch_add(1, std::memory_order_relaxed);
+      if (i >= count) break;
+      try {
+        job(i);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(m);
+        if (!error) error = std::current_exception();
+        stop = true;
+      }
+      done.fetch_add(1, std::memory_order_relaxed);
+    }
+    const std::lock_guard<std::mutex> lock(m);
+    ++finished_workers;
+    cv.notify_all();
+  };
+
+  std::vector<std::thread> pool;
+  pool.reserve(workers);
+  for (unsigned w = 0; w < workers; ++w) pool.emplace_back(work);
+  {
+    std::unique_lock<std::mutex> lock(m);
+    while (finished_workers < workers) {
+      cv.wait_for(lock, std::chrono::milliseconds(200));
+      if (progress && finished_workers < workers) {
+        lock.unlock();
+        progress(std::min(done.load(), count), count);
+        lock.lock();
+      }
+    }
+  }
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+  if (progress) progress(count, count);
+}
+
+}  // namespace ballwheel::sim

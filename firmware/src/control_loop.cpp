@@ -111,25 +111,21 @@ ControlLoop::ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg) : hw_(hw),
   (void)ball_rate_.configure(cfg_.velocity_filter);
   (void)wheel_rate_.configure(cfg_.velocity_filter);
 
-  // Frozen ball sensor, check (a). While the code stays the same the ball stays
-  // within one code q, so its rate can change by at most 2 sqrt(2 q a_max)
-  // (a ball faster than sqrt(2 q a_max) cannot turn round inside the band),
-  // a_max the largest ball acceleration (14)-(15) allow: sin theta1 = 1 and
-  // the largest torque while the wheel turns slower than its no-load speed,
-  // 2 K_m u_max / R_a. By (14), 2 r_w dtheta2_dot = 7 R dtheta1_dot - 5 g
-  // integral sin theta1 dt, so over a window W the wheel's rate changes by at
-  // most (7 R / 2 r_w) 2 sqrt(2 q a_max) + (5 g W / 2 r_w)(|theta1| + q).
+  // Frozen ball sensor, check (a). While the code stays the same the ball
+  // stays within one code q. If the wheel's acceleration A is about constant
+  // over the window W (its fastest closed-loop mode has a 0.45 s period), so
+  // is the ball's by (14), 7 R theta1'' = 5 g sin theta1 + 2 r_w theta2'', and
+  // a constant acceleration keeps the ball within q for W only if it is at
+  // most 8 q / W^2 (the least excursion of a parabola over W is a W^2 / 8).
+  // So over W the wheel's rate may change by at most
+  //   (7 R / 2 r_w) 8 q / W + (5 g W / 2 r_w)(|theta1| + q)   (+ a margin for the estimate).
   const model::PlantParameters<float>& P = cfg_.plant;
   const float R = P.wheel_radius_m + P.ball_radius_m;
   const float q = ball_rad_per_code(cfg_.board);
-  const float tau_max_n_m =
-      2.0F * P.motor_constant_n_m_per_a * cfg_.board.amplifier_limit_v / P.armature_resistance_ohm;
-  const float a_max = model::euler_lagrange_accelerations(P, std::numbers::pi_v<float> / 2.0F, tau_max_n_m)[0];
   const float window_s = static_cast<float>(cfg_.frozen_window_ticks) * cfg_.board.tick_period_s;
   frozen_bound_per_rad_ = 5.0F * P.gravity_m_s2 * window_s / (2.0F * P.wheel_radius_m);
-  frozen_bound_0_rad_s_ = cfg_.frozen_wheel_rate_margin_rad_s +
-                          7.0F * R / (2.0F * P.wheel_radius_m) * 2.0F * std::sqrt(2.0F * q * std::fabs(a_max)) +
-                          frozen_bound_per_rad_ * q;
+  frozen_bound_0_rad_s_ = cfg_.frozen_wheel_rate_margin_rad_s + frozen_bound_per_rad_ * q;
+  if (window_s > 0.0F) frozen_bound_0_rad_s_ += 7.0F * R / (2.0F * P.wheel_radius_m) * 8.0F * q / window_s;
 }
 
 void ControlLoop::arm() { arm_requested_ = true; }

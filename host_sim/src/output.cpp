@@ -288,6 +288,7 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   } else {
     j["fault"] = nullptr;
   }
+  j["arm"] = s.mode == Mode::kFirmware ? nlohmann::ordered_json(firmware::to_string(r.arm)) : nlohmann::ordered_json(nullptr);
   if (r.watchdog_reset) {
     j["watchdog_reset"] = {{"time_s", r.watchdog_reset->time_s}, {"tick", r.watchdog_reset->tick}};
   } else {

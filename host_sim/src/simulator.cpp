@@ -237,6 +237,7 @@ RunResult simulate(const Scenario& s) {
       row.fault = static_cast<std::uint8_t>(tel.fault);
       row.law_flags = tel.law_flags;
       if (tel.mode == firmware::Mode::kFault && !r.fault) r.fault = FaultEvent{tel.fault, t_k, k};
+      if (k == 0) r.arm = tel.arm;
       restart = true;  // the held voltage changes here
     }
     row.current_a = armature_current_a(plant_now, row);

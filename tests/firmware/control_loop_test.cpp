@@ -505,19 +505,14 @@ TEST(ControlLoopSupervisor, FrozenBallSensorTripsAfterHalfASecond) {
   expect_safe(loop, hw, FaultReason::kBallSensorFrozen);
 }
 
-/// Check (a)'s bound, from (14) and the paper's Table 1: the ball inside one
-/// code q can change its rate by at most 2 sqrt(2 q a_max), a_max its largest
-/// acceleration ((14)-(15) with sin theta1 = 1 and the torque 2 K_m 20 V / R_a);
-/// the wheel's rate then by (7 R / 2 r_w) times that plus (5 g W / 2 r_w)(|theta1| + q),
-/// with a 0.25 rad/s margin for the estimate. W = 50 ms.
+/// Check (a)'s bound, from (14) and the paper's Table 1: a ball held within
+/// one code q over W = 50 ms by a constant acceleration has |theta1''| <= 8 q / W^2,
+/// so the wheel's rate may change over W by (7 R / 2 r_w) 8 q / W plus the
+/// gravity term (5 g W / 2 r_w)(|theta1| + q), with a 0.25 rad/s margin for the estimate.
 double frozen_rate_bound(double theta1) {
-  const double Iw = 1.71e-3, rw = 0.075, mb = 0.042, rb = 0.011, Ra = 0.6558, Km = 0.0662, g = 9.81;
+  const double rw = 0.075, rb = 0.011, g = 9.81, W = 0.05;
   const double R = rw + rb;
-  const double tau = 2.0 * Km * 20.0 / Ra;
-  const double m11 = 7.0 * R, m12 = -2.0 * rw, m21 = -0.4 * mb * rw * R, m22 = Iw + 0.4 * rw * rw * mb;
-  const double a_max = (5.0 * g * m22 - m12 * tau) / (m11 * m22 - m12 * m21);  // Cramer, (14)-(15)
-  return 0.25 + 7.0 * R / (2.0 * rw) * 2.0 * std::sqrt(2.0 * kAdcLsbRad * a_max) +
-         5.0 * g * 0.05 / (2.0 * rw) * (std::fabs(theta1) + kAdcLsbRad);
+  return 0.25 + 7.0 * R / (2.0 * rw) * 8.0 * kAdcLsbRad / W + 5.0 * g * W / (2.0 * rw) * (std::fabs(theta1) + kAdcLsbRad);
 }
 
 /// Balancing at the top, the ball code frozen while the encoder follows a
@@ -544,11 +539,11 @@ int frozen_with_wheel_acceleration(double accel) {
 }
 
 TEST(ControlLoopSupervisor, FrozenBallSensorWhileTheWheelAcceleratesTripsAtTheFirstWindow) {
-  // About 6.9 rad/s per 50 ms at the top: a wheel accelerating at 1.5x that
-  // trips at the first check, 20 samples of lead-in + 50 of window after the
-  // last change; at 0.5x it does not (check (b) would, at 500).
+  // About 0.61 rad/s per 50 ms near the top: a wheel accelerating at 1.5x
+  // that trips at the first check, 20 samples of lead-in + 50 of window after
+  // the last change; at 0.5x it does not (check (b) would, at 500).
   const double bound = frozen_rate_bound(kAdcLsbRad);
-  EXPECT_NEAR(bound, 6.9, 0.1);
+  EXPECT_NEAR(bound, 0.61, 0.01);
   EXPECT_EQ(frozen_with_wheel_acceleration(1.5 * bound / 0.05), 70);
   EXPECT_EQ(frozen_with_wheel_acceleration(0.5 * bound / 0.05), 0);
 }

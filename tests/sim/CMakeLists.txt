@@ -42,6 +42,13 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(sim_batch_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
 endif()
 
+# The model-mismatch bisection behind docs/safety.md's table (a tool, not a test).
+add_executable(ballwheel_mismatch_tolerance tools/mismatch_tolerance.cpp)
+target_link_libraries(ballwheel_mismatch_tolerance PRIVATE ballwheel::sim)
+target_compile_definitions(ballwheel_mismatch_tolerance PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+ballwheel_warnings(ballwheel_mismatch_tolerance)
+
 ballwheel_add_test(sim_batch_cli_test
   SOURCES batch_cli_test.cpp
   LIBS ballwheel::sim)  # for nlohmann_json only

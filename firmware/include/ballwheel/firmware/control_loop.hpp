@@ -109,11 +109,13 @@ struct LoopConfig {
   /// < g, i.e. |theta1_dot| < sqrt(g / (r_w + r_b)) = 10.7 rad/s, 10.7 mrad or
   /// 20.2 codes per tick; rounded up, plus 2 codes for quantization and noise: 23.
   std::uint16_t max_adc_step_codes = 23;
-  /// Frozen sensor, (a): once the code has not changed for frozen_lead_in_ticks
-  /// (so that the wheel-rate estimate's 5 ms lag has passed), the wheel's rate
-  /// estimate may change over each further frozen_window_ticks only as much as
-  /// (14) allows while the ball stays within one code (docs/safety.md):
-  /// margin + (7 R / 2 r_w) 2 sqrt(2 q a_max) + (5 g W / 2 r_w) (|theta1| + q).
+  /// Frozen sensor, (a): once the reading has not changed for
+  /// frozen_lead_in_ticks (so that the wheel-rate estimate's 5 ms lag has
+  /// passed), the wheel's rate estimate may change over each further
+  /// frozen_window_ticks W only as much as (14) allows while the ball stays
+  /// within one code q with a roughly constant acceleration (docs/safety.md):
+  /// margin + (7 R / 2 r_w) 8 q / W + (5 g W / 2 r_w)(|theta1| + q), 0.60 rad/s
+  /// at the top for W = 50 ms (the worst normal run measured uses 37 % of it).
   std::uint32_t frozen_lead_in_ticks = 20;
   std::uint32_t frozen_window_ticks = 50;
   float frozen_wheel_rate_margin_rad_s = 0.25F;  ///< for the estimate's noise [rad/s]

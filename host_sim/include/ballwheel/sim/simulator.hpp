@@ -90,6 +90,9 @@ struct RunResult {
   std::optional<Separation> separation;  ///< the ball left the wheel (N = 0)
   std::optional<FaultEvent> fault;       ///< the loop latched a fault (firmware mode)
   std::optional<WatchdogReset> watchdog_reset;  ///< the board's watchdog reset it (firmware mode)
+  /// Firmware mode: what became of the arm request made before the first tick
+  /// (refused_*: the loop stayed idle, 0 V, and the ball was left to itself).
+  firmware::ArmResult arm = firmware::ArmResult::kNone;
   std::uint32_t completed_ticks = 0;     ///< ticks that completed (watchdog refreshes, firmware mode)
   /// Ideal mode: the largest |(37)| at any accepted internal step (between
   /// rows); firmware mode: 0.

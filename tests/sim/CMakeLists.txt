@@ -18,6 +18,14 @@ ballwheel_add_test(sim_closed_loop_test
 target_compile_definitions(sim_closed_loop_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 
+# The fault matrix and the model-mismatch table (docs/safety.md); also run by
+# the asan preset, which is how "nothing read out of bounds" is checked.
+ballwheel_add_test(sim_fault_matrix_test
+  SOURCES fault_matrix_test.cpp mismatch_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_fault_matrix_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+
 ballwheel_add_test(sim_cli_test
   SOURCES cli_test.cpp
   LIBS ballwheel::sim)
@@ -58,4 +66,10 @@ target_compile_definitions(sim_batch_cli_test PRIVATE
 add_dependencies(sim_batch_cli_test ballwheel-sim)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(sim_batch_cli_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+# The same false -Wrestrict of GCC 12 at -O3 (bug 105329) as sim_cli_test, in
+# the string building of mismatch_criterion.hpp.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(ballwheel_mismatch_tolerance PRIVATE -Wno-restrict)
+  target_compile_options(sim_fault_matrix_test PRIVATE -Wno-restrict)
 endif()

@@ -7,54 +7,30 @@
 //
 //   build/<preset>/tests/sim/ballwheel_mismatch_tolerance [SCENARIO_DIR]
 //
-// "Balances": no loop fault, the ball never leaves the wheel, and |theta1|
-// stays below 2e-3 rad (4 ADC codes; the nominal loop's quantization limit
-// cycle is 3.6e-4 rad) over the last second. The fast pole pair -1 +- 14j has
-// a damping ratio of 0.07, so past the bound the oscillation grows and soon
-// trips a check; inside it, it decays like e^-t and is far below 2e-3 rad
-// after 9 s: the bound is that of stability, not of the threshold. Prints the markdown table of
-// docs/safety.md. Not part of ctest (tests/sim/mismatch_test.cpp checks the
-// table's bounds on both sides).
+// "Balances" is defined in ../mismatch_criterion.hpp. Prints the markdown
+// table of docs/safety.md. Not part of ctest (tests/sim/mismatch_test.cpp
+// checks the table's bounds on both sides).
 #include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
 
-#include "ballwheel/firmware/control_loop.hpp"
-#include "ballwheel/sim/scenario.hpp"
-#include "ballwheel/sim/simulator.hpp"
+#include "../mismatch_criterion.hpp"
 
 namespace {
 
-using namespace ballwheel;
+using ballwheel::simtest::MismatchOutcome;
 
-struct Outcome {
-  bool balances = false;
-  std::string why;  ///< how it failed
-};
-
-Outcome run(const std::string& dir, const std::string& key, double fraction) {
-  const sim::Scenario s = sim::load_scenario(
-      dir + "/paper_experiment.toml",
-      {"run.duration_s=10", "disturbance.tap_time_s=[]", "disturbance.tap_theta1_dot_rad_s=[]",
-       "output.plots=false", "mismatch." + key + "=" + std::to_string(fraction)});
-  const sim::RunResult r = sim::simulate(s);
-  if (r.fault) return {false, std::string("fault ") + firmware::to_string(r.fault->reason)};
-  if (r.separation) return {false, "the ball left the wheel"};
-  double peak = 0.0;
-  for (const sim::Row& row : r.rows) {
-    if (row.t_s >= 9.0) peak = std::max(peak, std::fabs(row.x[model::kTheta1]));
-  }
-  if (peak >= 2e-3) return {false, "not settled (|theta1| " + std::to_string(peak) + " rad in the last second)"};
-  return {true, ""};
+MismatchOutcome run(const std::string& dir, const std::string& key, double fraction) {
+  return ballwheel::simtest::run_mismatch(dir, key, fraction);
 }
 
 /// Bisects between a balancing fraction and a failing one to 0.001.
-double bisect(const std::string& dir, const std::string& key, double ok, double bad, Outcome& at_bad) {
+double bisect(const std::string& dir, const std::string& key, double ok, double bad, MismatchOutcome& at_bad) {
   at_bad = run(dir, key, bad);
   while (std::fabs(bad - ok) > 1e-3) {
     const double mid = 0.5 * (ok + bad);
-    const Outcome o = run(dir, key, mid);
+    const MismatchOutcome o = run(dir, key, mid);
     if (o.balances) {
       ok = mid;
     } else {
@@ -63,6 +39,27 @@ double bisect(const std::string& dir, const std::string& key, double ok, double 
     }
   }
   return ok;
+}
+
+/// Near a bound the outcome can flip back and forth (a marginally stable
+/// loop, or the frozen-sensor check tripping on a ball that happens to stay
+/// still): scans 0.5 % steps from 10 % inside the bisected crossing to 10 %
+/// beyond it and returns the last fraction up to which every step balances
+/// and the first from which every step fails.
+void scan_band(const std::string& dir, const std::string& key, double crossing, int outward, double& last_ok,
+               double& first_bad) {
+  std::vector<double> f;
+  std::vector<bool> ok;
+  for (int i = -20; i <= 20; ++i) {
+    const double x = crossing + outward * 0.005 * i;
+    if (x <= -1.0 || x > 10.0) continue;
+    f.push_back(x);
+    ok.push_back(run(dir, key, x).balances);
+  }
+  last_ok = f.front();
+  for (std::size_t i = 0; i < f.size() && ok[i]; ++i) last_ok = f[i];
+  first_bad = std::nan("");  // the scan's last step balances: no steady failure within it
+  for (std::size_t i = f.size(); i-- > 0 && !ok[i];) first_bad = f[i];
 }
 
 }  // namespace
@@ -78,26 +75,39 @@ int main(int argc, char** argv) {
                           {"armature_resistance_fraction", "R_a"},
                           {"ball_mass_fraction", "m_b"},
                           {"ball_radius_fraction", "r_b"}};
-  std::printf("| parameter | tolerated below | first failure below | tolerated above | first failure above |\n");
-  std::printf("|---|---|---|---|---|\n");
+  std::printf("| parameter | below: bisected | all balance to | all fail from | above: bisected | all balance to | all fail from | failure beyond |\n");
+  std::printf("|---|---|---|---|---|---|---|---|\n");
   for (const Param& p : params) {
-    std::string cells[2];
-    std::string fails[2];
+    std::string cells[2][3];
+    std::string why;
     const std::vector<double> sides[2] = {{-0.25, -0.5, -0.75, -0.9, -0.95, -0.99},
                                           {0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 10.0}};
     for (int side = 0; side < 2; ++side) {
+      const int outward = side == 0 ? -1 : 1;
       double ok = 0.0;
       bool found = false;
       for (const double f : sides[side]) {
-        const Outcome o = run(dir, p.key, f);
+        const MismatchOutcome o = run(dir, p.key, f);
         if (!o.balances) {
-          Outcome at_bad;
+          MismatchOutcome at_bad;
           const double bound = bisect(dir, p.key, ok, f, at_bad);
+          double last_ok = 0.0;
+          double first_bad = 0.0;
+          scan_band(dir, p.key, bound, outward, last_ok, first_bad);
           char buf[64];
           std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * bound);
-          cells[side] = buf;
-          std::snprintf(buf, sizeof buf, "%+.1f %%: ", 100.0 * (bound + (side == 0 ? -1e-3 : 1e-3)));
-          fails[side] = buf + at_bad.why;
+          cells[side][0] = buf;
+          std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * last_ok);
+          cells[side][1] = buf;
+          if (std::isnan(first_bad)) {
+            cells[side][2] = "mixed to the scan's end";
+          } else {
+            std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * first_bad);
+            cells[side][2] = buf;
+          }
+          if (!why.empty()) why.append("; ");
+          why.append(side == 0 ? "below: " : "above: ");
+          why.append(at_bad.why);
           found = true;
           break;
         }
@@ -105,13 +115,14 @@ int main(int argc, char** argv) {
       }
       if (!found) {
         char buf[64];
-        std::snprintf(buf, sizeof buf, "%+.0f %% (all tried)", 100.0 * ok);
-        cells[side] = buf;
-        fails[side] = "none up to the key's limit";
+        std::snprintf(buf, sizeof buf, "none to %+.0f %%", 100.0 * ok);
+        cells[side][0] = buf;
+        cells[side][1] = buf;
+        cells[side][2] = "-";
       }
     }
-    std::printf("| %s | %s | %s | %s | %s |\n", p.name, cells[0].c_str(), fails[0].c_str(), cells[1].c_str(),
-                fails[1].c_str());
+    std::printf("| %s | %s | %s | %s | %s | %s | %s | %s |\n", p.name, cells[0][0].c_str(), cells[0][1].c_str(),
+                cells[0][2].c_str(), cells[1][0].c_str(), cells[1][1].c_str(), cells[1][2].c_str(), why.c_str());
   }
   return 0;
 }

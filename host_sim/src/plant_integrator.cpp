@@ -28,9 +28,7 @@ void from_state(const StateVector& x, N_Vector v) { detail::state_data(v) = x; }
 
 int rhs(double t, N_Vector y, N_Vector ydot, void* user) {
   auto* impl = static_cast<PlantIntegrator::Impl*>(user);
-  StateVector dx{};
-  impl->system->derivative(t, to_state(y), dx);
-  from_state(dx, ydot);
+  impl->system->derivative(t, detail::state_data(y), detail::state_data(ydot));  // y and ydot never alias
   return 0;
 }
 

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <new>
 
 // Every operation below repeats NVECTOR_SERIAL's arithmetic (SUNDIALS 6.4,
@@ -201,26 +202,40 @@ realtype min_quotient(N_Vector num, N_Vector denom) {
 }
 
 // Fused: the generic fallbacks' order (scale, then one axpy per vector).
+using Pair = double __attribute__((vector_size(16)));  // two lanes: SSE2, no FMA, lane-wise IEEE
+
+Pair load(const double* p) {
+  Pair v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
 int linear_combination(int nvec, realtype* c, N_Vector* X, N_Vector z) {
-  bool z_is_an_addend = false;  // z among X[1..]: it must be read as it is updated
-  for (int i = 1; i < nvec; ++i) z_is_an_addend = z_is_an_addend || X[i] == z;
-  if (!z_is_an_addend) {
-    // The same operations in the same order, in four registers.
-    const Data& x0 = d(X[0]);
-    double z0 = c[0] * x0[0];
-    double z1 = c[0] * x0[1];
-    double z2 = c[0] * x0[2];
-    double z3 = c[0] * x0[3];
+  {
+    // The same operations in the same order, two elements per instruction,
+    // accumulated in registers; abandoned (nothing written yet) if z is one of
+    // the addends, which must then be read as it is updated.
+    const double* x0 = d(X[0]).data();
+    const Pair c0 = {c[0], c[0]};
+    Pair lo = c0 * load(x0);
+    Pair hi = c0 * load(x0 + 2);
+    bool z_is_an_addend = false;
     for (int i = 1; i < nvec; ++i) {
-      const Data& xi = d(X[i]);
-      const double ci = c[i];
-      z0 += ci * xi[0];
-      z1 += ci * xi[1];
-      z2 += ci * xi[2];
-      z3 += ci * xi[3];
+      if (X[i] == z) {
+        z_is_an_addend = true;
+        break;
+      }
+      const double* xi = d(X[i]).data();
+      const Pair ci = {c[i], c[i]};
+      lo += ci * load(xi);
+      hi += ci * load(xi + 2);
     }
-    d(z) = {z0, z1, z2, z3};
-    return 0;
+    if (!z_is_an_addend) {
+      double* zd = d(z).data();
+      std::memcpy(zd, &lo, sizeof lo);
+      std::memcpy(zd + 2, &hi, sizeof hi);
+      return 0;
+    }
   }
   Data& zd = d(z);
   {

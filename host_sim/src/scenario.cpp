@@ -806,6 +806,9 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
       throw ScenarioError(path + ":" + std::to_string(b.line) + ":" + std::to_string(b.column),
                           "not valid TOML: " + one_line(std::string(e.description())));
     }
+    if (file.empty()) {
+      throw ScenarioError(path, "the scenario file has no keys (run without a file for the defaults)");
+    }
     apply_table(s, p, "", file);
   }
   for (const std::string& o : overrides) {

@@ -27,7 +27,7 @@ target_compile_definitions(sim_fault_matrix_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 
 ballwheel_add_test(sim_cli_test
-  SOURCES cli_test.cpp
+  SOURCES cli_test.cpp robust_input_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_cli_test PRIVATE
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"

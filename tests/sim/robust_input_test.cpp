@@ -1,0 +1,318 @@
+// Robust input, table-driven: every key that `ballwheel-sim keys` lists is
+// given a value of the wrong type (on the command line and in a file), an
+// empty value, a non-finite number where it takes numbers, and values out of
+// its range; and the CLI gets unknown keys and tables, malformed --set
+// arguments, an empty file, a file of comments only, and binary files. Every
+// one must exit with code 2, print exactly one line on stderr that starts with
+// "ballwheel-sim: error: " and names the key (or the file), and write nothing.
+//
+// The expected kind and the out-of-range values of each key are written out
+// below, independently of host_sim/'s table: a key that `keys` lists and this
+// table does not know fails the test until it gets a row.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kExe = BALLWHEEL_SIM_EXE;
+
+struct Outcome {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+fs::path work_dir() {
+  static const fs::path d = [] {
+    const fs::path p = fs::temp_directory_path() / ("ballwheel_robust_input_" + std::to_string(::getpid()));
+    fs::remove_all(p);
+    fs::create_directories(p);
+    return p;
+  }();
+  return d;
+}
+
+/// Runs `ballwheel-sim ARGS` (already shell-quoted).
+Outcome run(const std::string& args) {
+  const fs::path out = work_dir() / "stdout.txt";
+  const fs::path err = work_dir() / "stderr.txt";
+  const std::string cmd = "'" + kExe + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
+  const int status = std::system(cmd.c_str());
+  Outcome o;
+  o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  o.out = slurp(out);
+  o.err = slurp(err);
+  return o;
+}
+
+std::string quoted(const std::string& s) { return "'" + s + "'"; }  // values hold no single quote
+
+fs::path write_file(const std::string& name, const std::string& bytes) {
+  const fs::path p = work_dir() / name;
+  std::ofstream(p, std::ios::binary) << bytes;
+  return p;
+}
+
+/// Exit 2, one line naming `names`, nothing written. ARGS get `--out DIR`
+/// appended, or, with out_first, inserted after the subcommand.
+void expect_rejected(const std::string& args, const std::string& names, const std::string& what,
+                     bool out_first = false) {
+  SCOPED_TRACE(what);
+  const fs::path out = work_dir() / "out";
+  fs::remove_all(out);
+  const std::string out_arg = " --out " + quoted(out.string());
+  const auto sub = args.find(' ');
+  const Outcome o = out_first && sub != std::string::npos
+                        ? run(args.substr(0, sub) + out_arg + args.substr(sub))
+                        : run(args + out_arg);
+  EXPECT_EQ(o.exit_code, 2) << o.err;
+  ASSERT_FALSE(o.err.empty());
+  EXPECT_EQ(o.err.find('\n'), o.err.size() - 1) << o.err;  // one line
+  EXPECT_EQ(o.err.find('\r'), std::string::npos) << o.err;
+  EXPECT_EQ(o.err.rfind("ballwheel-sim: error: ", 0), 0U) << o.err;
+  EXPECT_NE(o.err.find(names), std::string::npos) << o.err;
+  for (const char ch : o.err) {  // printable ASCII
+    const auto c = static_cast<unsigned char>(ch);
+    EXPECT_TRUE(c == '\n' || (c >= 0x20 && c < 0x7F)) << o.err;
+  }
+  EXPECT_FALSE(fs::exists(out));
+}
+
+enum class Kind { kNumber, kInteger, kBoolean, kString, kPoles, kNumbers };
+
+struct KeySpec {
+  Kind kind;
+  /// Sets that must be rejected naming the key (each entry: one or more KEY=VALUE).
+  std::vector<std::vector<std::string>> out_of_range;
+};
+
+/// Values of the wrong type for each kind (TOML values; a bare word is a string).
+std::vector<std::string> wrong_types(Kind k) {
+  switch (k) {
+    case Kind::kNumber: return {"\"ten\"", "true", "[1.0]", "{ a = 1 }"};
+    case Kind::kInteger: return {"1.5", "\"3\"", "false"};
+    case Kind::kBoolean: return {"1", "\"yes\""};
+    case Kind::kString: return {"1", "true", "[\"firmware\"]"};
+    case Kind::kPoles: return {"true", "1", "[1, 2, 3, 4]"};
+    case Kind::kNumbers: return {"\"x\"", "1.0", "[\"a\"]"};
+  }
+  return {};
+}
+
+std::vector<std::vector<std::string>> each(const std::string& key, const std::vector<std::string>& values) {
+  std::vector<std::vector<std::string>> out;
+  for (const std::string& v : values) out.push_back({key + "=" + v});
+  return out;
+}
+
+std::map<std::string, KeySpec> make_expected_keys() {
+  std::map<std::string, KeySpec> m;
+  const auto number = [&](const std::string& key, const std::vector<std::string>& bad) {
+    m[key] = {Kind::kNumber, each(key, bad)};
+  };
+  const auto integer = [&](const std::string& key, const std::vector<std::string>& bad) {
+    m[key] = {Kind::kInteger, each(key, bad)};
+  };
+  m["run.mode"] = {Kind::kString, each("run.mode", {"\"simulink\"", "FIRMWARE"})};
+  number("run.duration_s", {"0", "-1", "3601"});
+  number("initial.theta1_rad", {"1.5708", "-2"});
+  number("initial.theta1_dot_rad_s", {"12"});  // N of (16) < 0 at t = 0
+  number("initial.theta2_rad", {});
+  number("initial.theta2_dot_rad_s", {});
+  m["controller.poles"] = {Kind::kPoles, each("controller.poles", {"0.5+1j,0.5-1j,-2,-3", "-1,-2,-3", "-1,-2,-3,x",
+                                                                   "-1+1j,-1+1j,-2,-3"})};
+  m["controller.gains"] = {Kind::kNumbers, each("controller.gains", {"[1e6, 1, 1, 1]", "[1, 2]", "[-1, 2, 3, 4]"})};
+  number("controller.saturation_v", {"0", "-1"});
+  number("controller.normal_force_margin_n", {});
+  number("controller.max_abs_theta1_rad", {"0", "-1"});
+  number("controller.velocity_filter_cutoff_hz", {"0", "500", "600"});
+  integer("controller.velocity_filter_order", {"0", "5"});
+  number("controller.arm_max_abs_theta1_rad", {"-0.1", "1.6"});
+  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1"});
+  number("controller.max_saturation_s", {"-1", "61"});
+  number("controller.normal_force_lead_s", {"0.2"});
+  for (const char* prefix : {"controller.model.", "plant."}) {
+    for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
+                          "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
+      number(std::string(prefix) + p, {"0", "-1"});
+    }
+  }
+  m["sensors.quantize"] = {Kind::kBoolean, {}};
+  number("sensors.ball_noise_std_rad", {"-0.1"});
+  integer("sensors.seed", {"-1"});
+  integer("sensors.encoder_offset_counts", {"-1", "65536"});
+  integer("actuator.output_delay_ticks", {"2", "-1"});
+  number("timing.tick_jitter_s", {"-1e-4", "0.0005"});
+  m["disturbance.tap_time_s"] = {
+      Kind::kNumbers, {{"disturbance.tap_time_s=[-1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]"}}};
+  m["disturbance.tap_theta1_dot_rad_s"] = {Kind::kNumbers, {{"disturbance.tap_theta1_dot_rad_s=[1.0]"}}};
+  m["disturbance.tap_theta2_dot_rad_s"] = {
+      Kind::kNumbers,
+      {{"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]", "disturbance.tap_theta2_dot_rad_s=[1, 2]"}}};
+  for (const char* t : {"adc_rail", "adc_stuck", "ball_jump", "noise_burst", "encoder_jump", "encoder_missed",
+                        "dac_stuck", "weak_amplifier", "skip_ticks", "overrun"}) {
+    number(std::string("faults.") + t + "_time_s", {"3601"});
+  }
+  integer("faults.adc_rail_code", {"-1", "4096"});
+  number("faults.ball_jump_rad", {"0", "4"});
+  number("faults.noise_burst_duration_s", {"0", "-1"});
+  number("faults.noise_burst_std_rad", {"0", "11"});
+  integer("faults.encoder_jump_counts", {"0", "40000"});
+  integer("faults.encoder_missed_counts", {"0", "-5"});
+  number("faults.weak_amplifier_limit_v", {"0", "20"});
+  integer("faults.skip_ticks_count", {"0", "1001"});
+  number("mismatch.time_s", {"-1", "3601"});
+  for (const char* p : {"wheel_inertia", "motor_constant", "armature_resistance", "ball_mass", "ball_radius"}) {
+    number(std::string("mismatch.") + p + "_fraction", {"-1", "11"});
+  }
+  number("integrator.relative_tolerance", {"0.5", "1e-15"});
+  number("integrator.absolute_tolerance", {"0", "-1"});
+  number("settling.fraction", {"0", "1"});
+  number("settling.min_band_rad", {"-1"});
+  number("settling.hold_s", {"-1"});
+  m["output.plots"] = {Kind::kBoolean, {}};
+  return m;
+}
+
+const std::map<std::string, KeySpec>& expected_keys() {
+  static const std::map<std::string, KeySpec> m = make_expected_keys();
+  return m;
+}
+
+/// The keys `ballwheel-sim keys` prints (its markdown table's first column).
+std::vector<std::string> listed_keys() {
+  const Outcome o = run("keys");
+  EXPECT_EQ(o.exit_code, 0);
+  std::vector<std::string> keys;
+  std::istringstream lines(o.out);
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (line.rfind("| `", 0) != 0) continue;
+    const auto end = line.find('`', 3);
+    keys.push_back(line.substr(3, end - 3));
+  }
+  return keys;
+}
+
+std::string set_args(const std::vector<std::string>& sets) {
+  std::string a = "run";
+  for (const std::string& s : sets) a += " --set " + quoted(s);
+  return a;
+}
+
+/// A file that sets key = value in its table ("a.b.c" -> [a.b] c = value).
+fs::path file_setting(const std::string& key, const std::string& value) {
+  const auto dot = key.rfind('.');
+  return write_file("key.toml", "[" + key.substr(0, dot) + "]\n" + key.substr(dot + 1) + " = " + value + "\n");
+}
+
+TEST(RobustInput, EveryListedKeyIsInTheTableAndViceVersa) {
+  const std::vector<std::string> keys = listed_keys();
+  const std::map<std::string, KeySpec> table = expected_keys();
+  ASSERT_GE(keys.size(), 60U);
+  std::set<std::string> listed(keys.begin(), keys.end());
+  for (const std::string& k : keys) EXPECT_EQ(table.count(k), 1U) << k << ": listed by `keys`, no row here";
+  for (const auto& [k, spec] : table) EXPECT_EQ(listed.count(k), 1U) << k << ": a row here, not listed by `keys`";
+}
+
+TEST(RobustInput, EveryKeyRejectsTheWrongTypeOnTheCommandLineAndInAFile) {
+  for (const std::string& key : listed_keys()) {
+    const auto it = expected_keys().find(key);
+    if (it == expected_keys().end()) continue;  // reported by the test above
+    for (const std::string& v : wrong_types(it->second.kind)) {
+      expect_rejected(set_args({key + "=" + v}), key, key + " = " + v + " (--set)");
+      expect_rejected("run " + quoted(file_setting(key, v).string()), key, key + " = " + v + " (file)");
+    }
+  }
+}
+
+TEST(RobustInput, EveryKeyRejectsAnEmptyValue) {
+  // --set KEY= : the value is empty. (In a file, `key =` is not TOML: the
+  // file test below covers it.)
+  for (const std::string& key : listed_keys()) expect_rejected(set_args({key + "="}), key, key + "= (empty)");
+  expect_rejected("run " + quoted(write_file("novalue.toml", "[run]\nduration_s =\n").string()), "novalue.toml:2",
+                  "a key without a value in a file");
+}
+
+TEST(RobustInput, EveryNumberKeyRejectsNonFiniteValues) {
+  for (const std::string& key : listed_keys()) {
+    const auto it = expected_keys().find(key);
+    if (it == expected_keys().end() || it->second.kind != Kind::kNumber) continue;
+    for (const char* v : {"nan", "inf", "-inf"}) expect_rejected(set_args({key + "=" + v}), key, key + " = " + v);
+  }
+}
+
+TEST(RobustInput, EveryKeyWithARangeRejectsValuesOutsideIt) {
+  int cases = 0;
+  for (const std::string& key : listed_keys()) {
+    const auto it = expected_keys().find(key);
+    if (it == expected_keys().end()) continue;
+    for (const auto& sets : it->second.out_of_range) {
+      std::string what;
+      for (const std::string& s : sets) what += s + " ";
+      expect_rejected(set_args(sets), key, what);
+      ++cases;
+    }
+  }
+  EXPECT_GT(cases, 90);
+}
+
+TEST(RobustInput, UnknownKeysAndTablesAreNamed) {
+  expect_rejected(set_args({"run.nope=1"}), "run.nope", "unknown key in a known table");
+  expect_rejected(set_args({"nosuch=1"}), "nosuch", "unknown top-level key");
+  expect_rejected(set_args({"faults.adc_rail=1"}), "faults.adc_rail", "a prefix of a key");
+  expect_rejected("run " + quoted(write_file("k.toml", "[initial]\nomega = 1\n").string()), "initial.omega",
+                  "unknown key in a file");
+  expect_rejected("run " + quoted(write_file("t.toml", "[fault]\nadc_rail_time_s = 1\n").string()), "fault",
+                  "unknown table in a file");
+  expect_rejected("run " + quoted(write_file("kt.toml", "[run.duration_s]\nx = 1\n").string()), "run.duration_s",
+                  "a key used as a table");
+  expect_rejected("run " + quoted(write_file("tk.toml", "run = 5\n").string()), "run", "a table used as a key");
+}
+
+TEST(RobustInput, MalformedArgumentsAreBadInput) {
+  expect_rejected("run --set novalue", "--set", "--set without '='");
+  expect_rejected("run --set =1", "--set", "--set without a key");
+  expect_rejected("run --set", "--set", "--set without an argument", true);
+  expect_rejected("run --bogus", "--bogus", "an unknown flag");
+  // CLI11 reports a misspelt subcommand as a missing one (main.cpp's parser).
+  expect_rejected("frobnicate", "subcommand", "an unknown subcommand");
+  expect_rejected("run /nonexistent/s.toml", "/nonexistent/s.toml", "a missing file");
+  expect_rejected("run " + quoted(work_dir().string()), work_dir().string(), "a directory as the scenario");
+}
+
+TEST(RobustInput, EmptyAndBinaryFilesAreBadInput) {
+  expect_rejected("run " + quoted(write_file("empty.toml", "").string()), "empty.toml", "an empty file");
+  expect_rejected("run " + quoted(write_file("comments.toml", "# nothing\n\n").string()), "comments.toml",
+                  "a file of comments only");
+  std::string bytes;
+  for (int i = 0; i < 512; ++i) bytes.push_back(static_cast<char>((i * 131 + 7) % 256));  // all 256 values, NUL too
+  expect_rejected("run " + quoted(write_file("binary.toml", bytes).string()), "binary.toml", "binary bytes");
+  expect_rejected("run " + quoted(write_file("zip.toml", std::string("PK\x03\x04\0\0\x14\0", 8) + "[run]").string()),
+                  "zip.toml", "a zip header");
+  expect_rejected("run " + quoted(write_file("utf16.toml", std::string("\xff\xfe[\0r\0u\0n\0]\0", 12)).string()),
+                  "utf16.toml", "UTF-16 text");
+  expect_rejected("run " + quoted(write_file("crlf.toml", "[run]\r\nduration_s = = 1\r\n").string()), "crlf.toml",
+                  "a malformed file with CRLF line ends");
+}
+
+}  // namespace

@@ -260,6 +260,27 @@ int dot_prod_multi(int nvec, N_Vector x, N_Vector* Y, realtype* dots) {
   return 0;
 }
 
+// Vector arrays: the generic fallbacks (one standard operation per vector).
+int linear_sum_vector_array(int nvec, realtype a, N_Vector* X, realtype b, N_Vector* Y, N_Vector* Z) {
+  for (int i = 0; i < nvec; ++i) linear_sum(a, X[i], b, Y[i], Z[i]);
+  return 0;
+}
+
+int scale_vector_array(int nvec, realtype* c, N_Vector* X, N_Vector* Z) {
+  for (int i = 0; i < nvec; ++i) scale(c[i], X[i], Z[i]);
+  return 0;
+}
+
+int const_vector_array(int nvec, realtype c, N_Vector* Z) {
+  for (int i = 0; i < nvec; ++i) constant(c, Z[i]);
+  return 0;
+}
+
+int wrms_norm_vector_array(int nvec, N_Vector* X, N_Vector* W, realtype* nrm) {
+  for (int i = 0; i < nvec; ++i) nrm[i] = wrms_norm(X[i], W[i]);
+  return 0;
+}
+
 void print_file(N_Vector x, FILE* f) {
   for (const double v : d(x)) std::fprintf(f, "%.17g\n", v);
 }
@@ -301,6 +322,10 @@ N_Vector new_state_nvector(SUNContext context) {
   o->nvlinearcombination = linear_combination;
   o->nvscaleaddmulti = scale_add_multi;
   o->nvdotprodmulti = dot_prod_multi;
+  o->nvlinearsumvectorarray = linear_sum_vector_array;
+  o->nvscalevectorarray = scale_vector_array;
+  o->nvconstvectorarray = const_vector_array;
+  o->nvwrmsnormvectorarray = wrms_norm_vector_array;
   o->nvdotprodlocal = dot_prod;
   o->nvmaxnormlocal = max_norm;
   o->nvminlocal = min_value;

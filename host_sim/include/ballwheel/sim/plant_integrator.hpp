@@ -1,7 +1,8 @@
 #pragma once
 // The integrator between ticks: SUNDIALS ARKODE's explicit Runge-Kutta stepper
-// (ERKStep) with the Dormand-Prince 5(4) table, a serial N_Vector of the four
-// states (18), root finding on one function (the normal force (16)).
+// (ERKStep) with the Dormand-Prince 5(4) table, an N_Vector of the four states
+// (18) whose operations are compiled with the project (state_nvector.hpp), and
+// a watch on one root function (the normal force (16)).
 //
 // Every instance owns its SUNContext, vector and integrator memory: no global
 // state, so simulators may run on several threads at once (one per thread).
@@ -66,8 +67,12 @@ class PlantIntegrator {
   void restart(double t_s, const StateVector& x);
 
   /// Integrates to t_stop without passing it (ERKStepSetStopTime + one
-  /// ERKStepEvolve). On a root of OdeSystem::root() before t_stop it stops
-  /// there: t_reached is the root's time and x the state at it.
+  /// ERKStepEvolve). If OdeSystem::root() is positive at the start and <= 0 at
+  /// t_stop, the crossing is located (Illinois, to 1e-14 s, each trial time
+  /// integrated afresh from the start of the interval) and the integrator stops
+  /// there: t_reached is the root's time and x the state at it. The root is
+  /// looked at only where advance() stops (a sign change that reverts within
+  /// one call is not seen; the simulator calls it once per 1 ms tick).
   AdvanceStatus advance(double t_stop_s, double& t_reached_s, StateVector& x);
 
   [[nodiscard]] IntegratorStats stats() const;
@@ -80,6 +85,7 @@ class PlantIntegrator {
  private:
   void check(int flag, const char* call) const;
   void release();
+  void evolve_to(double t_stop_s);  ///< one ERKStepSetStopTime + ERKStepEvolve
 
   Impl* impl_;
 };

@@ -22,6 +22,7 @@ const char* to_string(Outcome o) {
     case Outcome::kBallLeft: return "ball_left";
     case Outcome::kFault: return "fault";
     case Outcome::kNotSettled: return "not_settled";
+    case Outcome::kNotArmed: return "not_armed";
   }
   return "unknown";
 }
@@ -45,7 +46,11 @@ RunOutcome classify(const RunResult& r, const Summary& sm) {
   for (const Row& row : r.rows) {
     o.peak_abs_theta1_rad = std::max(o.peak_abs_theta1_rad, std::fabs(row.x[model::kTheta1]));
   }
-  if (r.fault) {
+  o.arm = r.arm;
+  if (r.scenario.mode == Mode::kFirmware && r.arm != firmware::ArmResult::kArmed) {
+    o.outcome = Outcome::kNotArmed;
+    o.time_s = 0.0;
+  } else if (r.fault) {
     o.outcome = Outcome::kFault;
     o.time_s = r.fault->time_s;
     o.fault = r.fault->reason;

@@ -244,14 +244,15 @@ void write_montecarlo_csv(std::ostream& os, const std::vector<MonteCarloRun>& ru
   using detail::shortest;
   os << "index,seed";
   for (const MismatchParameter& p : mismatch_parameters()) os << ",plant." << p.name;
-  os << ",outcome,outcome_code,time_s,fault,peak_abs_law_V,peak_abs_theta1_rad,min_N_N,ticks\n";
+  os << ",outcome,outcome_code,time_s,fault,arm,peak_abs_law_V,peak_abs_theta1_rad,min_N_N,ticks\n";
   std::string line;
   for (const MonteCarloRun& r : runs) {
     line = std::to_string(r.index) + ',' + std::to_string(r.seed);
     for (const MismatchParameter& p : mismatch_parameters()) line += ',' + shortest(r.plant.*p.member);
     const RunOutcome& o = r.result;
     line += ',' + std::string(to_string(o.outcome)) + ',' + std::to_string(static_cast<unsigned>(o.outcome)) + ',' +
-            shortest(o.time_s) + ',' + firmware::to_string(o.fault) + ',' + shortest(o.peak_abs_law_v) + ',' +
+            shortest(o.time_s) + ',' + firmware::to_string(o.fault) + ',' + firmware::to_string(o.arm) + ',' +
+            shortest(o.peak_abs_law_v) + ',' +
             shortest(o.peak_abs_theta1_rad) + ',' + shortest(o.min_normal_force_n) + ',' +
             std::to_string(o.ticks) + '\n';
     os << line;

@@ -98,6 +98,19 @@ Axis axis_from_json(const nlohmann::ordered_json& j, const std::string& which) {
 
 std::string fault_name(firmware::FaultReason r) { return firmware::to_string(r); }
 
+bool arm_from_name(std::string_view name, firmware::ArmResult& a) {
+  for (unsigned i = 0; i < 256U; ++i) {
+    const auto candidate = static_cast<firmware::ArmResult>(i);
+    const std::string_view text = firmware::to_string(candidate);
+    if (text == "unknown") continue;
+    if (text == name) {
+      a = candidate;
+      return true;
+    }
+  }
+  return false;
+}
+
 bool fault_from_name(std::string_view name, firmware::FaultReason& r) {
   for (unsigned i = 0; i < 256U; ++i) {
     const auto candidate = static_cast<firmware::FaultReason>(i);
@@ -248,7 +261,7 @@ std::vector<SweepPoint> run_sweep(const SweepSpec& spec, const Shard& shard, uns
 
 std::string sweep_csv_header(const SweepGrid& grid) {
   return "index,ix,iy," + axis_column(grid.x.state_index) + "," + axis_column(grid.y.state_index) +
-         ",outcome,outcome_code,time_s,fault,peak_abs_law_V,peak_abs_theta1_rad,min_N_N,ticks,seed";
+         ",outcome,outcome_code,time_s,fault,arm,peak_abs_law_V,peak_abs_theta1_rad,min_N_N,ticks,seed";
 }
 
 void write_sweep_csv(std::ostream& os, const SweepGrid& grid, const std::vector<SweepPoint>& points) {
@@ -261,7 +274,7 @@ void write_sweep_csv(std::ostream& os, const SweepGrid& grid, const std::vector<
     line += std::to_string(p.index) + ',' + std::to_string(p.ix) + ',' + std::to_string(p.iy) + ',';
     line += shortest(p.x_value) + ',' + shortest(p.y_value) + ',';
     line += std::string(to_string(r.outcome)) + ',' + std::to_string(static_cast<unsigned>(r.outcome)) + ',';
-    line += shortest(r.time_s) + ',' + fault_name(r.fault) + ',';
+    line += shortest(r.time_s) + ',' + fault_name(r.fault) + ',' + firmware::to_string(r.arm) + ',';
     line += shortest(r.peak_abs_law_v) + ',' + shortest(r.peak_abs_theta1_rad) + ',' +
             shortest(r.min_normal_force_n) + ',';
     line += std::to_string(r.ticks) + ',' + std::to_string(p.seed) + '\n';
@@ -284,17 +297,17 @@ std::vector<SweepPoint> read_sweep_csv(std::istream& is, const SweepGrid& grid, 
     auto bad = [&](const char* what) {
       return std::runtime_error(name + ":" + std::to_string(line_no) + ": " + what);
     };
-    if (f.size() != 14) throw bad("expected 14 fields");
+    if (f.size() != 15) throw bad("expected 15 fields");
     SweepPoint p{};
     unsigned code = 0;
     bool ok = parse_unsigned(f[0], p.index) && parse_unsigned(f[1], p.ix) && parse_unsigned(f[2], p.iy) &&
               parse_double(f[3], p.x_value) && parse_double(f[4], p.y_value) &&
               outcome_from_string(f[5], p.result.outcome) && parse_unsigned(f[6], code) &&
               code == static_cast<unsigned>(p.result.outcome) && parse_double(f[7], p.result.time_s) &&
-              fault_from_name(f[8], p.result.fault) && parse_double(f[9], p.result.peak_abs_law_v) &&
-              parse_double(f[10], p.result.peak_abs_theta1_rad) &&
-              parse_double(f[11], p.result.min_normal_force_n) && parse_unsigned(f[12], p.result.ticks) &&
-              parse_unsigned(f[13], p.seed);
+              fault_from_name(f[8], p.result.fault) && arm_from_name(f[9], p.result.arm) &&
+              parse_double(f[10], p.result.peak_abs_law_v) && parse_double(f[11], p.result.peak_abs_theta1_rad) &&
+              parse_double(f[12], p.result.min_normal_force_n) && parse_unsigned(f[13], p.result.ticks) &&
+              parse_unsigned(f[14], p.seed);
     if (!ok) throw bad("a field does not parse");
     if (p.index >= grid_size(grid) || p.ix != p.index % grid.x.count || p.iy != p.index / grid.x.count) {
       throw bad("index, ix and iy do not fit the grid of sweep.json");
@@ -361,11 +374,11 @@ std::string sweep_gnuplot_script(const nlohmann::ordered_json& spec_json) {
      << "set ylabel '" << label(g.y.state_index) << "'\n"
      << "set xrange " << range(g.x) << "\n"
      << "set yrange " << range(g.y) << "\n"
-     << "set cbrange [-0.5:4.5]\n"
-     << "set palette maxcolors 5\n"
-     << "set palette defined (0 '#2ca02c', 1 '#a6d854', 2 '#d62728', 3 '#ff7f0e', 4 '#8c8c8c')\n"
+     << "set cbrange [-0.5:5.5]\n"
+     << "set palette maxcolors 6\n"
+     << "set palette defined (0 '#2ca02c', 1 '#a6d854', 2 '#d62728', 3 '#ff7f0e', 4 '#8c8c8c', 5 '#9467bd')\n"
      << "set cbtics (\"settled\" 0, \"settled after\\nsaturating\" 1, \"ball left\\nthe wheel\" 2, "
-        "\"loop fault\" 3, \"not settled\\nin time\" 4)\n"
+        "\"loop fault\" 3, \"not settled\\nin time\" 4, \"loop did\\nnot arm\" 5)\n"
      << "set rmargin at screen 0.80\n"
      << "set colorbox user origin screen 0.82, graph 0 size screen 0.025, graph 1\n"
      << "set key outside bottom center horizontal\n";

@@ -89,6 +89,20 @@ TEST(Sweep, FirmwareModeReportsTheFaultAndItsReason) {
   EXPECT_DOUBLE_EQ(points[1].result.time_s, 0.0);
 }
 
+// The loop arms only inside its window (controller.arm_max_abs_theta1_rad, 0.15 rad by
+// default): from 0.3 rad it refuses (and says why), the motor stays off and the run is
+// "not armed", not "ball left"; with the window widened to 0.5 rad the same start settles.
+TEST(Sweep, FirmwareModeOutsideTheArmingWindowIsNotArmed) {
+  const auto narrow = sim::run_sweep(spec_of({"run.duration_s=6"}, "theta1:0.3:0.3:1", "theta2:0:0:1"), {}, 1);
+  ASSERT_EQ(narrow.size(), 1U);
+  EXPECT_EQ(narrow[0].result.outcome, Outcome::kNotArmed) << sim::to_string(narrow[0].result.outcome);
+  EXPECT_EQ(narrow[0].result.arm, firmware::ArmResult::kRefusedTheta1);
+  const auto wide = sim::run_sweep(
+      spec_of({"run.duration_s=6", "controller.arm_max_abs_theta1_rad=0.5"}, "theta1:0.3:0.3:1", "theta2:0:0:1"), {}, 1);
+  EXPECT_EQ(wide[0].result.outcome, Outcome::kSettled) << sim::to_string(wide[0].result.outcome);
+  EXPECT_EQ(wide[0].result.arm, firmware::ArmResult::kArmed);
+}
+
 // 0.3 rad needs about 4 s to enter its 2 % band (slowest decay e^-t): a 1 s run is
 // "not settled", and its time is the end of the run.
 TEST(Sweep, ShortRunsAreNotSettledInTime) {

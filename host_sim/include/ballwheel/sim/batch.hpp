@@ -32,8 +32,9 @@ enum class Outcome : std::uint8_t {
   kBallLeft = 2,                ///< N of (16) reached 0 before any fault: the ball left the wheel
   kFault = 3,                   ///< the loop latched a fault (firmware mode); the amplifier went off
   kNotSettled = 4,              ///< still on the wheel, no fault, but not settled by the end
+  kNotArmed = 5,                ///< firmware mode: the loop refused to arm (outside its arming window)
 };
-inline constexpr std::size_t kOutcomeCount = 5;
+inline constexpr std::size_t kOutcomeCount = 6;
 
 [[nodiscard]] const char* to_string(Outcome o);
 /// The inverse of to_string; false for anything else.
@@ -44,18 +45,20 @@ struct RunOutcome {
   Outcome outcome = Outcome::kNotSettled;
   /// kSettled*: the settling time [s]; kBallLeft: when N reached 0 [s] (0 if
   /// the initial state already had N <= 0); kFault: when the loop faulted [s];
-  /// kNotSettled: the end of the run [s].
+  /// kNotSettled: the end of the run [s]; kNotArmed: 0.
   double time_s = 0.0;
   firmware::FaultReason fault = firmware::FaultReason::kNone;  ///< kFault: why
+  firmware::ArmResult arm = firmware::ArmResult::kNone;        ///< firmware mode: the arm request's fate
   double peak_abs_law_v = 0.0;       ///< largest |(37)| before saturation [V]
   double peak_abs_theta1_rad = 0.0;  ///< largest true |theta1| [rad]
   double min_normal_force_n = 0.0;   ///< smallest true N [N]
   std::uint32_t ticks = 0;           ///< tick rows simulated
 };
 
-/// Classifies a finished run: a fault first (the loop's decision comes before
-/// any coasting separation), then a separation, then settling (summary.initial,
-/// i.e. up to the first tap), else not settled.
+/// Classifies a finished run: in firmware mode a refused arm request first (the
+/// loop never drove the motor; time 0), then a fault (the loop's decision comes
+/// before any coasting separation), then a separation, then settling
+/// (summary.initial, i.e. up to the first tap), else not settled.
 [[nodiscard]] RunOutcome classify(const RunResult& r, const Summary& sm);
 
 /// Runs a validated scenario and classifies it. An initial state with N <= 0

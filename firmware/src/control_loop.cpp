@@ -320,7 +320,7 @@ void ControlLoop::tick() {
   last_theta1_ = theta1;
 
   // 6. Output: 0 V and the amplifier off unless balancing.
-  bool drive = t.mode == Mode::kBalancing;
+  const bool drive = t.mode == Mode::kBalancing;
   if (!drive) u_v = 0.0F;
   t.commanded_v = u_v;
   t.dac_code = board.dac_code_for_voltage(u_v);
@@ -331,7 +331,6 @@ void ControlLoop::tick() {
   // is replaced by 0 V, amplifier off, at once.
   if (drive && cfg_.supervise_tick_timing && hw_.tick_period_count() != period) {
     latch_fault(FaultReason::kTickOverrun);
-    drive = false;
     t.commanded_v = 0.0F;
     t.dac_code = board.dac_code_for_voltage(0.0F);
     hw_.write_motor_dac(t.dac_code);

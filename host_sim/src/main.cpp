@@ -365,6 +365,9 @@ int main(int argc, char** argv) {
                 << (r.separation ? " (the ball left the wheel)" : "")
                 << (r.fault ? std::string(" (loop fault: ") + ballwheel::firmware::to_string(r.fault->reason) + ")"
                             : std::string())
+                << (s.mode == Mode::kFirmware && r.arm != ballwheel::firmware::ArmResult::kArmed
+                        ? std::string(" (the loop did not arm: ") + ballwheel::firmware::to_string(r.arm) + ")"
+                        : std::string())
                 << "; simulated in " << ms(simulated - start) << " ms, written in "
                 << ms(written - simulated) << " ms\n"
                 << "  " << out_dir << "/trajectory.csv\n"

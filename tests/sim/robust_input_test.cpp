@@ -238,10 +238,12 @@ TEST(RobustInput, EveryKeyRejectsTheWrongTypeOnTheCommandLineAndInAFile) {
   for (const std::string& key : listed_keys()) {
     const auto it = expected_keys().find(key);
     if (it == expected_keys().end()) continue;  // reported by the test above
-    for (const std::string& v : wrong_types(it->second.kind)) {
-      expect_rejected(set_args({key + "=" + v}), key, key + " = " + v + " (--set)");
-      expect_rejected("run " + quoted(file_setting(key, v).string()), key, key + " = " + v + " (file)");
-    }
+    // Every wrong type through --set, the first also through a file (the same
+    // setter behind both; the file path adds the table walk and the source line).
+    const std::vector<std::string> values = wrong_types(it->second.kind);
+    for (const std::string& v : values) expect_rejected(set_args({key + "=" + v}), key, key + " = " + v + " (--set)");
+    expect_rejected("run " + quoted(file_setting(key, values.front()).string()), key,
+                    key + " = " + values.front() + " (file)");
   }
 }
 

@@ -95,8 +95,8 @@ struct LoopConfig {
   float max_abs_theta1_rad = 0.9F;
   /// Fault when the law's output has been saturated for more than this many
   /// consecutive ticks. Default 100 (0.1 s, about one time constant 1/lambda
-  /// = 0.11 s of the ball's unstable mode): recoverable starts saturate for at
-  /// most 20 ticks (docs/safety.md).
+  /// = 0.11 s of the ball's unstable mode): recoverable starts from rest saturate
+  /// for at most 10 consecutive ticks, Fig. 10's 0.8 rad for 20 (docs/safety.md).
   std::uint32_t max_saturated_ticks = 100;
 
   // ---- Ball sensor plausibility ----

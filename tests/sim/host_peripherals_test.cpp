@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <vector>
 
@@ -186,6 +187,119 @@ TEST(HostBallAdc, NoiseIsAddedBeforeQuantizationWithTheGivenDeviation) {
   }
   // Standard deviation within 5 standard errors (5 / sqrt(2 n) = 5.6 %).
   EXPECT_NEAR(std::sqrt(sum2 / count), 0.01, 0.01 * 0.056);
+}
+
+// ---------------------------------------------------------------------------
+// The simulated timer, watchdog and injected faults (hal/host's side of
+// docs/safety.md's fault injection).
+
+using ballwheel::hal::host::InjectedFaults;
+
+TEST(HostTimer, ThePeriodCountAdvancesOncePerPeriodWhetherOrNotTheTickRuns) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.0, 0.0);
+  const std::uint16_t first = hw.tick_period_count();
+  EXPECT_EQ(hw.tick_period_count(), first);  // a second read in the same period
+  hw.tick_completed();
+  hw.skip_tick();
+  hw.skip_tick();
+  hw.begin_tick(0.0, 0.0);
+  EXPECT_EQ(hw.tick_period_count(), static_cast<std::uint16_t>(first + 3U));
+}
+
+TEST(HostTimer, AnOverrunShowsOnTheSecondReadOfThatTickOnly) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.0, 0.0);
+  InjectedFaults f{};
+  f.overrun = true;
+  hw.set_faults(f);
+  const std::uint16_t start = hw.tick_period_count();
+  EXPECT_EQ(hw.tick_period_count(), static_cast<std::uint16_t>(start + 1U));  // the period ended inside
+  hw.tick_completed();
+  hw.begin_tick(0.0, 0.0);  // the late tick's successor: one period on, not skipped
+  EXPECT_EQ(hw.tick_period_count(), static_cast<std::uint16_t>(start + 1U));
+  EXPECT_EQ(hw.tick_period_count(), static_cast<std::uint16_t>(start + 1U));
+}
+
+TEST(HostWatchdog, ExpiresAtTheFourteenthPeriodWithoutACompletedTickAndCutsTheAmplifier) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.0, 0.0);
+  hw.write_motor_dac(3000);
+  hw.set_amplifier_enabled(true);
+  hw.tick_completed();
+  for (int i = 1; i <= 13; ++i) {
+    hw.skip_tick();
+    ASSERT_FALSE(hw.watchdog_expired()) << i;
+    ASSERT_TRUE(hw.motor_drive().enabled) << i;  // the DAC and enable hold while ticks are missing
+  }
+  hw.skip_tick();  // the 14th: more than 13.6 ms, the IWDG's earliest
+  EXPECT_TRUE(hw.watchdog_expired());
+  EXPECT_FALSE(hw.motor_drive().enabled);
+  hw.reboot();
+  EXPECT_FALSE(hw.watchdog_expired());
+  EXPECT_EQ(hw.completed_ticks(), 1U);
+}
+
+TEST(HostFaults, StuckAndForcedAdcCodes) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.1, 0.0);
+  const std::uint16_t at_stick = hw.latched_adc_code();
+  InjectedFaults f{};
+  f.adc_stuck = true;
+  hw.set_faults(f);
+  hw.begin_tick(-0.3, 0.0);
+  EXPECT_EQ(hw.latched_adc_code(), at_stick);  // the last code, whatever the ball does
+  f.adc_forced_code = 4095;
+  hw.set_faults(f);
+  hw.begin_tick(0.0, 0.0);
+  EXPECT_EQ(hw.latched_adc_code(), 4095);  // a rail wins over stuck
+  f = InjectedFaults{};
+  f.ball_offset_rad = 0.05;
+  hw.set_faults(f);
+  hw.begin_tick(0.0, 0.0);
+  EXPECT_EQ(hw.latched_adc_code(), 2048 + 95);  // 0.05 rad = 94.65 codes, nearest
+}
+
+TEST(HostFaults, EncoderJumpsAtOnceAndMissesOneEdgePerMovingTick) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.0, 0.5 * kCountRad);
+  EXPECT_EQ(hw.latched_encoder_count(), 0);
+  InjectedFaults f{};
+  f.encoder_jump_counts = 1000;
+  hw.set_faults(f);
+  hw.begin_tick(0.0, 0.5 * kCountRad);
+  EXPECT_EQ(hw.latched_encoder_count(), 1000);
+  f.encoder_missed_counts = 2;
+  hw.set_faults(f);
+  hw.begin_tick(0.0, 0.5 * kCountRad);  // not moving: nothing missed
+  EXPECT_EQ(hw.latched_encoder_count(), 1000);
+  hw.begin_tick(0.0, 5.5 * kCountRad);  // +5 counts, one missed
+  EXPECT_EQ(hw.latched_encoder_count(), 1004);
+  hw.begin_tick(0.0, 3.5 * kCountRad);  // -2 counts, one missed (backwards)
+  EXPECT_EQ(hw.latched_encoder_count(), 1003);
+  hw.begin_tick(0.0, 10.5 * kCountRad);  // +7, all counted: both missed already
+  EXPECT_EQ(hw.latched_encoder_count(), 1010);
+}
+
+TEST(HostFaults, AStuckDacKeepsItsCodeButTheEnableStillCutsAndAWeakAmplifierClips) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.0, 0.0);
+  hw.write_motor_dac(2048 + 853);  // +10 V
+  hw.set_amplifier_enabled(true);
+  InjectedFaults f{};
+  f.dac_stuck = true;
+  hw.set_faults(f);
+  hw.begin_tick(0.0, 0.0);
+  hw.write_motor_dac(2048);
+  EXPECT_NEAR(hw.motor_drive().voltage_v, 853 * kDacVoltsPerCode, 1e-5);
+  hw.set_amplifier_enabled(false);
+  EXPECT_FALSE(hw.motor_drive().enabled);
+  f = InjectedFaults{};
+  f.amplifier_limit_v = 5.0;
+  hw.set_faults(f);
+  hw.write_motor_dac(4095);
+  hw.set_amplifier_enabled(true);
+  EXPECT_EQ(hw.motor_drive().voltage_v, 5.0);
 }
 
 }  // namespace

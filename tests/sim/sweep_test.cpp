@@ -12,6 +12,7 @@
 #include <set>
 #include <sstream>
 
+#include "ballwheel/sim/progress.hpp"
 #include "ballwheel/sim/sweep.hpp"
 #include "sim_helpers.hpp"
 
@@ -230,6 +231,20 @@ TEST(Sweep, ShardsMergeIntoExactlyTheUnshardedSweep) {
   sim::write_sweep_directory(foreign.string(), sim::sweep_spec_json(other), sim::run_sweep(other, fi.shard, 1), fi,
                              false, nullptr);
   EXPECT_NE(merge_error({dirs[0], dirs[1], dirs[2], foreign.string()}).find("another sweep"), std::string::npos);
+}
+
+// The progress line: half done after 10 s means 10 s left at that rate; the bar is half full.
+TEST(Progress, LineShowsTheRunsAndTheTimeLeftAtTheRateSoFar) {
+  const std::string half = sim::format_progress(50, 100, 10.0, 20);
+  EXPECT_EQ(half.rfind("[##########..........] ", 0), 0U) << half;
+  EXPECT_NE(half.find("50/100 runs"), std::string::npos) << half;
+  EXPECT_NE(half.find(" 50%"), std::string::npos) << half;
+  EXPECT_NE(half.find("10.0 s elapsed, 10.0 s left"), std::string::npos) << half;
+  const std::string start = sim::format_progress(0, 100, 0.5, 20);
+  EXPECT_EQ(start.find("left"), std::string::npos) << start;  // no rate yet
+  const std::string done = sim::format_progress(100, 100, 125.0, 20);
+  EXPECT_NE(done.find("2 min 05 s elapsed"), std::string::npos) << done;
+  EXPECT_EQ(done.find("left"), std::string::npos) << done;
 }
 
 }  // namespace

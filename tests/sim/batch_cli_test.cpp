@@ -14,47 +14,18 @@
 #include <sstream>
 #include <string>
 
+#include "cli_runner.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kExe = BALLWHEEL_SIM_EXE;
+using simtest::cli::kExe;
+using simtest::cli::Outcome;
+using simtest::cli::run;
+using simtest::cli::slurp;
+using simtest::cli::work_dir;
 const std::string kScenarios = BALLWHEEL_SCENARIO_DIR;
-
-struct Outcome {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-fs::path work_dir() {
-  static const fs::path d = [] {
-    const fs::path p = fs::temp_directory_path() / ("ballwheel_batch_cli_test_" + std::to_string(::getpid()));
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
-}
-
-Outcome run(const std::string& args) {
-  const fs::path out = work_dir() / "stdout.txt";
-  const fs::path err = work_dir() / "stderr.txt";
-  const std::string cmd = "'" + kExe + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "' </dev/null";
-  const int status = std::system(cmd.c_str());
-  Outcome o;
-  o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  o.out = slurp(out);
-  o.err = slurp(err);
-  return o;
-}
 
 void expect_bad_input(const Outcome& o, const std::string& option, const std::string& reason) {
   EXPECT_EQ(o.exit_code, 2) << o.err;

@@ -22,47 +22,17 @@
 #include <string>
 #include <vector>
 
+#include "cli_runner.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kExe = BALLWHEEL_SIM_EXE;
-
-struct Outcome {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-fs::path work_dir() {
-  static const fs::path d = [] {
-    const fs::path p = fs::temp_directory_path() / ("ballwheel_robust_input_" + std::to_string(::getpid()));
-    fs::remove_all(p);
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
-}
-
-/// Runs `ballwheel-sim ARGS` (already shell-quoted).
-Outcome run(const std::string& args) {
-  const fs::path out = work_dir() / "stdout.txt";
-  const fs::path err = work_dir() / "stderr.txt";
-  const std::string cmd = "'" + kExe + "' " + args + " >'" + out.string() + "' 2>'" + err.string() + "'";
-  const int status = std::system(cmd.c_str());
-  Outcome o;
-  o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  o.out = slurp(out);
-  o.err = slurp(err);
-  return o;
-}
+using simtest::cli::kExe;
+using simtest::cli::Outcome;
+using simtest::cli::run;
+using simtest::cli::slurp;
+using simtest::cli::work_dir;
 
 std::string quoted(const std::string& s) { return "'" + s + "'"; }  // values hold no single quote
 

@@ -12,8 +12,9 @@
 #include <fstream>
 #include <functional>
 #include <ostream>
-#include <set>
 #include <sstream>
+
+#include "result_dir.hpp"
 
 extern char** environ;
 
@@ -23,8 +24,15 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* const kResultFiles[] = {"trajectory.csv", "summary.json", "plot.gp",     "theta1.png",
-                                    "theta2.png",     "voltage.png",  "normal_force.png"};
+/// What a `run` result directory holds (summary.json marks one).
+const detail::ResultKind& run_result_kind() {
+  static const detail::ResultKind kind{
+      "ballwheel-sim",
+      "summary.json",
+      {"trajectory.csv", "summary.json", "plot.gp", "theta1.png", "theta2.png", "voltage.png",
+       "normal_force.png"}};
+  return kind;
+}
 
 void put(std::string& out, double v) {
   std::array<char, 32> buf{};
@@ -117,12 +125,6 @@ nlohmann::ordered_json settling_json(const Settling& st) {
   return j;
 }
 
-void write_text(const fs::path& path, const std::string& text) {
-  std::ofstream f(path, std::ios::binary);
-  f << text;
-  f.close();
-  if (!f) throw std::runtime_error("cannot write " + path.string());
-}
 
 std::string quoted(const std::string& s) {
   std::string out = "'";
@@ -133,13 +135,6 @@ std::string quoted(const std::string& s) {
   return out + "'";
 }
 
-/// A hidden sibling of target for mkdtemp: parent/.<name><suffix>.
-std::string sibling_template(const fs::path& parent, const fs::path& target, const char* suffix) {
-  std::string name(1, '.');
-  name += target.filename().string();
-  name += suffix;
-  return (parent / name).string();
-}
 
 /// Runs gnuplot on the script in dir (as its working directory). Returns its
 /// exit status, or -1 if it could not be started.
@@ -412,90 +407,32 @@ std::string find_on_path(const std::string& name) {
 }
 
 void check_output_directory(const std::string& dir) {
-  if (dir.empty()) throw OutputDirError("--out: the output directory must not be empty");
-  std::error_code ec;
-  const fs::path p(dir);
-  const fs::file_status st = fs::status(p, ec);
-  if (!fs::exists(st)) {
-    const fs::path parent = fs::absolute(p, ec).parent_path();
-    fs::path probe = parent;
-    while (!probe.empty() && !fs::exists(probe, ec)) probe = probe.parent_path();
-    if (!probe.empty() && !fs::is_directory(probe, ec)) {
-      throw OutputDirError("--out: '" + dir + "': " + probe.string() + " is not a directory");
-    }
-    return;
-  }
-  if (!fs::is_directory(st)) {
-    throw OutputDirError("--out: '" + dir + "' exists and is not a directory");
-  }
-  const std::set<std::string> known(std::begin(kResultFiles), std::end(kResultFiles));
-  bool has_summary = false;
-  for (const fs::directory_entry& e : fs::directory_iterator(p, ec)) {
-    const std::string name = e.path().filename().string();
-    if (!e.is_regular_file() || known.count(name) == 0) {
-      throw OutputDirError("--out: '" + dir + "' exists and holds '" + name +
-                           "', so it is not a ballwheel-sim result to replace; choose another "
-                           "directory");
-    }
-    has_summary = has_summary || name == "summary.json";
-  }
-  if (ec) throw OutputDirError("--out: '" + dir + "': " + ec.message());
-  if (!has_summary && !fs::is_empty(p, ec)) {
-    throw OutputDirError("--out: '" + dir + "' exists and has no summary.json; choose another directory");
-  }
+  detail::check_result_directory(dir, run_result_kind());
 }
 
 void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
                             const WriteOptions& options) {
-  check_output_directory(dir);
-  const fs::path dest = fs::absolute(fs::path(dir)).lexically_normal();
-  const fs::path target = dest.filename().empty() ? dest.parent_path() : dest;
-  const fs::path parent = target.parent_path();
-  fs::create_directories(parent);
-  std::string tmpl = sibling_template(parent, target, ".tmp-XXXXXX");
-  if (::mkdtemp(tmpl.data()) == nullptr) {
-    throw std::runtime_error("cannot create a temporary directory next to " + target.string());
-  }
-  const fs::path tmp(tmpl);
-  try {
-    fs::permissions(tmp, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
-                             fs::perms::others_read | fs::perms::others_exec);
+  detail::write_result_atomically(dir, run_result_kind(), [&](const fs::path& tmp) {
     {
       std::ofstream csv(tmp / "trajectory.csv", std::ios::binary);
       write_csv(csv, r);
       csv.close();
       if (!csv) throw std::runtime_error("cannot write " + (tmp / "trajectory.csv").string());
     }
-    write_text(tmp / "summary.json", summary_json(r, sm).dump(2) + "\n");
-    if (options.plots) {
-      write_text(tmp / "plot.gp", gnuplot_script(r, sm));
-      const std::string gnuplot = find_on_path("gnuplot");
-      if (gnuplot.empty()) {
-        if (options.log != nullptr) {
-          *options.log << "ballwheel-sim: gnuplot not found on PATH: no PNG plots written "
-                          "(trajectory.csv, summary.json and plot.gp are)\n";
-        }
-      } else if (const int rc = run_gnuplot(gnuplot, tmp); rc != 0 && options.log != nullptr) {
-        *options.log << "ballwheel-sim: gnuplot failed (exit status " << rc
-                     << "): plots may be missing (trajectory.csv and summary.json are written)\n";
+    detail::write_text_file(tmp / "summary.json", summary_json(r, sm).dump(2) + "\n");
+    if (!options.plots) return;
+    detail::write_text_file(tmp / "plot.gp", gnuplot_script(r, sm));
+    const std::string gnuplot = find_on_path("gnuplot");
+    if (gnuplot.empty()) {
+      if (options.log != nullptr) {
+        *options.log << "ballwheel-sim: gnuplot not found on PATH: no PNG plots written "
+                        "(trajectory.csv, summary.json and plot.gp are)\n";
       }
+    } else if (const int rc = run_gnuplot(gnuplot, tmp); rc != 0 && options.log != nullptr) {
+      *options.log << "ballwheel-sim: gnuplot failed (exit status " << rc
+                   << "): plots may be missing (trajectory.csv and summary.json are written)\n";
     }
-    // Into place: move a previous result aside, rename, then delete the old one.
-    std::error_code ec;
-    if (fs::exists(target, ec)) {
-      std::string old = sibling_template(parent, target, ".old-XXXXXX");
-      if (::mkdtemp(old.data()) == nullptr) throw std::runtime_error("cannot move the old result aside");
-      fs::rename(target, old);  // onto the empty directory just made
-      fs::rename(tmp, target);
-      fs::remove_all(old, ec);
-    } else {
-      fs::rename(tmp, target);
-    }
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(tmp, ec);
-    throw;
-  }
+  });
 }
 
 }  // namespace ballwheel::sim

@@ -206,51 +206,41 @@ void report(benchmark::State& state, const Trajectory& tr, long rhs_evals) {
 
 double tol(const benchmark::State& state) { return std::pow(10.0, -static_cast<double>(state.range(0))); }
 
-void BM_PlantIntegrator_DP5_Restart(benchmark::State& state) {
+/// Times run(problem, rtol, atol) for the benchmark's tolerance 10^-arg (atol
+/// two decades below), then reports its error against the reference.
+template <typename Run>
+void measure(benchmark::State& state, Run run) {
   Trajectory tr;
   long evals = 0;
   for (auto _ : state) {
     Problem pb;
-    tr = run_plant_integrator(pb, tol(state), tol(state) * 1e-2);
+    tr = run(pb, tol(state), tol(state) * 1e-2);
     evals = pb.rhs_evals;
   }
   report(state, tr, evals);
+}
+
+void BM_PlantIntegrator_DP5_Restart(benchmark::State& state) {
+  measure(state, [](Problem& pb, double rtol, double atol) {
+    return run_plant_integrator(pb, rtol, atol);
+  });
 }
 BENCHMARK(BM_PlantIntegrator_DP5_Restart)->Arg(6)->Arg(8)->Arg(10)->Unit(benchmark::kMillisecond);
 
 void BM_ERK_DP5_StopTimeOnly_NoRestart(benchmark::State& state) {
-  Trajectory tr;
-  long evals = 0;
-  for (auto _ : state) {
-    Problem pb;
-    tr = run_erk(pb, ARKODE_DORMAND_PRINCE_7_4_5, tol(state), tol(state) * 1e-2, false);
-    evals = pb.rhs_evals;
-  }
-  report(state, tr, evals);
+  measure(state, [](Problem& pb, double rtol, double atol) {
+    return run_erk(pb, ARKODE_DORMAND_PRINCE_7_4_5, rtol, atol, false);
+  });
 }
 BENCHMARK(BM_ERK_DP5_StopTimeOnly_NoRestart)->Arg(8)->Unit(benchmark::kMillisecond);
 
 void BM_CVODE_Adams_ReInit(benchmark::State& state) {
-  Trajectory tr;
-  long evals = 0;
-  for (auto _ : state) {
-    Problem pb;
-    tr = run_cvode(pb, CV_ADAMS, tol(state), tol(state) * 1e-2);
-    evals = pb.rhs_evals;
-  }
-  report(state, tr, evals);
+  measure(state, [](Problem& pb, double rtol, double atol) { return run_cvode(pb, CV_ADAMS, rtol, atol); });
 }
 BENCHMARK(BM_CVODE_Adams_ReInit)->Arg(6)->Arg(8)->Arg(10)->Unit(benchmark::kMillisecond);
 
 void BM_CVODE_BDF_ReInit(benchmark::State& state) {
-  Trajectory tr;
-  long evals = 0;
-  for (auto _ : state) {
-    Problem pb;
-    tr = run_cvode(pb, CV_BDF, tol(state), tol(state) * 1e-2);
-    evals = pb.rhs_evals;
-  }
-  report(state, tr, evals);
+  measure(state, [](Problem& pb, double rtol, double atol) { return run_cvode(pb, CV_BDF, rtol, atol); });
 }
 BENCHMARK(BM_CVODE_BDF_ReInit)->Arg(8)->Unit(benchmark::kMillisecond);
 

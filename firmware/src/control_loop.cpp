@@ -135,6 +135,12 @@ void ControlLoop::disarm() {
   if (telemetry_.mode == Mode::kBalancing) telemetry_.mode = Mode::kIdle;
 }
 
+bool ControlLoop::zero_wheel() {
+  if (telemetry_.mode == Mode::kBalancing) return false;
+  zero_requested_ = true;
+  return true;
+}
+
 void ControlLoop::reset_fault() {
   if (telemetry_.mode == Mode::kFault) {
     telemetry_.mode = Mode::kIdle;
@@ -250,10 +256,20 @@ void ControlLoop::tick() {
   // Test seam (hal/host quantization-free runs only): exact angles replace the codes'.
   float exact_theta1 = 0.0F;
   float exact_theta2 = 0.0F;
-  if (hw_.exact_angles(exact_theta1, exact_theta2)) {
+  const bool exact = hw_.exact_angles(exact_theta1, exact_theta2);
+  if (exact) {
     theta1 = exact_theta1 - board.ball_zero_offset_rad;
-    theta2 = exact_theta2;
+    theta2 = exact_theta2 - exact_wheel_origin_rad_;
   }
+  // Wheel zero (zero_wheel() never leaves one pending while balancing): this
+  // sample is theta2 = 0, and the rate estimator's previous sample moves with it.
+  if (zero_requested_ && t.mode != Mode::kBalancing) {
+    if (primed_) wheel_rate_.shift_origin(theta2);
+    wheel_counts_ = 0;
+    if (exact) exact_wheel_origin_rad_ = exact_theta2;
+    theta2 = 0.0F;
+  }
+  zero_requested_ = false;
 
   // 3. Rates.
   if (!primed_) {

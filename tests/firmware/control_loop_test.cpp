@@ -141,6 +141,65 @@ TEST(ControlLoop, UnwrapsTheSixteenBitEncoderCount) {
   }
 }
 
+TEST(ControlLoop, ZeroWheelPutsTheOriginWhereTheWheelIsForAnyBootCount) {
+  // Whatever the counter held at boot (the first sample takes it as a signed
+  // 16-bit value: 40000 reads as -25536 counts, -20.06 rad), after zero_wheel()
+  // theta2 counts from where the wheel was.
+  for (const std::uint16_t boot : {std::uint16_t{0}, std::uint16_t{123}, std::uint16_t{32767},
+                                   std::uint16_t{32768}, std::uint16_t{40000}, std::uint16_t{65535}}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    hw.encoder = boot;
+    loop.tick();
+    ASSERT_TRUE(loop.zero_wheel());
+    hw.encoder = static_cast<std::uint16_t>(boot + 5U);  // the wheel moved 5 counts meanwhile
+    loop.tick();
+    EXPECT_EQ(loop.telemetry().theta2_rad, 0.0F) << boot;
+    for (int i = 1; i <= 30; ++i) {
+      hw.encoder = static_cast<std::uint16_t>(boot + 5U + 3U * static_cast<unsigned>(i));
+      loop.tick();
+    }
+    EXPECT_NEAR(loop.telemetry().theta2_rad, 90.0 * kEncoderRadPerCount, 1e-6) << boot;
+  }
+}
+
+TEST(ControlLoop, ZeroWheelLeavesTheRateEstimateAlone) {
+  // Zeroing while the wheel turns at 4 counts per tick (3.14 rad/s): the
+  // estimate must not see the jump of the origin (a 2.4 rad step would read
+  // as 2400 rad/s through the backward difference).
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  for (int i = 0; i < 300; ++i) {
+    hw.encoder = static_cast<std::uint16_t>(4 * i);
+    loop.tick();
+    if (i == 200) {
+      ASSERT_TRUE(loop.zero_wheel());
+    }
+    if (i >= 150) {
+      ASSERT_NEAR(loop.telemetry().theta2_dot_rad_s, 4.0 * kEncoderRadPerCount / 1e-3, 1e-3) << i;
+    }
+  }
+  EXPECT_NEAR(loop.telemetry().theta2_rad, 4.0 * (299 - 201) * kEncoderRadPerCount, 1e-5);
+}
+
+TEST(ControlLoop, ZeroWheelIsRefusedWhileBalancingAndComesBeforeAnArmInTheSameTick) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  hw.encoder = 500;
+  loop.tick();
+  // Zero and arm in one go: the tick zeroes first, then grants the arm.
+  ASSERT_TRUE(loop.zero_wheel());
+  loop.arm();
+  loop.tick();
+  ASSERT_EQ(loop.mode(), Mode::kBalancing);
+  EXPECT_EQ(loop.telemetry().theta2_rad, 0.0F);
+  // While balancing a zero would be a step in xi1: refused, theta2 keeps counting.
+  hw.encoder = 510;
+  EXPECT_FALSE(loop.zero_wheel());
+  loop.tick();
+  EXPECT_NEAR(loop.telemetry().theta2_rad, 10.0 * kEncoderRadPerCount, 1e-6);
+}
+
 TEST(ControlLoop, EstimatesWheelRateOfAConstantRotation) {
   FakePeripherals hw;
   ControlLoop loop(hw, default_loop_config());

@@ -132,6 +132,11 @@ class VelocityEstimator {
     return rate_rad_s_;
   }
 
+  /// Moves the angle's origin by origin_rad: the next sample is taken as
+  /// (angle - origin_rad), and the previous sample is shifted by the same
+  /// amount, so the rate estimate does not see the change of origin.
+  constexpr void shift_origin(T origin_rad) { last_rad_ -= origin_rad; }
+
   /// Restarts at rest at the given angle.
   constexpr void reset(T angle_rad) {
     last_rad_ = angle_rad;

@@ -185,6 +185,13 @@ class ControlLoop {
   void disarm();
   /// fault -> idle; clears the reason. Does not arm.
   void reset_fault();
+  /// Asks for the wheel's origin to be set where the wheel is: the next tick
+  /// takes its encoder reading as theta2 = 0 (before it decides a pending
+  /// arm() request, so zero-then-arm in one go starts from theta2 = 0). The
+  /// rate estimate is unaffected. Refused (returns false, nothing pending)
+  /// while balancing: a jump of theta2 there is a step in xi1 of (33), and the
+  /// law would answer it with a transient. Same calling context as arm().
+  bool zero_wheel();
 
   /// The 1 kHz step. Calling context: the timer interrupt on the board, the
   /// simulator's loop on the host. Budget: well under 1 % of the period
@@ -207,13 +214,15 @@ class ControlLoop {
   LoopConfig cfg_;
   control::VelocityEstimator<float> ball_rate_{};
   control::VelocityEstimator<float> wheel_rate_{};
-  std::int32_t wheel_counts_ = 0;       ///< unwrapped encoder position
+  std::int32_t wheel_counts_ = 0;       ///< unwrapped encoder position relative to the wheel's origin
+  float exact_wheel_origin_rad_ = 0.0F;  ///< the origin in the exact-angle test seam's terms
   std::uint16_t last_encoder_ = 0;
   std::uint16_t last_adc_ = 0;
   float last_theta1_ = 0.0F;            ///< the previous tick's ball reading (frozen-sensor check)
   std::uint16_t last_period_ = 0;       ///< tick_period_count() at the previous tick's start
   bool primed_ = false;                 ///< first sample taken
   bool arm_requested_ = false;
+  bool zero_requested_ = false;
   float last_theta1_dot_ = 0.0F;        ///< for the N check's lag compensation
   float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
   float frozen_bound_0_rad_s_ = 0.0F;   ///< frozen (a): rate-change bound at theta1 = 0

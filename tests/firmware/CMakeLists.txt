@@ -1,3 +1,7 @@
 ballwheel_add_test(firmware_loop_test
   SOURCES control_loop_test.cpp
   LIBS ballwheel::firmware)
+
+ballwheel_add_test(firmware_link_test
+  SOURCES link_test.cpp
+  LIBS ballwheel::link)

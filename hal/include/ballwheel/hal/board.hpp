@@ -85,4 +85,14 @@ struct BoardDescription {
 /// The rig of this project (docs/hardware.md has the wiring).
 inline constexpr BoardDescription kBoard{};
 
+/// The serial link to the host (docs/link.md): 8 data bits, no parity, one
+/// stop bit, so 10 bit times per byte. 921600 baud is a standard rate of
+/// USB-serial adapters; the STM32F4's USART1 at 84 MHz (OVER8 = 0) makes it
+/// with BRR = 91, 0.16 % fast.
+struct HostLinkDescription {
+  std::uint32_t baud = 921'600;
+  [[nodiscard]] constexpr std::uint32_t bytes_per_second() const { return baud / 10U; }
+};
+inline constexpr HostLinkDescription kHostLink{};
+
 }  // namespace ballwheel::hal

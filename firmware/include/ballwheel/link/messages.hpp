@@ -1,0 +1,520 @@
+#pragma once
+// The link's messages, each defined once (docs/link.md has the table of ids,
+// sizes and what answers what). Every message is a plain struct with its id
+// (kId) and its fields listed in order in fields(); frame.hpp encodes and
+// decodes them with wire.hpp's visitors, so the image and the host tools read
+// and write the very same layout.
+//
+// Ids: 0x01..0x3F host -> board, 0x41..0x7F board -> host. An id is never
+// reused for another layout; a changed layout bumps kProtocolVersion.
+//
+// Enumerations travel as std::uint8_t (their numbers are stable and listed
+// here); the receiver checks the value before it acts on it.
+//
+// Freestanding, header-only: only <cstdint>, <cstddef> and the link's headers.
+
+#include <cstddef>
+#include <cstdint>
+
+#include "ballwheel/link/frame.hpp"
+#include "ballwheel/link/wire.hpp"
+
+namespace ballwheel::link {
+
+enum class MessageId : std::uint8_t {
+  // host -> board
+  kHelloRequest = 0x01,    ///< -> Hello
+  kCommand = 0x02,         ///< -> CommandAck or Nack
+  kLogControl = 0x03,      ///< -> LogAck or Nack
+  kCountersRequest = 0x04, ///< -> Counters
+  kParamList = 0x10,       ///< -> ParamInfo for every parameter, then ParamListEnd
+  kParamGet = 0x11,        ///< -> ParamInfo or Nack
+  kParamSet = 0x12,        ///< -> ParamSetAck or Nack
+  kParamSave = 0x13,       ///< -> ParamSaveAck or Nack
+  kParamDefaults = 0x14,   ///< -> ParamSetAck or Nack
+  kPilSensor = 0x20,       ///< reserved for issue 11 (processor in the loop): -> PilActuator
+  // 0x21..0x2F: reserved for issue 11
+  // board -> host
+  kHello = 0x41,
+  kCommandAck = 0x42,
+  kTelemetry = 0x43,
+  kCounters = 0x44,
+  kNack = 0x45,
+  kLogAck = 0x46,
+  kParamInfo = 0x50,
+  kParamSetAck = 0x51,
+  kParamSaveAck = 0x52,
+  kParamListEnd = 0x53,
+  kPilActuator = 0x60,     ///< reserved for issue 11
+  // 0x61..0x6F: reserved for issue 11
+};
+
+/// Command codes of the Command message.
+enum class Command : std::uint8_t {
+  kArm = 1,              ///< ControlLoop::arm(); the ack carries the arm result of that tick
+  kDisarm = 2,           ///< ControlLoop::disarm()
+  kResetFault = 3,       ///< ControlLoop::reset_fault()
+  kZeroWheel = 4,        ///< ControlLoop::zero_wheel() (refused while balancing)
+  kStartExperiment = 5,  ///< zero the wheel, arm and start logging, in one tick (arg: decimation, 0 = 1)
+};
+inline constexpr std::uint8_t kCommandCount = 5;
+
+/// CommandAck::status.
+enum class CommandStatus : std::uint8_t {
+  kApplied = 0,            ///< done at CommandAck::tick (an arm's outcome: CommandAck::arm)
+  kRefusedBalancing = 1,   ///< zero_wheel / start refused while balancing: nothing changed
+  kRefusedSaving = 2,      ///< arm / start refused while the parameters are being written to flash
+};
+
+/// Where the parameters in use came from (Hello::param_source).
+enum class ParamSource : std::uint8_t { kDefaults = 0, kSlot0 = 1, kSlot1 = 2 };
+
+/// Why a request was refused (Nack::reason).
+enum class NackReason : std::uint8_t {
+  kUnknownMessage = 1,     ///< no such request id (or one this image does not serve)
+  kMalformed = 2,          ///< the payload is not a valid message of its id
+  kWrongVersion = 3,       ///< the frame's protocol version is not this image's (Hello has it)
+  kReplayed = 4,           ///< the sequence number is not newer than the last accepted one
+  kUnknownCommand = 5,
+  kUnknownParameter = 6,   ///< no parameter with that id or name
+  kBelowMinimum = 7,       ///< Nack::bound is the minimum
+  kAboveMaximum = 8,       ///< Nack::bound is the maximum
+  kNotFinite = 9,
+  kNotInteger = 10,        ///< an integer parameter got a fraction
+  kNotASign = 11,          ///< a sign parameter takes -1 or +1
+  kUnstableGains = 12,     ///< K1..K4 fail Routh-Hurwitz: the closed loop (38)-(42) would be unstable
+  kRefusedBalancing = 13,  ///< parameters change and are saved only while the loop is not balancing
+  kFlashError = 14,        ///< the flash did not take the write (the previous slot is intact)
+  kBadValue = 15,          ///< out of range for another reason (e.g. decimation 0 or above 1000)
+};
+
+/// Nack::bound_kind.
+enum class BoundKind : std::uint8_t { kNone = 0, kMinimum = 1, kMaximum = 2 };
+
+// ---------------------------------------------------------------- host -> board
+
+struct HelloRequest {
+  static constexpr MessageId kId = MessageId::kHelloRequest;
+  template <class S, class V>
+  static constexpr void fields(S& /*self*/, V& /*v*/) {}
+  friend constexpr bool operator==(const HelloRequest&, const HelloRequest&) = default;
+};
+
+struct CommandRequest {
+  static constexpr MessageId kId = MessageId::kCommand;
+  std::uint8_t command = 0;  ///< Command
+  std::uint16_t arg = 0;     ///< kStartExperiment: log decimation (0: 1); else 0
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.command);
+    v(s.arg);
+  }
+  friend constexpr bool operator==(const CommandRequest&, const CommandRequest&) = default;
+};
+
+struct LogControl {
+  static constexpr MessageId kId = MessageId::kLogControl;
+  std::uint16_t decimation = 0;  ///< 0: telemetry off; 1..1000: one Telemetry frame every that many ticks
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.decimation);
+  }
+  friend constexpr bool operator==(const LogControl&, const LogControl&) = default;
+};
+inline constexpr std::uint16_t kMaxDecimation = 1000;
+
+struct CountersRequest {
+  static constexpr MessageId kId = MessageId::kCountersRequest;
+  template <class S, class V>
+  static constexpr void fields(S& /*self*/, V& /*v*/) {}
+  friend constexpr bool operator==(const CountersRequest&, const CountersRequest&) = default;
+};
+
+inline constexpr std::size_t kMaxNameLength = 48;
+inline constexpr std::size_t kMaxUnitLength = 16;
+
+/// A parameter by stable id (id != 0) or by name (id == 0).
+struct ParamSelector {
+  std::uint16_t id = 0;
+  Text<kMaxNameLength> name{};
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.id);
+    v(s.name);
+  }
+  friend constexpr bool operator==(const ParamSelector&, const ParamSelector&) = default;
+};
+
+struct ParamListRequest {
+  static constexpr MessageId kId = MessageId::kParamList;
+  template <class S, class V>
+  static constexpr void fields(S& /*self*/, V& /*v*/) {}
+  friend constexpr bool operator==(const ParamListRequest&, const ParamListRequest&) = default;
+};
+
+struct ParamGetRequest {
+  static constexpr MessageId kId = MessageId::kParamGet;
+  ParamSelector which{};
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    ParamSelector::fields(s.which, v);
+  }
+  friend constexpr bool operator==(const ParamGetRequest&, const ParamGetRequest&) = default;
+};
+
+/// One value to set. Every parameter travels as a float: integer, sign and
+/// enumeration parameters hold small integers, which a float holds exactly.
+struct ParamAssignment {
+  ParamSelector which{};
+  float value = 0.0F;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    ParamSelector::fields(s.which, v);
+    v(s.value);
+  }
+  friend constexpr bool operator==(const ParamAssignment&, const ParamAssignment&) = default;
+};
+
+/// Up to four values set together, all or none (e.g. K1..K4, which must give
+/// a stable closed loop together).
+struct ParamSetRequest {
+  static constexpr MessageId kId = MessageId::kParamSet;
+  List<ParamAssignment, 4> values{};
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.values);
+  }
+  friend constexpr bool operator==(const ParamSetRequest&, const ParamSetRequest&) = default;
+};
+
+struct ParamSaveRequest {
+  static constexpr MessageId kId = MessageId::kParamSave;
+  template <class S, class V>
+  static constexpr void fields(S& /*self*/, V& /*v*/) {}
+  friend constexpr bool operator==(const ParamSaveRequest&, const ParamSaveRequest&) = default;
+};
+
+/// Every parameter back to its default (in RAM; ParamSave makes it stick).
+struct ParamDefaultsRequest {
+  static constexpr MessageId kId = MessageId::kParamDefaults;
+  template <class S, class V>
+  static constexpr void fields(S& /*self*/, V& /*v*/) {}
+  friend constexpr bool operator==(const ParamDefaultsRequest&, const ParamDefaultsRequest&) = default;
+};
+
+/// Reserved for issue 11 (processor in the loop): the host's simulated
+/// sensors for one tick. Not served by this image yet (Nack kUnknownMessage).
+struct PilSensor {
+  static constexpr MessageId kId = MessageId::kPilSensor;
+  std::uint32_t tick = 0;
+  std::uint16_t encoder_count = 0;
+  std::uint16_t adc_code = 0;
+  std::uint16_t period_count = 0;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.tick);
+    v(s.encoder_count);
+    v(s.adc_code);
+    v(s.period_count);
+  }
+  friend constexpr bool operator==(const PilSensor&, const PilSensor&) = default;
+};
+
+// ---------------------------------------------------------------- board -> host
+
+/// The previous boot's fault record (issue 10 fills it; valid = false until then).
+struct FaultRecord {
+  bool valid = false;
+  std::uint8_t exception = 0;  ///< exception number (3 HardFault, 4 MemManage, 5 BusFault, 6 UsageFault)
+  std::uint32_t pc = 0, lr = 0, xpsr = 0;     ///< stacked
+  std::uint32_t cfsr = 0, hfsr = 0, mmfar = 0, bfar = 0;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.valid);
+    v(s.exception);
+    v(s.pc);
+    v(s.lr);
+    v(s.xpsr);
+    v(s.cfsr);
+    v(s.hfsr);
+    v(s.mmfar);
+    v(s.bfar);
+  }
+  friend constexpr bool operator==(const FaultRecord&, const FaultRecord&) = default;
+};
+
+struct Hello {
+  static constexpr MessageId kId = MessageId::kHello;
+  std::uint8_t protocol_version = kProtocolVersion;
+  Text<32> image_name{};
+  Text<40> git_hash{};
+  Text<16> build_type{};
+  Text<16> reset_cause{};
+  std::uint32_t tick_period_us = 0;   ///< the loop's period: t = tick * this
+  std::uint32_t uptime_ticks = 0;     ///< the loop's tick counter now
+  std::uint16_t next_rx_sequence = 0; ///< the sequence number the board accepts next (host: continue from it)
+  std::uint16_t param_count = 0;
+  std::uint32_t param_set_hash = 0;   ///< CRC-32 of the parameter set in use (docs/link.md)
+  std::uint8_t param_source = 0;      ///< ParamSource
+  std::uint32_t param_generation = 0; ///< the loaded slot's save counter (0: defaults)
+  std::uint8_t param_load_detail = 0; ///< firmware::LoadDetail: why these parameters
+  std::uint16_t log_decimation = 0;   ///< 0: telemetry off
+  FaultRecord last_fault{};
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.protocol_version);
+    v(s.image_name);
+    v(s.git_hash);
+    v(s.build_type);
+    v(s.reset_cause);
+    v(s.tick_period_us);
+    v(s.uptime_ticks);
+    v(s.next_rx_sequence);
+    v(s.param_count);
+    v(s.param_set_hash);
+    v(s.param_source);
+    v(s.param_generation);
+    v(s.param_load_detail);
+    v(s.log_decimation);
+    FaultRecord::fields(s.last_fault, v);
+  }
+  friend constexpr bool operator==(const Hello&, const Hello&) = default;
+};
+
+struct CommandAck {
+  static constexpr MessageId kId = MessageId::kCommandAck;
+  std::uint16_t request_sequence = 0;
+  std::uint8_t command = 0;  ///< Command
+  std::uint8_t status = 0;   ///< CommandStatus
+  std::uint32_t tick = 0;    ///< the tick (Telemetry::tick) whose start applied it
+  std::uint8_t arm = 0;      ///< arm / start: firmware::ArmResult of that tick; else 0
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.command);
+    v(s.status);
+    v(s.tick);
+    v(s.arm);
+  }
+  friend constexpr bool operator==(const CommandAck&, const CommandAck&) = default;
+};
+
+/// One tick of the loop (firmware::Telemetry, plus the tick's own cost).
+struct Telemetry {
+  static constexpr MessageId kId = MessageId::kTelemetry;
+  std::uint32_t tick = 0;
+  std::uint8_t mode = 0;       ///< firmware::Mode
+  std::uint8_t fault = 0;      ///< firmware::FaultReason
+  std::uint8_t arm = 0;        ///< firmware::ArmResult of the latest request
+  std::uint8_t law_flags = 0;  ///< control::LawFlags
+  std::uint16_t encoder_count = 0;  ///< raw 16-bit counter
+  std::uint16_t adc_code = 0;       ///< raw 12-bit ball-sensor code
+  float theta1_rad = 0.0F;          ///< measured
+  float theta2_rad = 0.0F;          ///< measured (unwrapped, from the wheel's origin)
+  float theta1_dot_rad_s = 0.0F;    ///< estimated
+  float theta2_dot_rad_s = 0.0F;    ///< estimated
+  float normal_force_n = 0.0F;      ///< N of (16) from the measured angle and estimated rate
+  float normal_force_check_n = 0.0F;  ///< the N the supervisor compares (lag-compensated rate)
+  float law_v = 0.0F;               ///< (37) before saturation
+  float commanded_v = 0.0F;         ///< what the DAC was asked for
+  std::uint16_t dac_code = 0;
+  std::uint16_t skipped_periods = 0;
+  std::uint32_t tick_cycles = 0;    ///< the tick interrupt's own cost [core cycles]
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.tick);
+    v(s.mode);
+    v(s.fault);
+    v(s.arm);
+    v(s.law_flags);
+    v(s.encoder_count);
+    v(s.adc_code);
+    v(s.theta1_rad);
+    v(s.theta2_rad);
+    v(s.theta1_dot_rad_s);
+    v(s.theta2_dot_rad_s);
+    v(s.normal_force_n);
+    v(s.normal_force_check_n);
+    v(s.law_v);
+    v(s.commanded_v);
+    v(s.dac_code);
+    v(s.skipped_periods);
+    v(s.tick_cycles);
+  }
+  friend constexpr bool operator==(const Telemetry&, const Telemetry&) = default;
+};
+
+/// Everything the board counted on the link since boot.
+struct Counters {
+  static constexpr MessageId kId = MessageId::kCounters;
+  std::uint32_t rx_bytes = 0;
+  std::uint32_t frames_ok = 0;          ///< good CRC and version
+  std::uint32_t cobs_errors = 0;
+  std::uint32_t too_short = 0;          ///< truncated
+  std::uint32_t crc_errors = 0;         ///< corrupted
+  std::uint32_t oversized = 0;
+  std::uint32_t wrong_version = 0;
+  std::uint32_t unknown_message = 0;
+  std::uint32_t malformed = 0;          ///< good frame, bad payload
+  std::uint32_t replayed = 0;
+  std::uint32_t rx_overruns = 0;        ///< bytes the UART driver lost before the application read them
+  std::uint32_t telemetry_dropped = 0;  ///< ticks whose telemetry did not reach the wire (queue or link full)
+  std::uint32_t tx_frames = 0;
+  std::uint32_t commands_received = 0;  ///< Command frames accepted
+  std::uint32_t commands_applied = 0;   ///< ... applied by the tick
+  std::uint32_t nacks = 0;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.rx_bytes);
+    v(s.frames_ok);
+    v(s.cobs_errors);
+    v(s.too_short);
+    v(s.crc_errors);
+    v(s.oversized);
+    v(s.wrong_version);
+    v(s.unknown_message);
+    v(s.malformed);
+    v(s.replayed);
+    v(s.rx_overruns);
+    v(s.telemetry_dropped);
+    v(s.tx_frames);
+    v(s.commands_received);
+    v(s.commands_applied);
+    v(s.nacks);
+  }
+  friend constexpr bool operator==(const Counters&, const Counters&) = default;
+};
+
+struct Nack {
+  static constexpr MessageId kId = MessageId::kNack;
+  std::uint16_t request_sequence = 0;
+  std::uint8_t request_id = 0;   ///< MessageId of the refused request
+  std::uint8_t reason = 0;       ///< NackReason
+  std::uint16_t param_id = 0;    ///< the offending parameter (0: none)
+  std::uint8_t bound_kind = 0;   ///< BoundKind
+  float bound = 0.0F;            ///< the violated minimum or maximum
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.request_id);
+    v(s.reason);
+    v(s.param_id);
+    v(s.bound_kind);
+    v(s.bound);
+  }
+  friend constexpr bool operator==(const Nack&, const Nack&) = default;
+};
+
+struct LogAck {
+  static constexpr MessageId kId = MessageId::kLogAck;
+  std::uint16_t request_sequence = 0;
+  std::uint16_t decimation = 0;
+  std::uint32_t tick = 0;  ///< the first tick logged at the new rate
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.decimation);
+    v(s.tick);
+  }
+  friend constexpr bool operator==(const LogAck&, const LogAck&) = default;
+};
+
+/// firmware::ParamType on the wire.
+struct ParamInfo {
+  static constexpr MessageId kId = MessageId::kParamInfo;
+  std::uint16_t request_sequence = 0;
+  std::uint16_t index = 0;  ///< row in the table, 0..count-1
+  std::uint16_t count = 0;  ///< rows in the table
+  std::uint16_t id = 0;     ///< stable id
+  std::uint8_t type = 0;    ///< firmware::ParamType
+  float value = 0.0F;
+  float minimum = 0.0F;
+  float maximum = 0.0F;
+  float default_value = 0.0F;
+  Text<kMaxNameLength> name{};
+  Text<kMaxUnitLength> unit{};
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.index);
+    v(s.count);
+    v(s.id);
+    v(s.type);
+    v(s.value);
+    v(s.minimum);
+    v(s.maximum);
+    v(s.default_value);
+    v(s.name);
+    v(s.unit);
+  }
+  friend constexpr bool operator==(const ParamInfo&, const ParamInfo&) = default;
+};
+
+struct ParamSetAck {
+  static constexpr MessageId kId = MessageId::kParamSetAck;
+  std::uint16_t request_sequence = 0;
+  std::uint8_t count = 0;          ///< values changed
+  std::uint32_t tick = 0;          ///< the tick whose start put them into the loop
+  std::uint32_t param_set_hash = 0;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.count);
+    v(s.tick);
+    v(s.param_set_hash);
+  }
+  friend constexpr bool operator==(const ParamSetAck&, const ParamSetAck&) = default;
+};
+
+struct ParamSaveAck {
+  static constexpr MessageId kId = MessageId::kParamSaveAck;
+  std::uint16_t request_sequence = 0;
+  std::uint8_t slot = 0;            ///< 0 or 1
+  std::uint32_t generation = 0;     ///< the slot's save counter
+  std::uint32_t param_set_hash = 0;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.slot);
+    v(s.generation);
+    v(s.param_set_hash);
+  }
+  friend constexpr bool operator==(const ParamSaveAck&, const ParamSaveAck&) = default;
+};
+
+struct ParamListEnd {
+  static constexpr MessageId kId = MessageId::kParamListEnd;
+  std::uint16_t request_sequence = 0;
+  std::uint16_t count = 0;
+  std::uint32_t param_set_hash = 0;
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.count);
+    v(s.param_set_hash);
+  }
+  friend constexpr bool operator==(const ParamListEnd&, const ParamListEnd&) = default;
+};
+
+/// Reserved for issue 11: the image's answer to a PilSensor frame.
+struct PilActuator {
+  static constexpr MessageId kId = MessageId::kPilActuator;
+  std::uint16_t dac_code = 0;
+  bool amplifier_enabled = false;
+  Telemetry telemetry{};  ///< that tick's
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.dac_code);
+    v(s.amplifier_enabled);
+    Telemetry::fields(s.telemetry, v);
+  }
+  friend constexpr bool operator==(const PilActuator&, const PilActuator&) = default;
+};
+
+static_assert(max_payload_size<Hello>() <= kMaxPayload);
+static_assert(max_payload_size<ParamInfo>() <= kMaxPayload);
+static_assert(max_payload_size<ParamSetRequest>() <= kMaxPayload);
+static_assert(max_payload_size<PilActuator>() <= kMaxPayload);
+static_assert(fixed_size<Telemetry>() && max_payload_size<Telemetry>() == 52);
+
+}  // namespace ballwheel::link

@@ -1,11 +1,9 @@
 #include "ballwheel/firmware/control_loop.hpp"
 
 #include <cmath>
-#include <complex>
 #include <cstdlib>
 #include <numbers>
 
-#include "ballwheel/control/pole_placement.hpp"
 #include "ballwheel/model/plant.hpp"
 
 namespace ballwheel::firmware {
@@ -71,6 +69,16 @@ float ball_rad_per_code(const hal::BoardDescription& board) {
   return board.adc_volts_per_code() * board.ball_rad_per_adc_volt();
 }
 
+/// ceil(v) as an integer of type I, clamped to 0..max (also for NaN and
+/// infinities): no float-to-integer conversion outside the type's range.
+template <typename I>
+I ceil_clamped(float v, I max) {
+  const float c = std::ceil(v);
+  if (!(c > 0.0F)) return I{0};
+  if (!(c < static_cast<float>(max))) return max;
+  return static_cast<I>(c);
+}
+
 }  // namespace
 
 void derive_physical_limits(LoopConfig& cfg) {
@@ -79,37 +87,23 @@ void derive_physical_limits(LoopConfig& cfg) {
   const float T = board.tick_period_s;
   // N > 0 in (16) needs (r_w + r_b) theta1_dot^2 < g cos theta1 <= g.
   const float max_ball_rate_rad_s = std::sqrt(P.gravity_m_s2 / (P.wheel_radius_m + P.ball_radius_m));
-  const float codes = std::ceil(max_ball_rate_rad_s * T / ball_rad_per_code(board));
-  cfg.max_adc_step_codes = static_cast<std::uint16_t>(codes + 2.0F);
+  // +2 codes for quantization and noise; the sum stays below 0xFFFF.
+  const std::uint16_t codes = ceil_clamped<std::uint16_t>(max_ball_rate_rad_s * T / ball_rad_per_code(board), 0xFFFDU);
+  cfg.max_adc_step_codes = static_cast<std::uint16_t>(codes + 2U);
   // The motor's no-load speed at the amplifier's limit, u / K_m, + 25 %.
   const float no_load_rad_s = board.amplifier_limit_v / P.motor_constant_n_m_per_a;
   const float counts_per_rad =
       static_cast<float>(board.encoder_counts_per_rev) / (2.0F * std::numbers::pi_v<float>);
-  cfg.max_encoder_step_counts = static_cast<std::int32_t>(std::ceil(1.25F * no_load_rad_s * T * counts_per_rad));
+  cfg.max_encoder_step_counts = ceil_clamped<std::int32_t>(1.25F * no_load_rad_s * T * counts_per_rad, 0x7FFF'FF00);
   cfg.normal_force_lead_s = estimator_ramp_lag_s(cfg.velocity_filter);
 }
 
-LoopConfig default_loop_config() {
-  LoopConfig cfg{};
-  cfg.plant = model::table1<float>();
-  cfg.law.coefficients = model::coefficients(cfg.plant);
-  // The paper's poles {-1 +- 14j, -2 +- 2.5j} -> K = [2019.25 808.5 215.25 6].
-  const control::Poles<float> poles{std::complex<float>(-1.0F, 14.0F),
-                                    std::complex<float>(-1.0F, -14.0F),
-                                    std::complex<float>(-2.0F, 2.5F),
-                                    std::complex<float>(-2.0F, -2.5F)};
-  cfg.law.gains = control::place_chain_of_integrators(poles).gains;
-  cfg.law.saturation_v = cfg.board.amplifier_limit_v;
-  cfg.velocity_filter.sample_period_s = cfg.board.tick_period_s;
-  derive_physical_limits(cfg);
-  return cfg;
-}
-
-ControlLoop::ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg) : hw_(hw), cfg_(cfg) {
+PreparedConfig prepare(const LoopConfig& cfg) {
+  PreparedConfig p{};
+  p.config = cfg;
   // A bad filter design leaves a pass-through filter: the estimate is then the
   // raw backward difference, noisier but still finite.
-  (void)ball_rate_.configure(cfg_.velocity_filter);
-  (void)wheel_rate_.configure(cfg_.velocity_filter);
+  p.filter_error = p.velocity_filter.configure(cfg.velocity_filter);
 
   // Frozen ball sensor, check (a). While the code stays the same the ball
   // stays within one code q. If the wheel's acceleration A is about constant
@@ -119,13 +113,35 @@ ControlLoop::ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg) : hw_(hw),
   // most 8 q / W^2 (the least excursion of a parabola over W is a W^2 / 8).
   // So over W the wheel's rate may change by at most
   //   (7 R / 2 r_w) 8 q / W + (5 g W / 2 r_w)(|theta1| + q)   (+ a margin for the estimate).
-  const model::PlantParameters<float>& P = cfg_.plant;
+  const model::PlantParameters<float>& P = cfg.plant;
   const float R = P.wheel_radius_m + P.ball_radius_m;
-  const float q = ball_rad_per_code(cfg_.board);
-  const float window_s = static_cast<float>(cfg_.frozen_window_ticks) * cfg_.board.tick_period_s;
-  frozen_bound_per_rad_ = 5.0F * P.gravity_m_s2 * window_s / (2.0F * P.wheel_radius_m);
-  frozen_bound_0_rad_s_ = cfg_.frozen_wheel_rate_margin_rad_s + frozen_bound_per_rad_ * q;
-  if (window_s > 0.0F) frozen_bound_0_rad_s_ += 7.0F * R / (2.0F * P.wheel_radius_m) * 8.0F * q / window_s;
+  const float q = ball_rad_per_code(cfg.board);
+  const float window_s = static_cast<float>(cfg.frozen_window_ticks) * cfg.board.tick_period_s;
+  p.frozen_bound_per_rad = 5.0F * P.gravity_m_s2 * window_s / (2.0F * P.wheel_radius_m);
+  p.frozen_bound_0_rad_s = cfg.frozen_wheel_rate_margin_rad_s + p.frozen_bound_per_rad * q;
+  if (window_s > 0.0F) p.frozen_bound_0_rad_s += 7.0F * R / (2.0F * P.wheel_radius_m) * 8.0F * q / window_s;
+  return p;
+}
+
+ControlLoop::ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg) : ControlLoop(hw, prepare(cfg)) {}
+
+ControlLoop::ControlLoop(hal::Peripherals& hw, const PreparedConfig& prepared)
+    : hw_(hw),
+      cfg_(prepared.config),
+      frozen_bound_0_rad_s_(prepared.frozen_bound_0_rad_s),
+      frozen_bound_per_rad_(prepared.frozen_bound_per_rad) {
+  ball_rate_.configure(prepared.velocity_filter, cfg_.velocity_filter.sample_period_s);
+  wheel_rate_.configure(prepared.velocity_filter, cfg_.velocity_filter.sample_period_s);
+}
+
+bool ControlLoop::reconfigure(const PreparedConfig& prepared) {
+  if (telemetry_.mode == Mode::kBalancing) return false;
+  cfg_ = prepared.config;
+  ball_rate_.replace_filter(prepared.velocity_filter, cfg_.velocity_filter.sample_period_s);
+  wheel_rate_.replace_filter(prepared.velocity_filter, cfg_.velocity_filter.sample_period_s);
+  frozen_bound_0_rad_s_ = prepared.frozen_bound_0_rad_s;
+  frozen_bound_per_rad_ = prepared.frozen_bound_per_rad;
+  return true;
 }
 
 void ControlLoop::arm() { arm_requested_ = true; }
@@ -287,6 +303,8 @@ void ControlLoop::tick() {
   const float check_rate = theta1_dot + cfg_.normal_force_lead_s * theta1_ddot;
 
   t.tick += 1U;
+  t.encoder_count = enc;
+  t.adc_code = adc;
   t.theta1_rad = theta1;
   t.theta2_rad = theta2;
   t.theta1_dot_rad_s = theta1_dot;

@@ -53,10 +53,10 @@ std::string cell(std::string_view text) {  // a markdown table cell: escape '|'
 }
 
 void print_keys() {
-  std::cout << "| key | unit | default | meaning |\n|---|---|---|---|\n";
+  std::cout << "| key | unit | default | range | meaning |\n|---|---|---|---|---|\n";
   for (const auto& k : ballwheel::sim::scenario_keys()) {
     std::cout << "| `" << k.key << "` | " << cell(k.unit) << " | `" << cell(k.default_value) << "` | "
-              << cell(k.meaning) << " |\n";
+              << (k.range.empty() ? std::string("-") : cell(k.range)) << " | " << cell(k.meaning) << " |\n";
   }
 }
 
@@ -331,7 +331,7 @@ int main(int argc, char** argv) {
     try {
       if (!poles_text.empty()) design_overrides.push_back("controller.poles=" + poles_text);
       const Scenario s = load_scenario(design_scenario, design_overrides);
-      std::cout << design_report(s.controller_model, s.feedback_gains());
+      std::cout << design_report(s.loop.model, s.feedback_gains());
     } catch (const ScenarioError& e) {
       return bad_input(e.what());
     }

@@ -104,14 +104,30 @@ nlohmann::ordered_json state_json(const model::State<double>& x) {
   return {{"theta1_rad", x[0]}, {"theta1dot_rad_s", x[1]}, {"theta2_rad", x[2]}, {"theta2dot_rad_s", x[3]}};
 }
 
+/// A row's value in JSON: integer, sign and enumeration rows as integers, bool rows as booleans.
+nlohmann::ordered_json row_json(const firmware::ParamRow<double>& row, double v) {
+  switch (row.type) {
+    case firmware::ParamType::kFloat: return v;
+    case firmware::ParamType::kBool: return v != 0.0;
+    case firmware::ParamType::kInteger:
+    case firmware::ParamType::kSign:
+    case firmware::ParamType::kEnum: return static_cast<std::int64_t>(v);
+  }
+  return v;
+}
+
+constexpr std::string_view kModelPrefix = "controller.model.";
+
+/// The model rows of the parameter table (controller.model.NAME) as {NAME: value}.
 nlohmann::ordered_json parameters_json(const model::PlantParameters<double>& P) {
-  return {{"wheel_inertia_kg_m2", P.wheel_inertia_kg_m2},
-          {"wheel_radius_m", P.wheel_radius_m},
-          {"ball_mass_kg", P.ball_mass_kg},
-          {"ball_radius_m", P.ball_radius_m},
-          {"armature_resistance_ohm", P.armature_resistance_ohm},
-          {"motor_constant_n_m_per_a", P.motor_constant_n_m_per_a},
-          {"gravity_m_s2", P.gravity_m_s2}};
+  firmware::LoopSettings<double> holder{};
+  holder.model = P;
+  nlohmann::ordered_json j = nlohmann::ordered_json::object();
+  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+    const std::string_view name(row.name);
+    if (name.starts_with(kModelPrefix)) j[std::string(name.substr(kModelPrefix.size()))] = row_json(row, row.get(holder));
+  }
+  return j;
 }
 
 nlohmann::ordered_json settling_json(const Settling& st) {
@@ -164,9 +180,9 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
                   {"theta2_rad", s.initial[2]},
                   {"theta2_dot_rad_s", s.initial[3]}};
   nlohmann::ordered_json c;
-  if (s.gains) {
+  if (s.gains_given) {
     c["poles"] = nullptr;
-    c["gains"] = *s.gains;
+    c["gains"] = s.loop.gains;
   } else {
     nlohmann::ordered_json poles = nlohmann::ordered_json::array();
     for (const auto& p : s.poles) poles.push_back(format_complex(p));
@@ -174,16 +190,14 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
     c["gains"] = nlohmann::ordered_json::array();
   }
   c["gains_used"] = s.feedback_gains();
-  c["saturation_v"] = s.saturation_v;
-  c["normal_force_margin_n"] = s.normal_force_margin_n;
-  c["max_abs_theta1_rad"] = s.max_abs_theta1_rad;
-  c["velocity_filter_cutoff_hz"] = s.velocity_filter_cutoff_hz;
-  c["velocity_filter_order"] = s.velocity_filter_order;
-  c["arm_max_abs_theta1_rad"] = s.arm_max_abs_theta1_rad;
-  c["arm_max_abs_theta1_dot_rad_s"] = s.arm_max_abs_theta1_dot_rad_s;
-  c["max_saturation_s"] = s.max_saturation_s;
-  c["normal_force_lead_s"] = s.normal_force_lead_s;
-  c["model"] = parameters_json(s.controller_model);
+  // Every other row of the loop's parameter table, under its key.
+  constexpr std::string_view controller_prefix = "controller.";
+  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+    const std::string_view name(row.name);
+    if (!row.scenario_key || name.starts_with(kModelPrefix)) continue;
+    c[std::string(name.substr(controller_prefix.size()))] = row_json(row, row.get(s.loop));
+  }
+  c["model"] = parameters_json(s.loop.model);
   j["controller"] = c;
   j["plant"] = parameters_json(s.plant);
   j["sensors"] = {{"quantize", s.sensors.quantize},
@@ -265,7 +279,7 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["peak_abs_law_v"] = sm.peak_abs_law_v;
   j["saturated"] = sm.saturated;
   j["saturated_ticks"] = sm.saturated_ticks;
-  j["saturation_v"] = s.saturation_v;
+  j["saturation_v"] = s.loop.saturation_v;
   j["peak_abs_current_a"] = sm.peak_abs_current_a;
   j["min_normal_force_n"] = finite_or_null(sm.min_normal_force_n);
   j["min_normal_force_time_s"] = sm.min_normal_force_time_s;
@@ -365,11 +379,11 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm) {
   g << "plot 'trajectory.csv' using " << t << ":" << column_index("theta2_rad")
     << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_2'\n";
   figure("voltage.png", "Control voltage (cf. Fig. 8)", "u (V)");
-  g << "set arrow from graph 0, first " << s.saturation_v << " to graph 1, first " << s.saturation_v
+  g << "set arrow from graph 0, first " << s.loop.saturation_v << " to graph 1, first " << s.loop.saturation_v
     << " nohead dashtype 3 lc rgb 'red'\n"
-    << "set arrow from graph 0, first " << -s.saturation_v << " to graph 1, first "
-    << -s.saturation_v << " nohead dashtype 3 lc rgb 'red'\n"
-    << "set yrange [" << -1.1 * s.saturation_v << ":" << 1.1 * s.saturation_v << "]\n"
+    << "set arrow from graph 0, first " << -s.loop.saturation_v << " to graph 1, first "
+    << -s.loop.saturation_v << " nohead dashtype 3 lc rgb 'red'\n"
+    << "set yrange [" << -1.1 * s.loop.saturation_v << ":" << 1.1 * s.loop.saturation_v << "]\n"
     << "plot 'trajectory.csv' using " << t << ":" << column_index("u_V")
     << " with steps lw 1.5 lc rgb '#1f5fbf' title 'applied u (saturation dotted)'\n"
     << "set autoscale y\n";

@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <deque>
 #include <cmath>
@@ -30,11 +31,6 @@ model::PlantParameters<double> Mismatch::apply(const model::PlantParameters<doub
   p.ball_mass_kg *= 1.0 + ball_mass_fraction;
   p.ball_radius_m *= 1.0 + ball_radius_fraction;
   return p;
-}
-
-control::Gains<double> Scenario::feedback_gains() const {
-  if (gains) return *gains;
-  return control::place_chain_of_integrators(poles).gains;
 }
 
 // ---------------------------------------------------------------------------
@@ -141,6 +137,29 @@ struct Pending {
   bool gains_given = false;
 };
 
+/// The shortest text that reads back as v: as a float when v is one (the
+/// rig's float constants, 9.2F as "9.2"), else as a double.
+std::string format_number(double v) {
+  std::array<char, 64> buf{};
+  const auto f = static_cast<float>(v);
+  const auto r = static_cast<double>(f) == v ? std::to_chars(buf.data(), buf.data() + buf.size(), f)
+                                             : std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return std::string(buf.data(), r.ptr);
+}
+
+/// "min..max", or the values a sign or bool row takes.
+std::string range_text(const firmware::ParamRow<double>& row) {
+  switch (row.type) {
+    case firmware::ParamType::kSign: return "-1 or +1";
+    case firmware::ParamType::kBool: return "true or false";
+    case firmware::ParamType::kInteger:
+    case firmware::ParamType::kEnum:
+    case firmware::ParamType::kFloat: break;
+  }
+  return format_number(row.minimum) + ".." + format_number(row.maximum) +
+         (row.type == firmware::ParamType::kFloat ? "" : ", whole");
+}
+
 std::string where(const toml::node& n) {
   const toml::source_region& src = n.source();
   if (!src.path || src.begin.line == 0) return "";
@@ -243,47 +262,58 @@ Setter set_fault_integer(I FaultSchedule::*member, std::int64_t lo, std::int64_t
   };
 }
 
-Setter set_plant(model::PlantParameters<double> Scenario::*which,
-                 double model::PlantParameters<double>::*member) {
-  return [which, member](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
-    (s.*which).*member = number(k, n);
-  };
-}
-
 Setter set_state(std::size_t index) {
   return [index](Scenario& s, Pending&, const std::string& k, const toml::node& n) {
     s.initial[index] = number(k, n);
   };
 }
 
-void add_parameter_keys(std::vector<Entry>& keys, std::string_view prefix,
-                        model::PlantParameters<double> Scenario::*which, std::string_view whose) {
-  using P = model::PlantParameters<double>;
-  struct Param {
-    const char* name;
-    const char* unit;
-    const char* def;
-    const char* meaning;
-    double P::*member;
-  };
-  static const Param params[] = {
-      {"wheel_inertia_kg_m2", "kg m^2", "1.71e-3", "I_w, moment of inertia of the wheel", &P::wheel_inertia_kg_m2},
-      {"wheel_radius_m", "m", "0.075", "r_w, radius of the wheel", &P::wheel_radius_m},
-      {"ball_mass_kg", "kg", "0.042", "m_b, mass of the ball", &P::ball_mass_kg},
-      {"ball_radius_m", "m", "0.011", "r_b, radius of the ball", &P::ball_radius_m},
-      {"armature_resistance_ohm", "ohm", "0.6558", "R_a, motor armature resistance", &P::armature_resistance_ohm},
-      {"motor_constant_n_m_per_a", "N m/A", "0.0662", "K_m, motor constant (also V s/rad)", &P::motor_constant_n_m_per_a},
-      {"gravity_m_s2", "m/s^2", "9.81", "g, gravitational acceleration", &P::gravity_m_s2},
-  };
-  // The key strings must outlive the table: keep them in a static store.
+using Row = firmware::ParamRow<double>;
+
+/// Text that must outlive the key table (string_views point into it).
+std::string_view keep(std::string text) {
   static std::deque<std::string> store;  // push_back keeps references valid
-  for (const Param& p : params) {
-    store.push_back(std::string(prefix) + p.name);
-    const std::string& key = store.back();
-    store.push_back(std::string(p.meaning) + std::string(whose));
-    const std::string& meaning = store.back();
-    keys.push_back({{key, p.unit, p.def, meaning}, set_plant(which, p.member)});
+  store.push_back(std::move(text));
+  return store.back();
+}
+
+/// A row's value from a TOML node: a number for float rows, an integer for
+/// integer, sign and enumeration rows, a boolean for bool rows.
+double row_value(const Row& row, const std::string& key, const toml::node& n) {
+  switch (row.type) {
+    case firmware::ParamType::kFloat: return number(key, n);
+    case firmware::ParamType::kBool: return boolean(key, n) ? 1.0 : 0.0;
+    case firmware::ParamType::kInteger:
+    case firmware::ParamType::kSign:
+    case firmware::ParamType::kEnum: return static_cast<double>(integer(key, n));
   }
+  return 0.0;
+}
+
+/// The key of a loop row (controller.*) or of its plant.* twin.
+Entry loop_entry(const Row& row) {
+  return {{row.name, row.unit, keep(format_number(row.default_value())),
+           keep(std::string(row.meaning) +
+                (std::string_view(row.name).starts_with("controller.model.") ? " (the controller's model)" : "")),
+           keep(range_text(row))},
+          [&row](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+            row.set(s.loop, row_value(row, key, n));
+          }};
+}
+
+constexpr std::string_view kModelPrefix = "controller.model.";
+
+/// plant.NAME for the row controller.model.NAME: the same quantity of the simulated plant.
+Entry plant_entry(const Row& row) {
+  const std::string_view name = std::string_view(row.name).substr(kModelPrefix.size());
+  return {{keep("plant." + std::string(name)), row.unit, keep(format_number(row.default_value())),
+           keep(std::string(row.meaning) + " (the simulated plant)"), keep(range_text(row))},
+          [&row](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+            firmware::LoopSettings<double> holder{};
+            holder.model = s.plant;
+            row.set(holder, number(key, n));
+            s.plant = holder.model;
+          }};
 }
 
 std::vector<Entry> make_entries() {
@@ -315,8 +345,9 @@ std::vector<Entry> make_entries() {
   k.push_back({{"initial.theta2_dot_rad_s", "rad/s", "0.0", "wheel angular velocity at t = 0"},
                set_state(model::kTheta2Dot)});
   k.push_back({{"controller.poles", "1/s", "[\"-1+14j\", \"-1-14j\", \"-2+2.5j\", \"-2-2.5j\"]",
-                "closed-loop poles of (38)-(42) (the paper's); open left half plane, conjugate "
-                "pairs; an array of 4 strings or one comma-separated string"},
+                "closed-loop poles of (38)-(42) (the paper's); the host places them and the loop gets "
+                "the gains; an array of 4 strings or one comma-separated string",
+                "open left half plane, conjugate pairs; the gains they give within the controller.k1..k4 ranges"},
                [](Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
                  if (const auto* str = n.as_string()) {
                    s.poles = parse_pole_list(str->get(), key);
@@ -333,54 +364,27 @@ std::vector<Entry> make_entries() {
                  p.poles_given = true;
                }});
   k.push_back({{"controller.gains", "(42)", "[] (from the poles)",
-                "K1..K4 of (42) given directly instead of poles; the closed loop must be stable"},
+                "K1..K4 of (42) given directly instead of poles; the closed loop must be stable",
+                "each within its controller.k1..k4 range (docs/link.md); Routh-Hurwitz stable"},
                [](Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
                  const std::vector<double> v = numbers(key, n);
                  if (v.empty()) {
-                   s.gains.reset();
                    p.gains_given = false;
                    return;
                  }
                  if (v.size() != 4) {
                    throw ScenarioError(key, "expected 4 gains, got " + std::to_string(v.size()));
                  }
-                 s.gains = control::Gains<double>{v[0], v[1], v[2], v[3]};
+                 s.loop.gains = control::Gains<double>{v[0], v[1], v[2], v[3]};
                  p.gains_given = true;
                }});
-  k.push_back({{"controller.saturation_v", "V", "20.0", "limit of the law's output magnitude (the amplifier also clips at +-20 V)"},
-               set_number(&Scenario::saturation_v)});
-  k.push_back({{"controller.normal_force_margin_n", "N", "0.02",
-                "firmware mode: the loop faults when its estimated N of (16) falls below this"},
-               set_number(&Scenario::normal_force_margin_n)});
-  k.push_back({{"controller.max_abs_theta1_rad", "rad", "0.9",
-                "firmware mode: the loop faults when its measured theta1 exceeds this in magnitude"},
-               set_number(&Scenario::max_abs_theta1_rad)});
-  k.push_back({{"controller.velocity_filter_cutoff_hz", "Hz", "50.0",
-                "firmware mode: cutoff of the Butterworth low-pass on both velocity estimates"},
-               set_number(&Scenario::velocity_filter_cutoff_hz)});
-  k.push_back({{"controller.velocity_filter_order", "-", "2", "firmware mode: its order, 1..4"},
-               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
-                 const std::int64_t v = integer(key, n);
-                 if (v < 1 || v > 4) throw ScenarioError(key, "must be 1, 2, 3 or 4" + where(n));
-                 s.velocity_filter_order = static_cast<unsigned>(v);
-               }});
-  k.push_back({{"controller.arm_max_abs_theta1_rad", "rad", "0.15",
-                "firmware mode: the loop arms only while its measured abs(theta1) is at most this "
-                "(research setting above 0.15: the paper's rig could not stabilize beyond 0.2617 rad)"},
-               set_number(&Scenario::arm_max_abs_theta1_rad)});
-  k.push_back({{"controller.arm_max_abs_theta1_dot_rad_s", "rad/s", "0.5",
-                "firmware mode: ... and its estimated abs(theta1_dot) at most this"},
-               set_number(&Scenario::arm_max_abs_theta1_dot_rad_s)});
-  k.push_back({{"controller.max_saturation_s", "s", "0.1",
-                "firmware mode: the loop faults (saturation_too_long) when the law stays saturated "
-                "longer than this, 0..60"},
-               set_number(&Scenario::max_saturation_s)});
-  k.push_back({{"controller.normal_force_lead_s", "s", "-1 (the estimator's lag)",
-                "firmware mode: the N check uses theta1_dot + this x its rate of change; 0 the plain "
-                "estimate; negative: the loop's default, the estimator's ramp lag (5.0 ms)"},
-               set_number(&Scenario::normal_force_lead_s)});
-  add_parameter_keys(k, "controller.model.", &Scenario::controller_model, " (the controller's model)");
-  add_parameter_keys(k, "plant.", &Scenario::plant, " (the simulated plant)");
+  // The loop's keys: firmware's parameter table, row by row (K1..K4 are the two keys above).
+  for (const Row& row : firmware::kParameterTable<double>) {
+    if (row.scenario_key) k.push_back(loop_entry(row));
+  }
+  for (const Row& row : firmware::kParameterTable<double>) {
+    if (std::string_view(row.name).starts_with(kModelPrefix)) k.push_back(plant_entry(row));
+  }
   k.push_back({{"sensors.quantize", "-", "true",
                 "firmware mode: false is the quantization-free test seam (exact float angles in, the "
                 "loop's float command out; no rig behaves so)"},
@@ -562,6 +566,9 @@ void assemble(Scenario& s, const Pending& p) {
   if (p.poles_given && p.gains_given) {
     throw ScenarioError("controller.gains", "give either controller.poles or controller.gains, not both");
   }
+  s.gains_given = p.gains_given;
+  // The host's design convenience: the loop gets the gains that place the poles.
+  if (!s.gains_given) s.loop.gains = control::place_chain_of_integrators(s.poles).gains;
   const std::size_t n = p.tap_time_s.size();
   if (p.tap_theta1_dot_rad_s.size() != n) {
     throw ScenarioError("disturbance.tap_theta1_dot_rad_s",
@@ -589,25 +596,49 @@ std::string num(double v) {
   return os.str();
 }
 
-void check_positive(double v, const char* key, const char* unit) {
-  if (!(v > 0.0) || !std::isfinite(v)) {
-    throw ScenarioError(key, std::string("must be a positive number (got ") + num(v) + " " + unit + ")");
+/// A loop row's value against its range, as ScenarioError naming `key`.
+void check_row(const firmware::ParamRow<double>& row, double v, const std::string& key) {
+  const firmware::ParamCheck<double> c = firmware::check_value(row, v);
+  const std::string unit = std::string_view(row.unit) == "-" ? "" : std::string(" ") + row.unit;
+  switch (c.error) {
+    case firmware::ParamError::kNone: return;
+    case firmware::ParamError::kBelowMinimum:
+    case firmware::ParamError::kAboveMaximum:
+      throw ScenarioError(key, num(v) + unit + " is " + firmware::to_string(c.error) + " " + num(c.bound) + unit +
+                                   " (range " + range_text(row) + unit + ")");
+    case firmware::ParamError::kNotASign: throw ScenarioError(key, "must be -1 or +1 (got " + num(v) + ")");
+    case firmware::ParamError::kNotFinite:
+    case firmware::ParamError::kNotInteger:
+    case firmware::ParamError::kUnstableGains:
+      throw ScenarioError(key, std::string("is ") + firmware::to_string(c.error) + " (got " + num(v) + ")");
   }
 }
 
+/// A plant's parameters against the model rows' ranges (a real rig's), keys prefix + NAME.
 void check_parameters(const model::PlantParameters<double>& P, const std::string& prefix) {
-  const std::pair<const char*, double> values[] = {
-      {"wheel_inertia_kg_m2", P.wheel_inertia_kg_m2},
-      {"wheel_radius_m", P.wheel_radius_m},
-      {"ball_mass_kg", P.ball_mass_kg},
-      {"ball_radius_m", P.ball_radius_m},
-      {"armature_resistance_ohm", P.armature_resistance_ohm},
-      {"motor_constant_n_m_per_a", P.motor_constant_n_m_per_a},
-      {"gravity_m_s2", P.gravity_m_s2},
-  };
-  for (const auto& [name, v] : values) {
+  firmware::LoopSettings<double> holder{};
+  holder.model = P;
+  constexpr std::string_view model_prefix = "controller.model.";
+  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+    const std::string_view name(row.name);
+    if (!name.starts_with(model_prefix)) continue;
+    check_row(row, row.get(holder), prefix + std::string(name.substr(model_prefix.size())));
+  }
+}
+
+/// The plant a mismatch makes: positive and finite (a robustness study may go
+/// beyond a real rig's ranges, e.g. docs/safety.md's m_b at -99 %).
+void check_positive_parameters(const model::PlantParameters<double>& P, const std::string& prefix) {
+  firmware::LoopSettings<double> holder{};
+  holder.model = P;
+  constexpr std::string_view model_prefix = "controller.model.";
+  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+    const std::string_view name(row.name);
+    if (!name.starts_with(model_prefix)) continue;
+    const double v = row.get(holder);
     if (!(v > 0.0) || !std::isfinite(v)) {
-      throw ScenarioError(prefix + name, "must be a positive number (got " + num(v) + ")");
+      throw ScenarioError(prefix + std::string(name.substr(model_prefix.size())),
+                          "must stay a positive number under the mismatch (got " + num(v) + ")");
     }
   }
 }
@@ -660,7 +691,7 @@ void validate_mismatch(const Mismatch& m, const model::PlantParameters<double>& 
       throw ScenarioError(key, "must be above -1 (the parameter stays positive) and at most 10 (got " + num(v) + ")");
     }
   }
-  check_parameters(m.apply(plant), "plant.");
+  check_positive_parameters(m.apply(plant), "plant.");
 }
 
 }  // namespace
@@ -691,18 +722,7 @@ void validate(const Scenario& s) {
                         "|theta1(0)| = " + num(std::fabs(s.initial[model::kTheta1])) +
                             " rad must be below pi/2 = 1.5708 rad (the domain (24) of the law)");
   }
-  if (s.gains) {
-    // Routh-Hurwitz for s^4 + K4 s^3 + K3 s^2 + K2 s + K1.
-    const auto& K = *s.gains;
-    const bool stable = K[0] > 0.0 && K[1] > 0.0 && K[2] > 0.0 && K[3] > 0.0 &&
-                        K[3] * K[2] > K[1] &&
-                        K[3] * K[2] * K[1] > K[1] * K[1] + K[3] * K[3] * K[0];
-    if (!stable) {
-      throw ScenarioError("controller.gains",
-                          "the closed-loop poles of s^4 + K4 s^3 + K3 s^2 + K2 s + K1 are not all in "
-                          "the open left half plane (Routh-Hurwitz)");
-    }
-  } else {
+  if (!s.gains_given) {
     const control::PoleError e = control::validate_poles(s.poles);
     if (e != control::PoleError::kNone) {
       std::string listed;
@@ -713,20 +733,23 @@ void validate(const Scenario& s) {
       throw ScenarioError("controller.poles", std::string(control::to_string(e)) + " (got " + listed + ")");
     }
   }
-  check_positive(s.saturation_v, "controller.saturation_v", "V");
-  if (!std::isfinite(s.normal_force_margin_n)) {
-    throw ScenarioError("controller.normal_force_margin_n", "must be a finite number");
+  // K1..K4 (from the gains or the poles), then every other row of the loop's table.
+  const std::string gains_key = s.gains_given ? "controller.gains" : "controller.poles";
+  for (std::size_t i = 0; i < 4; ++i) {
+    const firmware::ParamRow<double>& row = firmware::kParameterTable<double>[i];
+    try {
+      check_row(row, s.loop.gains[i], gains_key);
+    } catch (const ScenarioError& e) {
+      throw ScenarioError(gains_key, "K" + std::to_string(i + 1) + " = " +
+                                         std::string(e.what()).substr(gains_key.size() + 2));
+    }
   }
-  check_positive(s.max_abs_theta1_rad, "controller.max_abs_theta1_rad", "rad");
-  if (!(s.velocity_filter_cutoff_hz > 0.0 && s.velocity_filter_cutoff_hz < 500.0)) {
-    throw ScenarioError("controller.velocity_filter_cutoff_hz",
-                        "must be above 0 and below the 500 Hz Nyquist frequency of the 1 kHz loop "
-                        "(got " + num(s.velocity_filter_cutoff_hz) + " Hz)");
+  if (!firmware::gains_stable(s.loop.gains)) {
+    throw ScenarioError(gains_key, firmware::to_string(firmware::ParamError::kUnstableGains));
   }
-  if (s.velocity_filter_order < 1 || s.velocity_filter_order > 4) {
-    throw ScenarioError("controller.velocity_filter_order", "must be 1, 2, 3 or 4");
+  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+    if (row.scenario_key) check_row(row, row.get(s.loop), row.name);
   }
-  check_parameters(s.controller_model, "controller.model.");
   check_parameters(s.plant, "plant.");
   const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1],
                                           s.initial[model::kTheta1Dot]);
@@ -745,22 +768,6 @@ void validate(const Scenario& s) {
   if (!(s.tick_jitter_s >= 0.0 && s.tick_jitter_s < 0.0005)) {
     throw ScenarioError("timing.tick_jitter_s",
                         "must be >= 0 and below half the 1 ms period (got " + num(s.tick_jitter_s) + " s)");
-  }
-  if (!(s.arm_max_abs_theta1_rad >= 0.0 && s.arm_max_abs_theta1_rad < std::numbers::pi / 2.0)) {
-    throw ScenarioError("controller.arm_max_abs_theta1_rad",
-                        "must be >= 0 and below pi/2 = 1.5708 rad (got " + num(s.arm_max_abs_theta1_rad) + " rad)");
-  }
-  if (!(s.arm_max_abs_theta1_dot_rad_s >= 0.0) || !std::isfinite(s.arm_max_abs_theta1_dot_rad_s)) {
-    throw ScenarioError("controller.arm_max_abs_theta1_dot_rad_s",
-                        "must be >= 0 (got " + num(s.arm_max_abs_theta1_dot_rad_s) + " rad/s)");
-  }
-  if (!(s.max_saturation_s >= 0.0 && s.max_saturation_s <= 60.0)) {
-    throw ScenarioError("controller.max_saturation_s",
-                        "must be in 0..60 s (got " + num(s.max_saturation_s) + " s)");
-  }
-  if (!(s.normal_force_lead_s <= 0.1) || !std::isfinite(s.normal_force_lead_s)) {
-    throw ScenarioError("controller.normal_force_lead_s",
-                        "must be at most 0.1 s (negative: the default) (got " + num(s.normal_force_lead_s) + " s)");
   }
   validate_faults(s.faults);
   validate_mismatch(s.mismatch, s.plant);

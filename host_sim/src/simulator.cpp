@@ -89,31 +89,16 @@ double tick_period_s(const hal::BoardDescription& board) {
 }
 
 firmware::LoopConfig loop_config(const Scenario& s) {
-  firmware::LoopConfig cfg = firmware::default_loop_config();
-  cfg.plant = s.controller_model.cast<float>();
-  cfg.law.coefficients = model::coefficients(cfg.plant);  // in float, as default_loop_config()
-  const control::Gains<double> K = s.feedback_gains();
-  for (std::size_t i = 0; i < 4; ++i) cfg.law.gains[i] = static_cast<float>(K[i]);
-  cfg.law.saturation_v = static_cast<float>(s.saturation_v);
-  cfg.normal_force_margin_n = static_cast<float>(s.normal_force_margin_n);
-  cfg.max_abs_theta1_rad = static_cast<float>(s.max_abs_theta1_rad);
-  cfg.velocity_filter.cutoff_hz = static_cast<float>(s.velocity_filter_cutoff_hz);
-  cfg.velocity_filter.order = s.velocity_filter_order;
-  cfg.velocity_filter.sample_period_s = cfg.board.tick_period_s;
-  cfg.arm_max_abs_theta1_rad = static_cast<float>(s.arm_max_abs_theta1_rad);
-  cfg.arm_max_abs_theta1_dot_rad_s = static_cast<float>(s.arm_max_abs_theta1_dot_rad_s);
-  cfg.max_saturated_ticks =
-      static_cast<std::uint32_t>(std::llround(s.max_saturation_s / static_cast<double>(cfg.board.tick_period_s)));
-  firmware::derive_physical_limits(cfg);  // from the controller's model, as the board would
-  if (s.normal_force_lead_s >= 0.0) cfg.normal_force_lead_s = static_cast<float>(s.normal_force_lead_s);
-  return cfg;
+  // As the board derives it from its parameters (firmware/parameters.hpp),
+  // from the float conversion of the scenario's values.
+  return firmware::make_loop_config(firmware::settings_cast<float>(s.loop));
 }
 
 control::LawConfig<double> ideal_law_config(const Scenario& s) {
   control::LawConfig<double> law{};
-  law.coefficients = model::coefficients(s.controller_model);
+  law.coefficients = model::coefficients(s.loop.model);
   law.gains = s.feedback_gains();
-  law.saturation_v = s.saturation_v;
+  law.saturation_v = s.loop.saturation_v;
   return law;
 }
 
@@ -135,7 +120,9 @@ RunResult simulate(const Scenario& s) {
   PlantIntegrator integrator(plant, 0.0, x,
                              IntegratorOptions{s.relative_tolerance, s.absolute_tolerance, 100000});
 
-  hal::host::SimulatedPeripherals hw(board, s.sensors);
+  // The simulated rig is hal::kBoard's; the loop converts with its own
+  // calibration (cfg.board: the controller.ball_* and *_sign keys).
+  hal::host::SimulatedPeripherals hw(hal::kBoard, s.sensors);
   std::optional<firmware::ControlLoop> loop;  // optional: a watchdog reset boots a new one
   loop.emplace(hw, cfg);
   loop->arm();

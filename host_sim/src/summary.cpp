@@ -74,9 +74,9 @@ Summary summarize(const RunResult& r) {
   // Ideal mode: the law is continuous in time; peaks between the rows count too.
   if (s.mode == Mode::kIdeal) {
     sm.peak_abs_law_v = std::max(sm.peak_abs_law_v, r.peak_abs_law_between_rows_v);
-    if (sm.peak_abs_law_v > s.saturation_v) {
+    if (sm.peak_abs_law_v > s.loop.saturation_v) {
       sm.saturated = true;
-      sm.peak_abs_u_v = std::max(sm.peak_abs_u_v, s.saturation_v);
+      sm.peak_abs_u_v = std::max(sm.peak_abs_u_v, s.loop.saturation_v);
     } else {
       sm.peak_abs_u_v = std::max(sm.peak_abs_u_v, r.peak_abs_law_between_rows_v);
     }

@@ -5,3 +5,7 @@ ballwheel_add_test(firmware_loop_test
 ballwheel_add_test(firmware_link_test
   SOURCES link_test.cpp
   LIBS ballwheel::link)
+
+ballwheel_add_test(firmware_parameters_test
+  SOURCES parameters_test.cpp
+  LIBS ballwheel::firmware)

@@ -85,8 +85,8 @@ TEST(MonteCarlo, OnlyThePlantVariesTheControllerKeepsTable1) {
   const auto spec = spec_of({}, {"all=0.05"}, 10);
   const sim::Scenario s = sim::run_scenario(spec, 4);
   const auto t1 = model::table1<double>();
-  EXPECT_EQ(s.controller_model.ball_mass_kg, t1.ball_mass_kg);
-  EXPECT_EQ(s.controller_model.wheel_inertia_kg_m2, t1.wheel_inertia_kg_m2);
+  EXPECT_EQ(s.loop.model.ball_mass_kg, t1.ball_mass_kg);
+  EXPECT_EQ(s.loop.model.wheel_inertia_kg_m2, t1.wheel_inertia_kg_m2);
   EXPECT_NE(s.plant.ball_mass_kg, t1.ball_mass_kg);
   EXPECT_NE(s.plant.wheel_inertia_kg_m2, t1.wheel_inertia_kg_m2);
   EXPECT_EQ(s.plant.gravity_m_s2, t1.gravity_m_s2);  // "all" leaves g alone

@@ -111,19 +111,31 @@ std::map<std::string, KeySpec> make_expected_keys() {
   m["controller.poles"] = {Kind::kPoles, each("controller.poles", {"0.5+1j,0.5-1j,-2,-3", "-1,-2,-3", "-1,-2,-3,x",
                                                                    "-1+1j,-1+1j,-2,-3"})};
   m["controller.gains"] = {Kind::kNumbers, each("controller.gains", {"[1e6, 1, 1, 1]", "[1, 2]", "[-1, 2, 3, 4]"})};
-  number("controller.saturation_v", {"0", "-1"});
-  number("controller.normal_force_margin_n", {});
-  number("controller.max_abs_theta1_rad", {"0", "-1"});
+  // The loop's keys (firmware's parameter table): the ranges docs/link.md states.
+  number("controller.saturation_v", {"0", "-1", "20.5"});
+  number("controller.normal_force_margin_n", {"-1.5", "2"});
+  number("controller.max_abs_theta1_rad", {"0", "-1", "1.6"});
   number("controller.velocity_filter_cutoff_hz", {"0", "500", "600"});
   integer("controller.velocity_filter_order", {"0", "5"});
   number("controller.arm_max_abs_theta1_rad", {"-0.1", "1.6"});
-  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1"});
+  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1", "21"});
   number("controller.max_saturation_s", {"-1", "61"});
-  number("controller.normal_force_lead_s", {"0.2"});
+  number("controller.normal_force_lead_s", {"0.2", "-2"});
+  integer("controller.adc_rail_margin_codes", {"-1", "201"});
+  integer("controller.frozen_lead_in_ticks", {"-1", "1001"});
+  integer("controller.frozen_window_ticks", {"-1", "1001"});
+  number("controller.frozen_wheel_rate_margin_rad_s", {"-0.1", "11"});
+  integer("controller.max_frozen_ticks", {"-1", "60001"});
+  number("controller.ball_zero_offset_rad", {"-0.3", "0.3"});
+  number("controller.ball_sensor_v_per_rad", {"0", "51"});
+  integer("controller.ball_sign", {"0", "2", "-2"});
+  integer("controller.encoder_sign", {"0", "2"});
+  // A real rig's parameters (issue 9, item 10: 1e-8 N m/A and 1e20 m/s^2 once
+  // overflowed the loop's integer bounds).
   for (const char* prefix : {"controller.model.", "plant."}) {
     for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
                           "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
-      number(std::string(prefix) + p, {"0", "-1"});
+      number(std::string(prefix) + p, {"0", "-1", "1e20", "1e-8"});
     }
   }
   m["sensors.quantize"] = {Kind::kBoolean, {}};

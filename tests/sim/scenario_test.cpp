@@ -1,6 +1,7 @@
 // Scenario parsing: the documented key table is true (every default it states is
 // the one the simulator uses), the paper's scenario file says what the paper
-// says, and bad input is one line naming the key.
+// says, the loop a scenario configures is the one the image's parameters
+// configure, and bad input is one line naming the key.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -8,8 +9,11 @@
 #include <string>
 #include <vector>
 
+#include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "ballwheel/sim/simulator.hpp"
+#include "ballwheel_test/loop_config.hpp"
 
 namespace {
 
@@ -49,6 +53,44 @@ TEST(ScenarioKeys, EveryDocumentedDefaultIsTheDefault) {
     const Scenario s = load_scenario("", {std::string(k.key) + "=" + value});
     EXPECT_EQ(scenario_json(s).dump(), defaults) << k.key << " = " << value;
   }
+}
+
+// The simulator's defaults are the image's: the loop a default scenario (and
+// the paper's file, which states the defaults) configures is
+// default_loop_config(), field by field, bit for bit, and the parameter-set
+// hash the host computes from the scenario is the one the image computes
+// from its defaults (and reports in Hello).
+TEST(ScenarioLoop, TheDefaultScenarioConfiguresTheImagesDefaultLoop) {
+  namespace fw = ballwheel::firmware;
+  for (const std::string& path : {std::string(), kScenarios + "/paper_experiment.toml"}) {
+    SCOPED_TRACE(path);
+    const Scenario s = load_scenario(path, {});
+    ballwheel::test::expect_same_config(ballwheel::sim::loop_config(s), fw::default_loop_config());
+    EXPECT_EQ(fw::parameter_set_hash(fw::settings_cast<float>(s.loop)), fw::parameter_set_hash(fw::LoopSettings<float>{}));
+  }
+}
+
+// Every controller.* key is its table row: set through the scenario, it gives
+// the loop the image would derive with that parameter set over the link.
+TEST(ScenarioLoop, EveryLoopKeyReachesTheLoopAsTheImagesParameterWould) {
+  namespace fw = ballwheel::firmware;
+  int keys = 0;
+  for (std::size_t i = 0; i < fw::kParamCount; ++i) {
+    const auto& row = fw::kParameterTable<double>[i];
+    if (!row.scenario_key) continue;
+    ++keys;
+    // A bound other than the default (valid for every row that is a key of its own).
+    const double v = row.default_value() == row.maximum ? row.minimum : row.maximum;
+    SCOPED_TRACE(std::string(row.name) + " = " + std::to_string(v));
+    const std::string text = row.type == fw::ParamType::kFloat ? std::to_string(v) : std::to_string(static_cast<long>(v));
+    const Scenario s = load_scenario("", {std::string(row.name) + "=" + text});
+    fw::LoopSettings<float> board{};
+    fw::kParameterTable<float>[i].set(board, static_cast<float>(row.get(s.loop)));
+    EXPECT_EQ(static_cast<float>(row.get(s.loop)), static_cast<float>(v));
+    ballwheel::test::expect_same_config(ballwheel::sim::loop_config(s), fw::make_loop_config(board));
+    EXPECT_NE(fw::parameter_set_hash(fw::settings_cast<float>(s.loop)), fw::parameter_set_hash(fw::LoopSettings<float>{}));
+  }
+  EXPECT_EQ(keys, static_cast<int>(fw::kParamCount) - 4);  // all but K1..K4 (controller.gains)
 }
 
 TEST(ScenarioKeys, EveryKeyHasAUnitAndAMeaning) {
@@ -95,7 +137,7 @@ TEST(Scenario, SetOverridesTheFileInOrder) {
 
 TEST(Scenario, GainsCanReplaceThePoles) {
   const Scenario s = load_scenario("", {"controller.gains=[2019.25, 808.5, 215.25, 6]"});
-  ASSERT_TRUE(s.gains.has_value());
+  ASSERT_TRUE(s.gains_given);
   EXPECT_EQ(s.feedback_gains()[1], 808.5);
   // An unstable quartic (K4 K3 K2 < K2^2 + K4^2 K1) is refused.
   EXPECT_NE(error_of("", {"controller.gains=[1e6, 1, 1, 1]"}).find("controller.gains:"), std::string::npos);
@@ -128,9 +170,17 @@ TEST(ScenarioErrors, NameTheKeyAndTheReasonOnOneLine) {
       {{"sensors.ball_noise_std_rad=-0.1"}, "sensors.ball_noise_std_rad", ">= 0"},
       {{"actuator.output_delay_ticks=2"}, "actuator.output_delay_ticks", "0 or 1"},
       {{"timing.tick_jitter_s=0.0006"}, "timing.tick_jitter_s", "half the 1 ms period"},
-      {{"plant.ball_mass_kg=0"}, "plant.ball_mass_kg", "positive"},
-      {{"controller.model.gravity_m_s2=-9.81"}, "controller.model.gravity_m_s2", "positive"},
-      {{"controller.velocity_filter_cutoff_hz=600"}, "controller.velocity_filter_cutoff_hz", "Nyquist"},
+      {{"plant.ball_mass_kg=0"}, "plant.ball_mass_kg", "below the minimum 0.001 kg"},
+      {{"controller.model.gravity_m_s2=-9.81"}, "controller.model.gravity_m_s2", "below the minimum 9.7 m/s^2"},
+      {{"controller.velocity_filter_cutoff_hz=600"}, "controller.velocity_filter_cutoff_hz",
+       "above the maximum 450 Hz"},
+      // Issue 9, item 10: values no rig has would overflow the loop's integer bounds.
+      {{"controller.model.motor_constant_n_m_per_a=1e-8"}, "controller.model.motor_constant_n_m_per_a",
+       "below the minimum 0.005 N m/A"},
+      {{"controller.model.gravity_m_s2=1e20"}, "controller.model.gravity_m_s2", "above the maximum 9.9 m/s^2"},
+      {{"controller.velocity_filter_order=5"}, "controller.velocity_filter_order", "range 1..4, whole"},
+      {{"controller.encoder_sign=0"}, "controller.encoder_sign", "-1 or +1"},
+      {{"controller.poles=-1e200,-1e200,-1,-1"}, "controller.poles", "K1 = "},
       {{"initial.theta1_rad=0.5", "initial.theta1_dot_rad_s=12"}, "initial.theta1_dot_rad_s",
        "normal force"},
       {{"disturbance.tap_time_s=[1.0, 2.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]"},

@@ -118,6 +118,23 @@ class VelocityEstimator {
     return filter_.configure(d);
   }
 
+  /// The same with a filter configured beforehand (its coefficients computed
+  /// outside the interrupt): a copy, no maths.
+  constexpr void configure(const ButterworthLowPass<T>& filter, T sample_period_s) {
+    filter_ = filter;
+    period_s_ = sample_period_s;
+    primed_ = false;
+  }
+
+  /// Swaps in another filter without restarting: the last sample stays, and
+  /// the new filter is settled at the current estimate, so the estimate goes
+  /// on from where it was (as if the input had been that rate forever).
+  constexpr void replace_filter(const ButterworthLowPass<T>& filter, T sample_period_s) {
+    filter_ = filter;
+    filter_.settle_at(rate_rad_s_);
+    period_s_ = sample_period_s;
+  }
+
   /// Feeds one angle sample [rad] taken one period after the previous one;
   /// returns the estimated rate [rad/s]. The first sample after configure()
   /// or reset() only primes the difference and returns 0.

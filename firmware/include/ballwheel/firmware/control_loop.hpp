@@ -64,6 +64,11 @@ enum class ArmResult : std::uint8_t {
 [[nodiscard]] const char* to_string(FaultReason r);
 [[nodiscard]] const char* to_string(ArmResult a);
 
+/// Everything the loop runs with. Its defaults are not here: the user's
+/// settings are firmware::LoopSettings (parameters.hpp: each with its default,
+/// unit, range and why), and make_loop_config() turns them into a LoopConfig,
+/// the derived values included; default_loop_config() is that of the defaults.
+/// A value-initialized LoopConfig{} is not a usable configuration.
 struct LoopConfig {
   control::LawConfig<float> law;               ///< coefficients, K, saturation, guard
   control::LowPassDesign<float> velocity_filter;  ///< both velocity estimators
@@ -71,44 +76,31 @@ struct LoopConfig {
   hal::BoardDescription board = hal::kBoard;  ///< conversions, signs, ball-sensor zero
 
   // ---- Arming window: arm() is granted only inside it ----
-  /// |theta1| at most this [rad]. Default 0.15 rad: the paper's experiment
-  /// starts at 0.08 rad; with the rate limit below the ball's unstable mode
-  /// |theta1| + |theta1_dot| / lambda (lambda = sqrt(5 g / (7 (r_w + r_b))) =
-  /// 9.03 /s, (14) with the wheel held) is at most 0.15 + 0.5 / 9.03 = 0.205
-  /// rad, below the 0.2617 rad the paper's rig could still stabilize from rest.
-  float arm_max_abs_theta1_rad = 0.15F;
-  /// |theta1_dot| at most this [rad/s]. Default 0.5 rad/s: 6.7x the 0.075 rad/s
-  /// pulse one ball-ADC code step gives the filtered estimate at rest.
-  float arm_max_abs_theta1_dot_rad_s = 0.5F;
+  float arm_max_abs_theta1_rad = 0.0F;        ///< |theta1| at most this [rad]
+  float arm_max_abs_theta1_dot_rad_s = 0.0F;  ///< |theta1_dot| at most this [rad/s]
 
   // ---- Operating state ----
-  /// Fault when the estimated normal force falls below this [N]. Default
-  /// 0.02 N, 5 % of m_b g: far below the 0.41 N of the paper's experiment.
-  float normal_force_margin_n = 0.02F;
+  /// Fault when the estimated normal force falls below this [N].
+  float normal_force_margin_n = 0.0F;
   /// The N check uses theta1_dot + lead * (its change per second) [s], which
-  /// cancels the estimator's lag for a constant acceleration. Default (set by
-  /// derive_physical_limits): the estimator's ramp lag, T/2 + the filter's DC
+  /// cancels the estimator's lag for a constant acceleration. Derived by
+  /// derive_physical_limits: the estimator's ramp lag, T/2 + the filter's DC
   /// group delay (5.0 ms for the default filter). 0: the plain estimate.
   float normal_force_lead_s = 0.0F;
-  /// Fault when |theta1| exceeds this [rad]: the ADC's range ends at 1.08 rad and
-  /// beyond 0.8 rad the ball leaves the wheel (Fig. 10).
-  float max_abs_theta1_rad = 0.9F;
+  /// Fault when |theta1| exceeds this [rad].
+  float max_abs_theta1_rad = 0.0F;
   /// Fault when the law's output has been saturated for more than this many
-  /// consecutive ticks. Default 100 (0.1 s, about one time constant 1/lambda
-  /// = 0.11 s of the ball's unstable mode): recoverable starts from rest saturate
-  /// for at most 10 consecutive ticks, Fig. 10's 0.8 rad for 20 (docs/safety.md).
-  std::uint32_t max_saturated_ticks = 100;
+  /// consecutive ticks (LoopSettings::max_saturation_s in ticks).
+  std::uint32_t max_saturated_ticks = 0;
 
   // ---- Ball sensor plausibility ----
-  /// Fault when the ADC code is within this many codes of 0 or of full scale
-  /// [codes]. Default 8: the in-range angles (|theta1| <= 0.9 rad) map to
-  /// codes 344..3752, so no valid reading comes near a rail.
-  std::uint16_t adc_rail_margin_codes = 8;
+  /// Fault when the ADC code is within this many codes of 0 or of full scale [codes].
+  std::uint16_t adc_rail_margin_codes = 0;
   /// Fault when the code changes by more than this between two ticks [codes].
-  /// Set by derive_physical_limits: N > 0 in (16) needs (r_w + r_b) theta1_dot^2
+  /// Derived by derive_physical_limits: N > 0 in (16) needs (r_w + r_b) theta1_dot^2
   /// < g, i.e. |theta1_dot| < sqrt(g / (r_w + r_b)) = 10.7 rad/s, 10.7 mrad or
   /// 20.2 codes per tick; rounded up, plus 2 codes for quantization and noise: 23.
-  std::uint16_t max_adc_step_codes = 23;
+  std::uint16_t max_adc_step_codes = 0;
   /// Frozen sensor, (a): once the reading has not changed for
   /// frozen_lead_in_ticks (so that the wheel-rate estimate's 5 ms lag has
   /// passed), the wheel's rate estimate may change over each further
@@ -116,22 +108,19 @@ struct LoopConfig {
   /// within one code q with a roughly constant acceleration (docs/safety.md):
   /// margin + (7 R / 2 r_w) 8 q / W + (5 g W / 2 r_w)(|theta1| + q), 0.60 rad/s
   /// at the top for W = 50 ms (the worst normal run measured uses 37 % of it).
-  std::uint32_t frozen_lead_in_ticks = 20;
-  std::uint32_t frozen_window_ticks = 50;
-  float frozen_wheel_rate_margin_rad_s = 0.25F;  ///< for the estimate's noise [rad/s]
+  std::uint32_t frozen_lead_in_ticks = 0;
+  std::uint32_t frozen_window_ticks = 0;       ///< 0: check (a) off
+  float frozen_wheel_rate_margin_rad_s = 0.0F;  ///< for the estimate's noise [rad/s]
   /// Frozen sensor, (b): fault when the code has not changed for this many
-  /// ticks while balancing. Default 500 (0.5 s): the balancing loop moves the
-  /// ball across codes (the longest constant run in 30 s of the noise-free
-  /// paper experiment is 0.27 s; with 5e-4 rad of sensor noise 8 ms), and a
-  /// ball the wheel does not hold grows e-fold every 0.11 s.
-  std::uint32_t max_frozen_ticks = 500;
+  /// ticks while balancing (0: off).
+  std::uint32_t max_frozen_ticks = 0;
 
   // ---- Encoder plausibility ----
   /// Fault when the count changes by more than this between two ticks
-  /// [counts]. Set by derive_physical_limits: the motor's no-load speed at the
+  /// [counts]. Derived by derive_physical_limits: the motor's no-load speed at the
   /// amplifier's limit, u / K_m = 20 / 0.0662 = 302 rad/s = 384.6 counts per
   /// tick, with 25 % for the uncertainty of K_m: 481.
-  std::int32_t max_encoder_step_counts = 481;
+  std::int32_t max_encoder_step_counts = 0;
 
   // ---- Timing ----
   /// Skipped-tick and overrun checks (hal::Peripherals::tick_period_count()).
@@ -141,11 +130,29 @@ struct LoopConfig {
 
 /// Recomputes the bounds that follow from physics (max_adc_step_codes,
 /// max_encoder_step_counts, normal_force_lead_s) from cfg.plant, cfg.board and
-/// cfg.velocity_filter. Start-up context (uses sqrt).
+/// cfg.velocity_filter. Start-up or thread mode (uses sqrt). A bound beyond
+/// its integer type (parameters outside any real rig) is clamped to the type.
 void derive_physical_limits(LoopConfig& cfg);
 
-/// Table 1, the paper's gains [2019.25 808.5 215.25 6], +-20 V, the default filter.
+/// make_loop_config(LoopSettings<float>{}) (parameters.hpp): Table 1, the
+/// paper's gains [2019.25 808.5 215.25 6], +-20 V, the default filter and
+/// supervisor, the rig of hal::kBoard.
 [[nodiscard]] LoopConfig default_loop_config();
+
+/// What the loop computes from a LoopConfig before it can run it: the velocity
+/// filters' coefficients (a tan and a sin per section) and the frozen-sensor
+/// check's bounds. prepare() is thread-mode or start-up work, so that
+/// ControlLoop::reconfigure() in the tick only copies.
+struct PreparedConfig {
+  LoopConfig config{};
+  control::ButterworthLowPass<float> velocity_filter{};  ///< configured, state cleared
+  /// kNone, or why velocity_filter is a pass-through (the estimate is then the
+  /// raw backward difference: noisier but finite).
+  control::FilterError filter_error = control::FilterError::kNone;
+  float frozen_bound_0_rad_s = 0.0F;  ///< frozen (a): rate-change bound at theta1 = 0
+  float frozen_bound_per_rad = 0.0F;  ///< ... and its growth per rad of |theta1|
+};
+[[nodiscard]] PreparedConfig prepare(const LoopConfig& cfg);
 
 /// What the loop measured, estimated and commanded in its latest tick.
 struct Telemetry {
@@ -159,6 +166,8 @@ struct Telemetry {
   float theta2_dot_rad_s = 0.0F;    ///< estimated
   float normal_force_n = 0.0F;      ///< estimated from the measured state, (16)
   float normal_force_check_n = 0.0F;  ///< the value the N check compares: with the lag-compensated rate
+  std::uint16_t encoder_count = 0;  ///< the raw 16-bit count read this tick
+  std::uint16_t adc_code = 0;       ///< the raw ball-sensor code read this tick
   float law_v = 0.0F;               ///< (37) before saturation (0 when not balancing)
   float commanded_v = 0.0F;         ///< after saturation and the mode: what the DAC is asked for
   std::uint16_t dac_code = 0;       ///< written this tick
@@ -173,6 +182,19 @@ class ControlLoop {
   /// Does not touch the hardware; the first tick() does. Computes the filter
   /// coefficients and the supervisor's constants (start-up context, not the interrupt).
   ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg);
+  /// The same from a configuration prepared beforehand.
+  ControlLoop(hal::Peripherals& hw, const PreparedConfig& prepared);
+
+  /// Replaces the configuration (accepted parameter changes: firmware/app).
+  /// Refused (returns false, nothing changed) while balancing. The tick
+  /// counter, the wheel's origin, the mode and a latched fault stay; each
+  /// velocity estimator keeps its last sample and its current estimate, its
+  /// new filter settled at that estimate, so the rates continue without a
+  /// step. A changed calibration (sensor zero, gain, signs) moves the next
+  /// sample: the estimators see a short rate pulse, during which the arming
+  /// window refuses (it never makes a moving ball look still). Calling
+  /// context: as arm(); copies a few hundred bytes, no maths.
+  bool reconfigure(const PreparedConfig& prepared);
 
   /// Asks for idle -> balancing. Evaluated by the next tick(): granted inside
   /// the arming window, refused otherwise or while a fault is latched
@@ -225,8 +247,8 @@ class ControlLoop {
   bool zero_requested_ = false;
   float last_theta1_dot_ = 0.0F;        ///< for the N check's lag compensation
   float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
-  float frozen_bound_0_rad_s_ = 0.0F;   ///< frozen (a): rate-change bound at theta1 = 0
-  float frozen_bound_per_rad_ = 0.0F;   ///< ... and its growth per rad of |theta1|
+  float frozen_bound_0_rad_s_ = 0.0F;   ///< PreparedConfig::frozen_bound_0_rad_s
+  float frozen_bound_per_rad_ = 0.0F;   ///< PreparedConfig::frozen_bound_per_rad
   Telemetry telemetry_{};
 };
 

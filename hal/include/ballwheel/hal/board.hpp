@@ -14,6 +14,11 @@
 
 namespace ballwheel::hal {
 
+/// Fig. 3: the ball sensor's output per radian [V/rad]. A double constant so
+/// that the simulator's scenario keys show and take it as written; the board
+/// uses its float.
+inline constexpr double kBallSensorVPerRad = 9.2;
+
 struct BoardDescription {
   // Loop timing.
   float tick_period_s = 0.001F;  ///< the control period: 1 kHz, as in the paper
@@ -29,7 +34,7 @@ struct BoardDescription {
   // converters' reference is its 3.0 V supply: the stage's resistor network
   // gives 1.50 V + 0.1507 v_b, i.e. the ADC's 0..3.0 V spans theta1 = +-1.082 rad
   // (5.28e-4 rad per code).
-  float ball_sensor_v_per_rad = 9.2F;
+  float ball_sensor_v_per_rad = static_cast<float>(kBallSensorVPerRad);
   float conditioning_gain = 0.1507F;       ///< V at the ADC per V of sensor output
   float conditioning_offset_v = 1.5F;      ///< ADC voltage at theta1 = 0
   std::int32_t ball_sign = 1;              ///< +1: sensor voltage rises with theta1 (bring-up step 4)

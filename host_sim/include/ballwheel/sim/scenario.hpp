@@ -2,9 +2,12 @@
 // A simulation scenario: everything one run of the simulator needs, read from a
 // TOML file whose every key a `--set KEY=VALUE` can override.
 //
-// The keys, their units, defaults and meanings are listed once, in
-// scenario_keys() (scenario.cpp); `ballwheel-sim keys` prints that table and
-// docs/simulator.md reproduces it. Bad input throws ScenarioError, whose
+// The keys, their units, defaults, ranges and meanings are listed once:
+// the loop's controller.* keys are the rows of firmware's parameter table
+// (firmware/include/ballwheel/firmware/parameters.hpp, the very table the
+// board serves over the link; plant.* reuse its model rows), the others are in
+// scenario_keys() (scenario.cpp); `ballwheel-sim keys` prints them all and
+// docs/simulator.md reproduces that. Bad input throws ScenarioError, whose
 // message is one line that starts with the key.
 //
 // Host only.
@@ -19,6 +22,7 @@
 
 #include "ballwheel/control/linearizing_law.hpp"
 #include "ballwheel/control/pole_placement.hpp"
+#include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
@@ -96,21 +100,18 @@ struct Scenario {
   model::State<double> initial{0.0, 0.0, 0.0, 0.0};
 
   // [controller]
+  /// The loop's settings, one per row of firmware's parameter table (the
+  /// controller.* keys; loop.model is the controller's model, Table 1 by
+  /// default). Kept in double for the ideal and sampled modes; the loop gets
+  /// their float conversion, as the board does. loop.gains (K of (42)) are
+  /// controller.gains when given, else the gains that place `poles`
+  /// (load_scenario computes them).
+  firmware::LoopSettings<double> loop{};
   control::Poles<double> poles{std::complex<double>(-1.0, 14.0), std::complex<double>(-1.0, -14.0),
                                std::complex<double>(-2.0, 2.5), std::complex<double>(-2.0, -2.5)};
-  std::optional<control::Gains<double>> gains;  ///< when given, used instead of the poles
-  double saturation_v = 20.0;
-  double normal_force_margin_n = 0.02;
-  double max_abs_theta1_rad = 0.9;
-  double velocity_filter_cutoff_hz = 50.0;
-  unsigned velocity_filter_order = 2;
-  double arm_max_abs_theta1_rad = 0.15;        ///< the loop's arming window (firmware/)
-  double arm_max_abs_theta1_dot_rad_s = 0.5;
-  double max_saturation_s = 0.1;               ///< saturation_too_long after this long saturated
-  double normal_force_lead_s = -1.0;           ///< < 0: the loop's default (its estimator's lag)
-  model::PlantParameters<double> controller_model = model::table1<double>();
+  bool gains_given = false;  ///< controller.gains was set (else loop.gains come from the poles)
 
-  // [plant]  the simulated plant (differs from controller_model: model mismatch)
+  // [plant]  the simulated plant (differs from loop.model: model mismatch)
   model::PlantParameters<double> plant = model::table1<double>();
 
   // [sensors], [actuator], [timing]
@@ -136,8 +137,8 @@ struct Scenario {
   // [output]
   bool plots = true;
 
-  /// K of (42): the given gains, or those that place the poles.
-  [[nodiscard]] control::Gains<double> feedback_gains() const;
+  /// K of (42): loop.gains.
+  [[nodiscard]] const control::Gains<double>& feedback_gains() const { return loop.gains; }
 };
 
 /// Bad input: what() is one line, "<key>: <reason>" (or "<file>:<line>:<col>:
@@ -158,6 +159,7 @@ struct KeyInfo {
   std::string_view unit;
   std::string_view default_value;
   std::string_view meaning;
+  std::string_view range{};  ///< the accepted values ("": the meaning says)
 };
 [[nodiscard]] const std::vector<KeyInfo>& scenario_keys();
 

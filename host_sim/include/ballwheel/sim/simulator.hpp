@@ -104,8 +104,9 @@ struct RunResult {
 /// rounded to the nanosecond, so that 1 ms is exactly the double 0.001.
 [[nodiscard]] double tick_period_s(const hal::BoardDescription& board);
 
-/// The loop's configuration for a scenario: the controller's model (float, as
-/// on the board), K, saturation, checks, the velocity filter.
+/// The loop's configuration for a scenario: firmware::make_loop_config() of
+/// the float conversion of its loop settings, as the board derives it from its
+/// parameters (the controller's model, K, saturation, checks, the filter).
 [[nodiscard]] firmware::LoopConfig loop_config(const Scenario& s);
 
 /// The ideal mode's law, in double.

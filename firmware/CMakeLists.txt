@@ -4,8 +4,9 @@
 #
 #   ballwheel::link      the wire format (include/ballwheel/link/): header-only,
 #                        freestanding, shared by the image and the host tools
-#   ballwheel::firmware  the loop (ControlLoop) and the parameter table; knows
-#                        nothing of the link's frames
+#   ballwheel::firmware  the loop (ControlLoop), the parameter table and the
+#                        parameter store over a flash device; knows nothing of
+#                        the link's frames
 # Dependencies point one way: firmware -> control -> model.
 add_library(ballwheel_link INTERFACE)
 add_library(ballwheel::link ALIAS ballwheel_link)
@@ -13,7 +14,7 @@ target_include_directories(ballwheel_link INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_compile_features(ballwheel_link INTERFACE cxx_std_20)
 
-add_library(ballwheel_firmware STATIC src/control_loop.cpp src/parameters.cpp)
+add_library(ballwheel_firmware STATIC src/control_loop.cpp src/parameters.cpp src/parameter_store.cpp)
 add_library(ballwheel::firmware ALIAS ballwheel_firmware)
 target_include_directories(ballwheel_firmware PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

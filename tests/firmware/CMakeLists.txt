@@ -9,3 +9,7 @@ ballwheel_add_test(firmware_link_test
 ballwheel_add_test(firmware_parameters_test
   SOURCES parameters_test.cpp
   LIBS ballwheel::firmware)
+
+ballwheel_add_test(firmware_parameter_store_test
+  SOURCES parameter_store_test.cpp
+  LIBS ballwheel::firmware ballwheel::hal_host)

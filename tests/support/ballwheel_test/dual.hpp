@@ -5,7 +5,7 @@
 // the model's own templates (model::drift, model::input_field, the law) without
 // ever typing a derivative by hand.
 //
-// Only what the project's templates use is here: + - * /, sin, cos, sqrt,
+// Only what the project's templates use is here: + - * /, sin, cos, sqrt, asin, floor,
 // comparisons on the value, isfinite. Host-only (tests): doubles allowed.
 
 #include <cmath>
@@ -85,6 +85,18 @@ Dual<T> sqrt(const Dual<T>& a) {
   using std::sqrt;
   const T s = sqrt(a.v);
   return {s, a.d / (T(2) * s)};
+}
+template <typename T>
+Dual<T> asin(const Dual<T>& a) {
+  using std::asin;
+  using std::sqrt;
+  return {asin(a.v), a.d / sqrt(T(1) - a.v * a.v)};
+}
+/// floor is piecewise constant: its derivative is 0 (away from the integers).
+template <typename T>
+Dual<T> floor(const Dual<T>& a) {
+  using std::floor;
+  return {floor(a.v), T(0)};
 }
 template <typename T>
 Dual<T> abs(const Dual<T>& a) {

@@ -1,19 +1,29 @@
 #pragma once
-// The full-state-feedback linearizing law of Ho, Tu, Lin:
-//   linearizing coordinates xi(x), (33)-(36);
-//   u = (v - L_f^4 h(x)) / (L_g L_f^3 h(x)), (37), with v = -K xi, (42);
-//   saturation of u to +-u_max (the amplifier's +-20 V);
-//   a guard at the edge of the domain (24), where L_g L_f^3 h = c(br-cq) cos x1 -> 0.
+// The loop's control laws, selected by LawConfig::kind (issue 13): an enum
+// and a switch, no virtual call.
+//   kLinearizing    the full-state-feedback linearizing law of Ho, Tu, Lin
+//                   (the default): linearizing coordinates xi(x), (33)-(36);
+//                   u = (v - L_f^4 h(x)) / (L_g L_f^3 h(x)), (37), with
+//                   v = -K xi, (42); a guard at the edge of the domain (24),
+//                   where L_g L_f^3 h = c(br-cq) cos x1 -> 0;
+//   kPolePlacement  u = -K_x x on the Jacobian linearization at the top, K_x by
+//   kLqr            pole placement (state_feedback.hpp: the poles of K) or by
+//                   LQR (lqr.hpp, solved on the host): LawConfig::state_gains.
+// Every kind: saturation of u to +-u_max (the amplifier's +-20 V) and 0 V on
+// non-finite data. With a Setpoint (flat_reference.hpp) the law tracks it:
+// v = xi1_ref'''' - K (xi - xi_ref), or u = u_ref - K_x (x - x_ref).
 //
 // Knows no hardware. Templates on the scalar type; pure, allocation-free,
-// exception-free. evaluate() costs two sin/cos and ~30 flops: a few
-// microseconds at most on a Cortex-M4F, callable from the 1 kHz interrupt.
+// exception-free. evaluate() costs two sin/cos and ~30 flops (kLinearizing),
+// ~10 flops (the linear kinds): a few microseconds at most on a Cortex-M4F,
+// callable from the 1 kHz interrupt.
 
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
 
+#include "ballwheel/control/state_feedback.hpp"
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
 
@@ -64,11 +74,43 @@ template <typename T>
   return -(K[0] * xi[0] + K[1] * xi[1] + K[2] * xi[2] + K[3] * xi[3]);
 }
 
+/// Which law the loop runs (the parameter controller.law; stable numbers).
+enum class LawKind : std::uint8_t {
+  kLinearizing = 0,    ///< (37), (42): the paper's law
+  kPolePlacement = 1,  ///< u = -K_x x, K_x placing the poles of K on the Jacobian at x = 0
+  kLqr = 2,            ///< u = -K_x x, K_x from the Riccati equation on the same Jacobian
+};
+inline constexpr std::uint8_t kLawKindCount = 3;
+
+[[nodiscard]] constexpr const char* to_string(LawKind k) {
+  switch (k) {
+    case LawKind::kLinearizing: return "linearizing";
+    case LawKind::kPolePlacement: return "pole_placement";
+    case LawKind::kLqr: return "lqr";
+  }
+  return "unknown";
+}
+
+/// What the law tracks at one instant (flat_reference.hpp's setpoint()): the
+/// reference in the linearizing coordinates with its feedforward, and the
+/// state and input the flat parametrisation gives for it.
+template <typename T>
+struct Setpoint {
+  Xi<T> xi{};         ///< xi_ref of (33)-(36), in xi's units
+  T xi1_d4{};         ///< xi1_ref'''', v's feedforward (xi4's unit per s)
+  State<T> x{};       ///< x_ref [rad, rad/s, rad, rad/s]
+  T u_v{};            ///< u_ref [V]: (37) on the reference
+  bool valid{false};  ///< false: no upright state has this reference (x and u are 0)
+};
+
 /// Configuration of the law. All of it may be float on the board.
 template <typename T>
 struct LawConfig {
   Coefficients<T> coefficients;  ///< of the controller's model of the plant
-  Gains<T> gains;                ///< K of (42)
+  Gains<T> gains;                ///< K of (42) (kLinearizing)
+  LawKind kind{LawKind::kLinearizing};
+  /// K_x of u = -K_x x (kPolePlacement, kLqr) [V/rad, V s/rad, V/rad, V s/rad].
+  StateGains<T> state_gains{};
   T saturation_v{T(20)};         ///< |u| <= saturation_v (the paper's amplifier: 20 V)
   /// Domain guard: the law is evaluated only while |x1| < pi/2 and
   /// cos(x1) > min_cos_theta1, i.e. |x1| < acos(min_cos_theta1). Default
@@ -80,7 +122,7 @@ struct LawConfig {
 enum LawFlags : std::uint8_t {
   kLawOk = 0,
   kLawSaturated = 1U << 0,      ///< |unsaturated| > saturation_v; output clipped
-  kLawOutsideDomain = 1U << 1,  ///< |x1| >= pi/2 or cos x1 <= min_cos_theta1: output 0 V
+  kLawOutsideDomain = 1U << 1,  ///< kLinearizing: |x1| >= pi/2 or cos x1 <= min_cos_theta1: output 0 V
   kLawNonFinite = 1U << 2,      ///< a non-finite input or intermediate: output 0 V
 };
 
@@ -91,11 +133,15 @@ struct LawOutput {
   std::uint8_t flags{kLawOk};     ///< LawFlags
 };
 
-/// The law (37) with (42), saturation and the domain guard. x is the controller's
-/// estimate of the state [rad, rad/s, rad, rad/s]. The output is always finite:
-/// outside the domain or on non-finite data it is 0 V with a flag, never a NaN.
+/// The selected law with saturation (and, for kLinearizing, the domain
+/// guard). x is the controller's estimate of the state [rad, rad/s, rad,
+/// rad/s]; setpoint, when not null, the reference to track at this instant
+/// (null: regulation to x = 0, the paper's (42)). The output is always finite:
+/// outside the domain or on non-finite data (a setpoint without an upright
+/// state included) it is 0 V with a flag, never a NaN.
 template <typename T>
-[[nodiscard]] constexpr LawOutput<T> evaluate(const LawConfig<T>& cfg, const State<T>& x) {
+[[nodiscard]] constexpr LawOutput<T> evaluate(const LawConfig<T>& cfg, const State<T>& x,
+                                              const Setpoint<T>* setpoint = nullptr) {
   using std::abs;
   using std::cos;
   using std::isfinite;
@@ -106,14 +152,46 @@ template <typename T>
       return out;
     }
   }
-  // cos alone would readmit |x1| > 3 pi/2 (cos comes back up after a turn).
-  if (!(cos(x[0]) > cfg.min_cos_theta1) || !(abs(x[0]) < std::numbers::pi_v<T> / T(2))) {
-    out.flags = kLawOutsideDomain;
+  if (setpoint != nullptr && !setpoint->valid) {
+    out.flags = kLawNonFinite;
     return out;
   }
-  const Xi<T> xi = linearizing_coordinates(cfg.coefficients, x);
-  const T v = outer_loop(cfg.gains, xi);
-  const T u = (v - lf4h(cfg.coefficients, x)) / lglf3h(cfg.coefficients, x);
+  T u{};
+  switch (cfg.kind) {
+    case LawKind::kLinearizing: {
+      // cos alone would readmit |x1| > 3 pi/2 (cos comes back up after a turn).
+      if (!(cos(x[0]) > cfg.min_cos_theta1) || !(abs(x[0]) < std::numbers::pi_v<T> / T(2))) {
+        out.flags = kLawOutsideDomain;
+        return out;
+      }
+      const Xi<T> xi = linearizing_coordinates(cfg.coefficients, x);
+      T v{};
+      if (setpoint == nullptr) {
+        v = outer_loop(cfg.gains, xi);
+      } else {
+        const Xi<T> e{xi[0] - setpoint->xi[0], xi[1] - setpoint->xi[1], xi[2] - setpoint->xi[2],
+                      xi[3] - setpoint->xi[3]};
+        v = setpoint->xi1_d4 + outer_loop(cfg.gains, e);
+      }
+      u = (v - lf4h(cfg.coefficients, x)) / lglf3h(cfg.coefficients, x);
+      break;
+    }
+    case LawKind::kPolePlacement:
+    case LawKind::kLqr: {
+      const StateGains<T>& K = cfg.state_gains;
+      if (setpoint == nullptr) {
+        u = -(K[0] * x[0] + K[1] * x[1] + K[2] * x[2] + K[3] * x[3]);
+      } else {
+        const State<T>& r = setpoint->x;
+        u = setpoint->u_v - (K[0] * (x[0] - r[0]) + K[1] * (x[1] - r[1]) + K[2] * (x[2] - r[2]) +
+                             K[3] * (x[3] - r[3]));
+      }
+      break;
+    }
+    default:  // not a LawKind (a corrupted configuration): the safe output
+      out.flags = kLawNonFinite;
+      return out;
+  }
   if (!isfinite(u)) {
     out.flags = kLawNonFinite;
     return out;

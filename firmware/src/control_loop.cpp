@@ -186,6 +186,7 @@ void ControlLoop::update_arming(float theta1, float theta1_dot) {
       t.mode = Mode::kBalancing;
       t.arm = ArmResult::kArmed;
       t.saturated_ticks = 0;
+      reference_ticks_ = 0;  // the reference starts at this tick
     }
   }
 }
@@ -318,6 +319,8 @@ void ControlLoop::tick() {
   }
   t.law_v = 0.0F;
   t.law_flags = control::kLawOk;
+  t.ref_theta1_rad = 0.0F;
+  t.ref_theta2_rad = 0.0F;
 
   // 4. Arming: a pending request is decided on this tick's measurements.
   if (arm_requested_) update_arming(theta1, theta1_dot);
@@ -331,7 +334,18 @@ void ControlLoop::tick() {
     if (reason == FaultReason::kNone) reason = check_sensors(adc, encoder_step, frozen);
     if (reason == FaultReason::kNone) reason = check_state(x);
     if (reason == FaultReason::kNone) {
-      const control::LawOutput<float> out = control::evaluate(cfg_.law, x);
+      // The reference's setpoint at the time since arming (none: regulation).
+      control::Setpoint<float> setpoint{};
+      const control::Setpoint<float>* tracked = nullptr;
+      if (cfg_.reference.kind != control::ReferenceKind::kNone) {
+        const float t_ref_s = static_cast<float>(reference_ticks_) * board.tick_period_s;
+        setpoint = control::setpoint(cfg_.law.coefficients, control::flat_output(cfg_.reference, t_ref_s));
+        tracked = &setpoint;
+        t.ref_theta1_rad = setpoint.x[model::kTheta1];
+        t.ref_theta2_rad = setpoint.x[model::kTheta2];
+      }
+      if (reference_ticks_ < 0xFFFF'FFFFU) ++reference_ticks_;
+      const control::LawOutput<float> out = control::evaluate(cfg_.law, x, tracked);
       t.law_flags = out.flags;
       t.law_v = out.unsaturated_v;
       t.saturated_ticks = (out.flags & control::kLawSaturated) != 0U ? t.saturated_ticks + 1U : 0U;

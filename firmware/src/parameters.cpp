@@ -33,9 +33,8 @@ LoopConfig make_loop_config(const LoopSettings<float>& s, const hal::BoardDescri
   cfg.board.encoder_sign = to_sign(s.encoder_sign);
 
   cfg.plant = s.model;
-  cfg.law.coefficients = model::coefficients(cfg.plant);
-  cfg.law.gains = s.gains;
-  cfg.law.saturation_v = s.saturation_v;
+  cfg.law = make_law_config(s);
+  cfg.reference = make_reference_spec(s);
 
   cfg.velocity_filter.cutoff_hz = s.velocity_filter_cutoff_hz;
   cfg.velocity_filter.order = to_unsigned<unsigned>(s.velocity_filter_order, 4U);

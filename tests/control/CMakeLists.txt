@@ -9,3 +9,13 @@ ballwheel_add_test(control_pole_placement_test SOURCES pole_placement_test.cpp
   LIBS ballwheel::control_design)
 ballwheel_add_test(control_velocity_estimator_test SOURCES velocity_estimator_test.cpp
   LIBS ballwheel::control)
+# The selectable laws (issue 13): law (b)'s gain against Ackermann, (a) and
+# (b) near the top, every kind's safe outputs, tracking by the error; LQR
+# against Newton-Kleinman and closed forms; the flat reference against AD and
+# the model; the feasibility check against an independent evaluation.
+ballwheel_add_test(control_laws_test SOURCES laws_test.cpp
+  LIBS ballwheel::control_design)
+ballwheel_add_test(control_lqr_test SOURCES lqr_test.cpp
+  LIBS ballwheel::control_design ballwheel::firmware)
+ballwheel_add_test(control_flat_reference_test SOURCES flat_reference_test.cpp
+  LIBS ballwheel::control)

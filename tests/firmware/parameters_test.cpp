@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "ballwheel/control/pole_placement.hpp"
+#include "ballwheel/control/state_feedback.hpp"
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/link/messages.hpp"
@@ -154,6 +155,8 @@ struct Reach {
   double value;
   std::function<double(const LoopConfig&)> field;
   double expected;  ///< the field's value (the value converted to the field's unit)
+  /// What else the row needs set to be in use (the LQR gains: law lqr); none by default.
+  std::function<void(LoopSettings<float>&)> context = {};
 };
 std::map<std::uint16_t, Reach> reaches() {
   std::map<std::uint16_t, Reach> m;
@@ -186,19 +189,39 @@ std::map<std::uint16_t, Reach> reaches() {
   m[27] = {0.7, [](const LoopConfig& c) { return c.plant.armature_resistance_ohm; }, 0.7F};
   m[28] = {0.07, [](const LoopConfig& c) { return c.plant.motor_constant_n_m_per_a; }, 0.07F};
   m[29] = {9.8, [](const LoopConfig& c) { return c.plant.gravity_m_s2; }, 9.8F};
+  // Issue 13: the law (its kind) and the LQR gains (in use with law lqr), the reference.
+  m[30] = {2, [](const LoopConfig& c) { return static_cast<double>(c.law.kind); }, 2};
+  const auto lqr = [](LoopSettings<float>& s) { s.law = 2; };
+  m[31] = {40, [](const LoopConfig& c) { return c.law.state_gains[0]; }, 40, lqr};
+  m[32] = {4.5, [](const LoopConfig& c) { return c.law.state_gains[1]; }, 4.5, lqr};
+  m[33] = {-1.5, [](const LoopConfig& c) { return c.law.state_gains[2]; }, -1.5, lqr};
+  m[34] = {-0.75, [](const LoopConfig& c) { return c.law.state_gains[3]; }, -0.75, lqr};
+  m[35] = {2, [](const LoopConfig& c) { return static_cast<double>(c.reference.kind); }, 2};
+  m[36] = {2.5, [](const LoopConfig& c) { return c.reference.start_s; }, 2.5};
+  m[37] = {0.5, [](const LoopConfig& c) { return c.reference.theta2_start_rad; }, 0.5};
+  m[38] = {3, [](const LoopConfig& c) { return c.reference.theta2_end_rad; }, 3};
+  m[39] = {4, [](const LoopConfig& c) { return c.reference.duration_s; }, 4};
+  m[40] = {0.25, [](const LoopConfig& c) { return c.reference.amplitude_rad; }, 0.25};
+  m[41] = {1.5, [](const LoopConfig& c) { return c.reference.frequency_hz; }, 1.5};
+  m[42] = {1.5, [](const LoopConfig& c) { return c.reference.ramp_s; }, 1.5};
   return m;
 }
+
+/// Rows that live in validate() only (the feasibility check's headroom): tested below.
+bool lives_in_validation(std::uint16_t id) { return id == 43; }
 
 TEST(ParameterTable, EachRowReachesTheFieldItLivesIn) {
   const std::map<std::uint16_t, Reach> m = reaches();
   const LoopConfig base = fw::default_loop_config();
   for (const auto& row : kParameterTable<float>) {
     SCOPED_TRACE(row.name);
+    if (lives_in_validation(row.id)) continue;
     const auto it = m.find(row.id);
     ASSERT_NE(it, m.end()) << "a row this test does not know: give it an entry";
     const Reach& r = it->second;
-    ASSERT_NE(r.field(base), r.expected) << "the test value must differ from the default";
     LoopSettings<float> s{};
+    if (r.context) r.context(s);
+    ASSERT_NE(r.field(fw::make_loop_config(s)), r.expected) << "the test value must differ from the default";
     row.set(s, static_cast<float>(r.value));
     ASSERT_TRUE(fw::validate(s).ok());
     const LoopConfig c = fw::make_loop_config(s);
@@ -289,6 +312,87 @@ TEST(ParameterValidation, SettingsCastKeepsEveryRow) {
     EXPECT_EQ(kParameterTable<float>[i].get(f), static_cast<float>(kParameterTable<double>[i].get(d)))
         << kParameterTable<float>[i].name;
   }
+}
+
+TEST(ParameterTable, LawAndReferenceRowsNameTheirValues) {
+  const auto& law = *fw::find_parameter<float>("controller.law");
+  const auto& kind = *fw::find_parameter<float>("reference.kind");
+  for (const auto* row : {&law, &kind}) {
+    EXPECT_EQ(row->type, fw::ParamType::kEnum);
+    ASSERT_NE(row->choices, nullptr);
+    EXPECT_EQ(row->default_value(), 0.0F);  // the paper: its law, no reference
+  }
+  for (int i = 0; i <= static_cast<int>(law.maximum); ++i) {
+    EXPECT_STREQ(law.choices[i], ballwheel::control::to_string(static_cast<ballwheel::control::LawKind>(i)));
+  }
+  for (int i = 0; i <= static_cast<int>(kind.maximum); ++i) {
+    EXPECT_STREQ(kind.choices[i], ballwheel::control::to_string(static_cast<ballwheel::control::ReferenceKind>(i)));
+  }
+  EXPECT_EQ(fw::check_value(law, 3.0F).error, ParamError::kAboveMaximum);
+  EXPECT_EQ(fw::check_value(law, 1.5F).error, ParamError::kNotInteger);
+}
+
+// Law (b) gets K_x from K1..K4 and the model: [22.81 1.1253 -0.4364 -0.2409]
+// for the paper's (docs/model-and-controller.md's linearization of (37)).
+TEST(ParameterTable, PolePlacementDerivesItsGainFromKAndTheModel) {
+  LoopSettings<float> s{};
+  s.law = 1;
+  const LoopConfig c = fw::make_loop_config(s);
+  EXPECT_EQ(c.law.kind, ballwheel::control::LawKind::kPolePlacement);
+  EXPECT_NEAR(c.law.state_gains[0], 22.81, 0.005);
+  EXPECT_NEAR(c.law.state_gains[1], 1.1253, 1e-4);
+  EXPECT_NEAR(c.law.state_gains[2], -0.4364, 1e-4);
+  EXPECT_NEAR(c.law.state_gains[3], -0.2409, 1e-4);
+  // Other poles, another K_x: s^4 + 10 s^3 + 35 s^2 + 50 s + 24 (poles -1..-4).
+  s.gains = {24.0F, 50.0F, 35.0F, 10.0F};
+  EXPECT_NE(fw::make_loop_config(s).law.state_gains[0], c.law.state_gains[0]);
+  EXPECT_TRUE(fw::gains_stable(ballwheel::control::state_feedback_polynomial(
+      ballwheel::model::coefficients(s.model), fw::make_loop_config(s).law.state_gains)));
+}
+
+TEST(ParameterValidation, RefusesAnUnstableLqrGainOnlyWhenItIsInUse) {
+  LoopSettings<float> s{};
+  for (float& k : s.lqr_gains) k = -k;  // the ball's unstable mode is then pushed, not held
+  EXPECT_TRUE(fw::validate(s).ok()) << "law linearizing: the LQR rows are not in use";
+  s.law = 2;
+  const fw::ParamCheck<float> c = fw::validate(s);
+  EXPECT_EQ(c.error, ParamError::kUnstableStateFeedback);
+  EXPECT_EQ(c.id, 31U);
+  // The default gains, and a model they were not designed for but still stabilize.
+  LoopSettings<float> d{};
+  d.law = 2;
+  EXPECT_TRUE(fw::validate(d).ok());
+  d.model.wheel_inertia_kg_m2 = 2.0e-3F;
+  EXPECT_TRUE(fw::validate(d).ok());
+}
+
+TEST(ParameterValidation, RefusesAnInfeasibleReferenceWithTheLimitItExceeds) {
+  LoopSettings<float> s{};
+  s.reference_kind = 1;
+  s.reference_theta2_end_rad = 1.0F;
+  s.reference_duration_s = 0.3F;  // 20.03 V nominally (tests/control)
+  fw::ParamCheck<float> c = fw::validate(s);
+  EXPECT_EQ(c.error, ParamError::kInfeasibleReference);
+  EXPECT_EQ(c.id, 35U);
+  EXPECT_NEAR(c.bound, 16.0F, 1e-5F);  // (1 - 0.2) x 20 V
+  // 17.6 V: refused with the default headroom, accepted without (the row that lives in validate()).
+  s.reference_duration_s = 0.31F;
+  EXPECT_EQ(fw::validate(s).error, ParamError::kInfeasibleReference);
+  s.reference_headroom = 0.0F;
+  EXPECT_TRUE(fw::validate(s).ok());
+  // One turn in 1 s: 2.9 A nominally, so the paper's 2.75 A amplifier refuses it (bound 0.8 x 2.75 A).
+  LoopSettings<float> turn{};
+  turn.reference_kind = 1;
+  turn.reference_theta2_end_rad = 6.2831853F;
+  turn.reference_duration_s = 1.0F;
+  EXPECT_TRUE(fw::validate(turn).ok());
+  c = fw::validate(turn, 2.75F);
+  EXPECT_EQ(c.error, ParamError::kInfeasibleReference);
+  EXPECT_NEAR(c.bound, 2.2F, 1e-5F);
+  // A smaller controller.saturation_v makes the same move infeasible: the check follows the rows.
+  LoopSettings<float> low = turn;
+  low.saturation_v = 3.0F;
+  EXPECT_EQ(fw::validate(low).error, ParamError::kInfeasibleReference);
 }
 
 /// CRC-32/ISO-HDLC bit by bit (reflected 0xEDB88320, init and final xor all ones).

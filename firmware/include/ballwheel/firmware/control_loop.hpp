@@ -5,7 +5,10 @@
 // One tick: read the tick-timer's period count, encoder and ball ADC -> angles
 // (encoder unwrapping, ball-zero calibration) -> velocity estimates (backward
 // difference + low-pass) -> arming -> supervision -> the linearizing law with
-// saturation -> DAC code -> write -> overrun check -> tick_completed().
+// saturation -> DAC code -> write -> overrun check -> tick_completed(). The
+// law is LoopConfig::law.kind's (control/linearizing_law.hpp: the paper's
+// (37), (42) by default, or linear state feedback), tracking
+// LoopConfig::reference when one is set; the supervisor is the same for all.
 //
 // The supervisor (docs/safety.md has every check, its bound and its speed):
 //   idle       0 V, amplifier off. arm() asks for balancing; the next tick grants
@@ -24,6 +27,7 @@
 
 #include <cstdint>
 
+#include "ballwheel/control/flat_reference.hpp"
 #include "ballwheel/control/linearizing_law.hpp"
 #include "ballwheel/control/velocity_estimator.hpp"
 #include "ballwheel/hal/board.hpp"
@@ -70,7 +74,10 @@ enum class ArmResult : std::uint8_t {
 /// the derived values included; default_loop_config() is that of the defaults.
 /// A value-initialized LoopConfig{} is not a usable configuration.
 struct LoopConfig {
-  control::LawConfig<float> law;               ///< coefficients, K, saturation, guard
+  control::LawConfig<float> law;               ///< which law; coefficients, K, K_x, saturation, guard
+  /// The wheel's reference (kind kNone: regulation to x = 0); its time counts
+  /// from the tick that armed the loop.
+  control::ReferenceSpec<float> reference{};
   control::LowPassDesign<float> velocity_filter;  ///< both velocity estimators
   model::PlantParameters<float> plant;         ///< for the normal-force estimate (16) and the bounds below
   hal::BoardDescription board = hal::kBoard;  ///< conversions, signs, ball-sensor zero
@@ -168,13 +175,18 @@ struct Telemetry {
   float normal_force_check_n = 0.0F;  ///< the value the N check compares: with the lag-compensated rate
   std::uint16_t encoder_count = 0;  ///< the raw 16-bit count read this tick
   std::uint16_t adc_code = 0;       ///< the raw ball-sensor code read this tick
-  float law_v = 0.0F;               ///< (37) before saturation (0 when not balancing)
+  float law_v = 0.0F;               ///< the law's output before saturation (0 when not balancing)
   float commanded_v = 0.0F;         ///< after saturation and the mode: what the DAC is asked for
   std::uint16_t dac_code = 0;       ///< written this tick
   std::uint8_t law_flags = 0;       ///< control::LawFlags of this tick
   std::uint16_t skipped_periods = 0;  ///< periods without a tick before this one (0 normally)
   std::uint32_t saturated_ticks = 0;  ///< consecutive balancing ticks with the law saturated
   std::uint32_t adc_unchanged_ticks = 0;  ///< consecutive ticks with the same ball reading (ADC code)
+  /// With a reference (LoopConfig::reference), while balancing: the state the
+  /// law tracks this tick (the flat parametrisation of y_ref at the time since
+  /// arming); 0 otherwise.
+  float ref_theta1_rad = 0.0F;
+  float ref_theta2_rad = 0.0F;
 };
 
 class ControlLoop {
@@ -249,6 +261,7 @@ class ControlLoop {
   float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
   float frozen_bound_0_rad_s_ = 0.0F;   ///< PreparedConfig::frozen_bound_0_rad_s
   float frozen_bound_per_rad_ = 0.0F;   ///< PreparedConfig::frozen_bound_per_rad
+  std::uint32_t reference_ticks_ = 0;   ///< balancing ticks since the arming tick (the reference's clock)
   Telemetry telemetry_{};
 };
 

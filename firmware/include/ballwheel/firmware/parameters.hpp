@@ -36,9 +36,12 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <iterator>
 #include <string_view>
 
+#include "ballwheel/control/flat_reference.hpp"
 #include "ballwheel/control/linearizing_law.hpp"
+#include "ballwheel/control/state_feedback.hpp"
 #include "ballwheel/control/velocity_estimator.hpp"
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/hal/board.hpp"
@@ -118,7 +121,50 @@ struct LoopSettings {
 
   // ---- The controller's model of the plant: Table 1 (model/parameters.hpp) ----
   model::PlantParameters<T> model{};
+
+  // ---- Which law (issue 13, docs/controllers.md) ----
+  /// control::LawKind: 0 the paper's (37), (42) (default); 1 u = -K_x x with
+  /// K_x placing the poles of K1..K4 on the Jacobian at the top (derived by
+  /// make_loop_config from the gains and the model: the same poles, the same
+  /// linear behaviour near the top); 2 LQR, u = -K_x x with lqr_gains.
+  T law{T(0)};
+  /// K_x of the LQR law [V/rad, V s/rad, V/rad, V s/rad]. Default: the host's
+  /// Riccati solution (control/lqr.hpp) for Q = diag(1, 0, 1, 0), R = 1 on
+  /// Table 1 (a rad of ball angle, a rad of wheel angle and a volt weigh the
+  /// same), poles -5.65 +- 4.90j, -9.08 +- 0.69j; tests/control checks these
+  /// digits against the solver. The host's controller.lqr.q and .r give others.
+  control::StateGains<T> lqr_gains{T(34.144900307191264), T(3.7713946396482889), T(-1.0000000000009521),
+                                   T(-0.48746921768465645)};
+
+  // ---- The wheel's reference (tracking through xi1, control/flat_reference.hpp) ----
+  /// control::ReferenceKind: 0 none (regulation to x = 0, the paper), 1 point
+  /// to point, 2 sinusoid. Default none.
+  T reference_kind{T(0)};
+  /// When the move or sinusoid begins, after the arming tick [s]. Default 1 s.
+  T reference_start_s{T(1)};
+  /// The wheel angle held before the start; the move's start; the sinusoid's centre [rad].
+  T reference_theta2_start_rad{T(0)};
+  /// Where the move ends [rad]. Default 0: set it (one turn is 6.283 rad).
+  T reference_theta2_end_rad{T(0)};
+  /// How long the move takes [s]. Default 2 s (one turn in 2 s needs 0.71 V and 0.48 A nominally).
+  T reference_duration_s{T(2)};
+  /// The sinusoid's amplitude [rad] and frequency [Hz]; its amplitude fades in over ramp_s [s].
+  T reference_amplitude_rad{T(0)};
+  T reference_frequency_hz{T(0.5)};
+  T reference_ramp_s{T(2)};
+  /// The fraction of each limit the reference leaves to the feedback: its
+  /// nominal |u| may reach (1 - h) x saturation_v, its current (1 - h) x the
+  /// current limit where one is modelled, its |theta1| (1 - h) x
+  /// max_abs_theta1_rad, and N must stay above h x m_b g (and the loop's N
+  /// margin). Default 0.2.
+  T reference_headroom{T(0.2)};
 };
+
+/// The names of controller.law's and reference.kind's values (ParamRow::choices).
+inline constexpr const char* kLawNames[] = {"linearizing", "pole_placement", "lqr"};
+inline constexpr const char* kReferenceKindNames[] = {"none", "point_to_point", "sinusoid"};
+static_assert(std::size(kLawNames) == control::kLawKindCount);
+static_assert(std::size(kReferenceKindNames) == control::kReferenceKindCount);
 
 enum class ParamType : std::uint8_t {
   kFloat = 0,
@@ -167,9 +213,9 @@ struct ParamRow {
   .set = [](LoopSettings<T>& s, T v) { s.member = v; }
 
 // Rows are appended; an id is never reused or renumbered (docs/link.md:
-// "Adding a parameter"). The next free id is 30.
+// "Adding a parameter"). The next free id is 44.
 template <typename T>
-inline constexpr std::array<ParamRow<T>, 29> kParameterTable{{
+inline constexpr std::array<ParamRow<T>, 43> kParameterTable{{
     {.id = 1, .name = "controller.k1", .unit = "1/s^4", .type = ParamType::kFloat,
      .minimum = T(1e-3), .maximum = T(1e8), BALLWHEEL_PARAM_FIELD(gains[0]),
      .lives_in = "law.gains[0]",
@@ -286,6 +332,62 @@ inline constexpr std::array<ParamRow<T>, 29> kParameterTable{{
      .minimum = T(9.7), .maximum = T(9.9), BALLWHEEL_PARAM_FIELD(model.gravity_m_s2),
      .lives_in = "plant.gravity_m_s2",
      .meaning = "g, gravitational acceleration (Earth's surface: 9.78..9.83)"},
+    {.id = 30, .name = "controller.law", .unit = "-", .type = ParamType::kEnum,
+     .minimum = T(0), .maximum = T(2), BALLWHEEL_PARAM_FIELD(law),
+     .lives_in = "law.kind, law.state_gains",
+     .meaning = "the control law: linearizing ((37), (42), the paper's), pole_placement (u = -K_x x placing the "
+                "poles of K1..K4 on the Jacobian at the top) or lqr (u = -K_x x with controller.lqr.k_*)",
+     .choices = kLawNames},
+    {.id = 31, .name = "controller.lqr.k_theta1", .unit = "V/rad", .type = ParamType::kFloat,
+     .minimum = T(-1e4), .maximum = T(1e4), BALLWHEEL_PARAM_FIELD(lqr_gains[0]),
+     .lives_in = "law.state_gains[0] (law lqr)",
+     .meaning = "K_x of the LQR law u = -K_x x, theta1's entry (scenario: from controller.lqr.q and .r)",
+     .scenario_key = false},
+    {.id = 32, .name = "controller.lqr.k_theta1_dot", .unit = "V s/rad", .type = ParamType::kFloat,
+     .minimum = T(-1e3), .maximum = T(1e3), BALLWHEEL_PARAM_FIELD(lqr_gains[1]),
+     .lives_in = "law.state_gains[1] (law lqr)", .meaning = "... theta1_dot's entry", .scenario_key = false},
+    {.id = 33, .name = "controller.lqr.k_theta2", .unit = "V/rad", .type = ParamType::kFloat,
+     .minimum = T(-1e4), .maximum = T(1e4), BALLWHEEL_PARAM_FIELD(lqr_gains[2]),
+     .lives_in = "law.state_gains[2] (law lqr)", .meaning = "... theta2's entry", .scenario_key = false},
+    {.id = 34, .name = "controller.lqr.k_theta2_dot", .unit = "V s/rad", .type = ParamType::kFloat,
+     .minimum = T(-1e3), .maximum = T(1e3), BALLWHEEL_PARAM_FIELD(lqr_gains[3]),
+     .lives_in = "law.state_gains[3] (law lqr)",
+     .meaning = "... theta2_dot's entry; with law lqr, A - B K_x on the controller's model must be stable",
+     .scenario_key = false},
+    {.id = 35, .name = "reference.kind", .unit = "-", .type = ParamType::kEnum,
+     .minimum = T(0), .maximum = T(2), BALLWHEEL_PARAM_FIELD(reference_kind),
+     .lives_in = "reference.kind",
+     .meaning = "the wheel's reference, tracked through the flat output xi1 of (33): none (regulation to 0), "
+                "point_to_point or sinusoid; refused before the run if it would exceed a limit",
+     .choices = kReferenceKindNames},
+    {.id = 36, .name = "reference.start_s", .unit = "s", .type = ParamType::kFloat,
+     .minimum = T(0), .maximum = T(3600), BALLWHEEL_PARAM_FIELD(reference_start_s),
+     .lives_in = "reference.start_s", .meaning = "when the move or the sinusoid begins, after the arming tick"},
+    {.id = 37, .name = "reference.theta2_start_rad", .unit = "rad", .type = ParamType::kFloat,
+     .minimum = T(-100), .maximum = T(100), BALLWHEEL_PARAM_FIELD(reference_theta2_start_rad),
+     .lives_in = "reference.theta2_start_rad",
+     .meaning = "the wheel angle the reference holds before the start: the move's start, the sinusoid's centre"},
+    {.id = 38, .name = "reference.theta2_end_rad", .unit = "rad", .type = ParamType::kFloat,
+     .minimum = T(-100), .maximum = T(100), BALLWHEEL_PARAM_FIELD(reference_theta2_end_rad),
+     .lives_in = "reference.theta2_end_rad", .meaning = "point_to_point: where the move ends"},
+    {.id = 39, .name = "reference.duration_s", .unit = "s", .type = ParamType::kFloat,
+     .minimum = T(0.05), .maximum = T(600), BALLWHEEL_PARAM_FIELD(reference_duration_s),
+     .lives_in = "reference.duration_s",
+     .meaning = "point_to_point: the move's duration (a 9th-order polynomial, at rest at both ends)"},
+    {.id = 40, .name = "reference.amplitude_rad", .unit = "rad", .type = ParamType::kFloat,
+     .minimum = T(0), .maximum = T(100), BALLWHEEL_PARAM_FIELD(reference_amplitude_rad),
+     .lives_in = "reference.amplitude_rad", .meaning = "sinusoid: its amplitude"},
+    {.id = 41, .name = "reference.frequency_hz", .unit = "Hz", .type = ParamType::kFloat,
+     .minimum = T(0.001), .maximum = T(50), BALLWHEEL_PARAM_FIELD(reference_frequency_hz),
+     .lives_in = "reference.frequency_hz", .meaning = "sinusoid: its frequency"},
+    {.id = 42, .name = "reference.ramp_s", .unit = "s", .type = ParamType::kFloat,
+     .minimum = T(0.05), .maximum = T(600), BALLWHEEL_PARAM_FIELD(reference_ramp_s),
+     .lives_in = "reference.ramp_s", .meaning = "sinusoid: its amplitude fades in over this time (from rest)"},
+    {.id = 43, .name = "reference.headroom", .unit = "-", .type = ParamType::kFloat,
+     .minimum = T(0), .maximum = T(0.9), BALLWHEEL_PARAM_FIELD(reference_headroom),
+     .lives_in = "(the feasibility check)",
+     .meaning = "the fraction of each limit (voltage, current, theta1; N: h m_b g) the reference leaves to the "
+                "feedback"},
 }};
 
 #undef BALLWHEEL_PARAM_FIELD
@@ -333,6 +435,8 @@ enum class ParamError : std::uint8_t {
   kNotInteger,     ///< an integer, enumeration or bool parameter got a fraction
   kNotASign,       ///< a sign parameter got other than -1 or +1
   kUnstableGains,  ///< K1..K4 fail Routh-Hurwitz for s^4 + K4 s^3 + K3 s^2 + K2 s + K1
+  kUnstableStateFeedback,  ///< law lqr: A - B K_x on the controller's model is not stable
+  kInfeasibleReference,    ///< the reference would exceed a limit (bound: the limit; reference_feasibility() says all)
 };
 
 [[nodiscard]] constexpr const char* to_string(ParamError e) {
@@ -346,6 +450,10 @@ enum class ParamError : std::uint8_t {
     case ParamError::kUnstableGains:
       return "the closed-loop poles of s^4 + K4 s^3 + K3 s^2 + K2 s + K1 are not all in the open left half "
              "plane (Routh-Hurwitz)";
+    case ParamError::kUnstableStateFeedback:
+      return "A - B K_x of the LQR gains on the controller's model has a pole outside the open left half plane";
+    case ParamError::kInfeasibleReference:
+      return "the reference would exceed a limit of the loop (voltage, current, normal force or theta1)";
   }
   return "unknown";
 }
@@ -379,15 +487,111 @@ template <typename T>
          K[3] * K[2] * K[1] > K[1] * K[1] + K[3] * K[3] * K[0];
 }
 
-/// Every row's range, in table order, then the rules between rows. The first
-/// violation comes back (ok() when there is none).
+/// The stable id of the row with this name (the rules below name their row by it).
 template <typename T>
-[[nodiscard]] ParamCheck<T> validate(const LoopSettings<T>& s) {
+[[nodiscard]] constexpr std::uint16_t parameter_id(std::string_view name) {
+  for (const ParamRow<T>& r : kParameterTable<T>) {
+    if (name == r.name) return r.id;
+  }
+  return 0;
+}
+
+/// The law of the settings, as the loop runs it (the shared part of
+/// make_loop_config() and the simulator's ideal and sampled modes): the
+/// coefficients a..r of (19) from the controller's model, K, the saturation,
+/// the kind, and K_x (pole_placement: linearized_state_gains() of K and the
+/// model, the same poles; lqr: lqr_gains). Valid settings; thread mode.
+template <typename T>
+[[nodiscard]] constexpr control::LawConfig<T> make_law_config(const LoopSettings<T>& s) {
+  control::LawConfig<T> law{};
+  law.coefficients = model::coefficients(s.model);
+  law.gains = s.gains;
+  law.saturation_v = s.saturation_v;
+  if (s.law == T(1)) {
+    law.kind = control::LawKind::kPolePlacement;
+    law.state_gains = control::linearized_state_gains(law.coefficients, s.gains);
+  } else if (s.law == T(2)) {
+    law.kind = control::LawKind::kLqr;
+    law.state_gains = s.lqr_gains;
+  }
+  return law;
+}
+
+/// The reference of the settings (reference.* rows).
+template <typename T>
+[[nodiscard]] constexpr control::ReferenceSpec<T> make_reference_spec(const LoopSettings<T>& s) {
+  control::ReferenceSpec<T> r{};
+  r.kind = s.reference_kind == T(1)   ? control::ReferenceKind::kPointToPoint
+           : s.reference_kind == T(2) ? control::ReferenceKind::kSinusoid
+                                      : control::ReferenceKind::kNone;
+  r.start_s = s.reference_start_s;
+  r.theta2_start_rad = s.reference_theta2_start_rad;
+  r.theta2_end_rad = s.reference_theta2_end_rad;
+  r.duration_s = s.reference_duration_s;
+  r.amplitude_rad = s.reference_amplitude_rad;
+  r.frequency_hz = s.reference_frequency_hz;
+  r.ramp_s = s.reference_ramp_s;
+  return r;
+}
+
+/// The limits a reference must keep (reference.headroom h of each of the
+/// loop's): |u| <= (1 - h) saturation_v, |i| <= (1 - h) current_limit_a
+/// (current_limit_a <= 0: none modelled, not checked), N >= max(h m_b g, the
+/// loop's N margin), |theta1| <= (1 - h) max_abs_theta1_rad.
+template <typename T>
+[[nodiscard]] constexpr control::FeasibilityLimits<T> feasibility_limits(const LoopSettings<T>& s,
+                                                                         T current_limit_a) {
+  const T keep = T(1) - s.reference_headroom;
+  control::FeasibilityLimits<T> l{};
+  l.max_abs_voltage_v = keep * s.saturation_v;
+  l.max_abs_current_a = current_limit_a > T(0) ? keep * current_limit_a : T(0);
+  const T n_min = s.reference_headroom * s.model.ball_mass_kg * s.model.gravity_m_s2;
+  l.min_normal_force_n = n_min > s.normal_force_margin_n ? n_min : s.normal_force_margin_n;
+  l.max_abs_theta1_rad = keep * s.max_abs_theta1_rad;
+  return l;
+}
+
+/// The reference's feasibility check on the controller's model (a report
+/// with every extreme; thread mode, ~1 ms on the board when a reference is set).
+template <typename T>
+[[nodiscard]] control::FeasibilityReport<T> reference_feasibility(const LoopSettings<T>& s, T current_limit_a) {
+  return control::check_feasibility(make_reference_spec(s), s.model, feasibility_limits(s, current_limit_a));
+}
+
+/// The limit a report exceeds first (voltage, current, N, theta1), for ParamCheck::bound.
+template <typename T>
+[[nodiscard]] constexpr T violated_limit(const control::FeasibilityReport<T>& rep,
+                                         const control::FeasibilityLimits<T>& l) {
+  if ((rep.flags & control::kVoltageTooHigh) != 0U) return l.max_abs_voltage_v;
+  if ((rep.flags & control::kCurrentTooHigh) != 0U) return l.max_abs_current_a;
+  if ((rep.flags & control::kNormalForceTooLow) != 0U) return l.min_normal_force_n;
+  if ((rep.flags & control::kTheta1TooLarge) != 0U) return l.max_abs_theta1_rad;
+  return T(0);
+}
+
+/// Every row's range, in table order, then the rules between rows: K1..K4
+/// stable (Routh-Hurwitz); with law lqr, A - B K_x on the controller's model
+/// stable; with a reference, its feasibility (current_limit_a: the amplifier's
+/// current limit where one is modelled, else 0). The first violation comes
+/// back (ok() when there is none). Thread mode.
+template <typename T>
+[[nodiscard]] ParamCheck<T> validate(const LoopSettings<T>& s, T current_limit_a = T(0)) {
   for (const ParamRow<T>& row : kParameterTable<T>) {
     const ParamCheck<T> c = check_value(row, row.get(s));
     if (!c.ok()) return c;
   }
   if (!gains_stable(s.gains)) return {ParamError::kUnstableGains, kParameterTable<T>[0].id, T(0)};
+  if (s.law == T(2) &&
+      !gains_stable(control::state_feedback_polynomial(model::coefficients(s.model), s.lqr_gains))) {
+    return {ParamError::kUnstableStateFeedback, parameter_id<T>("controller.lqr.k_theta1"), T(0)};
+  }
+  if (s.reference_kind != T(0)) {
+    const control::FeasibilityReport<T> rep = reference_feasibility(s, current_limit_a);
+    if (!rep.feasible()) {
+      return {ParamError::kInfeasibleReference, parameter_id<T>("reference.kind"),
+              violated_limit(rep, feasibility_limits(s, current_limit_a))};
+    }
+  }
   return {};
 }
 

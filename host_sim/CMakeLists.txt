@@ -26,8 +26,9 @@ add_library(ballwheel::sim ALIAS ballwheel_sim)
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
-  PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
-  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads
+  PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control ballwheel::control_design
+         nlohmann_json::nlohmann_json
+  PRIVATE tomlplusplus::tomlplusplus Threads::Threads
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
 # GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for

@@ -10,6 +10,54 @@
 
 namespace ballwheel::sim {
 
+namespace {
+
+std::string sorted_poles(const control::Matrix4d& M) {
+  const Eigen::EigenSolver<control::Matrix4d> eig(M, false);
+  std::vector<std::complex<double>> poles;
+  for (int i = 0; i < 4; ++i) {
+    std::complex<double> z = eig.eigenvalues()[i];
+    if (std::abs(z.imag()) <= 1e-12 * std::abs(z)) z.imag(0.0);  // a real pole
+    poles.push_back(z);
+  }
+  std::sort(poles.begin(), poles.end(), [](const auto& x, const auto& y) {
+    return x.real() != y.real() ? x.real() > y.real() : x.imag() > y.imag();
+  });
+  std::ostringstream os;
+  os.precision(6);
+  for (const auto& p : poles) os << " " << format_complex(p);
+  return os.str();
+}
+
+}  // namespace
+
+std::string state_feedback_report(const Scenario& s) {
+  const model::Coefficients<double> k = model::coefficients(s.loop.model);
+  const control::LinearModel m = control::jacobian_linearization(k);
+  std::ostringstream os;
+  os.precision(10);
+  const auto closed = [&](const control::StateGains<double>& K) {
+    const Eigen::Matrix<double, 1, 4> row(K[0], K[1], K[2], K[3]);
+    return sorted_poles(m.A - m.B * row);
+  };
+  const control::StateGains<double> pp = control::linearized_state_gains(k, s.loop.gains);
+  os << "controller.law = pole_placement: u = -K_x x on the Jacobian at x = 0, the poles of K\n"
+     << "  K_x = [" << pp[0] << " " << pp[1] << " " << pp[2] << " " << pp[3] << "] (V/rad, V s/rad, V/rad, V s/rad)\n"
+     << "  poles of A - B K_x:" << closed(pp) << "\n";
+  const control::LqrDesign d = lqr_design(s);
+  os << "controller.law = lqr: Q = diag(" << s.lqr.q[0] << ", " << s.lqr.q[1] << ", " << s.lqr.q[2] << ", "
+     << s.lqr.q[3] << "), R = " << s.lqr.r << "\n";
+  if (!d.ok()) {
+    os << "  no solution: " << control::to_string(d.error) << "\n";
+    return os.str();
+  }
+  os << "  K_x = [" << d.K[0] << " " << d.K[1] << " " << d.K[2] << " " << d.K[3] << "] (V/rad, V s/rad, V/rad, V s/rad)\n"
+     << "  poles of A - B K_x:" << closed(d.K) << "\n";
+  os.precision(3);
+  os << "  Riccati residual (Frobenius norm): " << control::riccati_residual(m, d.P, s.lqr).norm() << "\n";
+  return os.str();
+}
+
 std::string design_report(const model::PlantParameters<double>& P, const control::Gains<double>& K) {
   const model::Coefficients<double> k = model::coefficients(P);
   std::ostringstream os;

@@ -254,7 +254,8 @@ int main(int argc, char** argv) {
   std::string design_scenario;
   std::vector<std::string> design_overrides;
   std::string poles_text;
-  CLI::App* design = app.add_subcommand("design", "print a..r of (19), K of (42) and the closed-loop poles");
+  CLI::App* design = app.add_subcommand(
+      "design", "print a..r of (19), K of (42), the linear laws' K_x (pole placement, LQR) and their closed-loop poles");
   design->add_option("scenario", design_scenario, "scenario file for controller.model.* (optional)");
   design->add_option("--poles", poles_text,
                      "four poles, comma-separated; write --poles=-1+14j,-1-14j,-2+2.5j,-2-2.5j");
@@ -331,7 +332,7 @@ int main(int argc, char** argv) {
     try {
       if (!poles_text.empty()) design_overrides.push_back("controller.poles=" + poles_text);
       const Scenario s = load_scenario(design_scenario, design_overrides);
-      std::cout << design_report(s.loop.model, s.feedback_gains());
+      std::cout << design_report(s.loop.model, s.feedback_gains()) << state_feedback_report(s);
     } catch (const ScenarioError& e) {
       return bad_input(e.what());
     }

@@ -83,6 +83,14 @@ const std::vector<Column>& columns() {
       {"law_flags", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.law_flags)); }},
       {"tick", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.tick)); }},
       {"event", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.event)); }},
+      {"ref_xi1", [](std::string& o, const Row& r) { put(o, r.ref_xi[0]); }},
+      {"ref_xi2", [](std::string& o, const Row& r) { put(o, r.ref_xi[1]); }},
+      {"ref_xi3", [](std::string& o, const Row& r) { put(o, r.ref_xi[2]); }},
+      {"ref_xi4", [](std::string& o, const Row& r) { put(o, r.ref_xi[3]); }},
+      {"ref_theta1_rad", [](std::string& o, const Row& r) { put(o, r.ref_theta1_rad); }},
+      {"ref_theta2_rad", [](std::string& o, const Row& r) { put(o, r.ref_theta2_rad); }},
+      {"ref_u_V", [](std::string& o, const Row& r) { put(o, r.ref_u_v); }},
+      {"err_theta2_rad", [](std::string& o, const Row& r) { put(o, r.err_theta2_rad); }},
   };
   return cols;
 }
@@ -104,14 +112,15 @@ nlohmann::ordered_json state_json(const model::State<double>& x) {
   return {{"theta1_rad", x[0]}, {"theta1dot_rad_s", x[1]}, {"theta2_rad", x[2]}, {"theta2dot_rad_s", x[3]}};
 }
 
-/// A row's value in JSON: integer, sign and enumeration rows as integers, bool rows as booleans.
+/// A row's value in JSON: integer and sign rows as integers, bool rows as
+/// booleans, enumeration rows by name (as the scenario file writes them).
 nlohmann::ordered_json row_json(const firmware::ParamRow<double>& row, double v) {
   switch (row.type) {
     case firmware::ParamType::kFloat: return v;
     case firmware::ParamType::kBool: return v != 0.0;
     case firmware::ParamType::kInteger:
-    case firmware::ParamType::kSign:
-    case firmware::ParamType::kEnum: return static_cast<std::int64_t>(v);
+    case firmware::ParamType::kSign: return static_cast<std::int64_t>(v);
+    case firmware::ParamType::kEnum: return row.choices[static_cast<int>(v)];
   }
   return v;
 }
@@ -190,15 +199,25 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
     c["gains"] = nlohmann::ordered_json::array();
   }
   c["gains_used"] = s.feedback_gains();
-  // Every other row of the loop's parameter table, under its key.
-  constexpr std::string_view controller_prefix = "controller.";
+  c["lqr"] = {{"q", s.lqr.q}, {"r", s.lqr.r}, {"gains_used", s.loop.lqr_gains}};
+  // Every other row of the loop's parameter table, under its key: the
+  // controller.* rows here, the others (reference.*) in their own section.
+  nlohmann::ordered_json sections = nlohmann::ordered_json::object();
   for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
     const std::string_view name(row.name);
     if (!row.scenario_key || name.starts_with(kModelPrefix)) continue;
-    c[std::string(name.substr(controller_prefix.size()))] = row_json(row, row.get(s.loop));
+    const std::size_t dot = name.find('.');
+    const std::string section(name.substr(0, dot));
+    const std::string key(name.substr(dot + 1));
+    if (section == "controller") {
+      c[key] = row_json(row, row.get(s.loop));
+    } else {
+      sections[section][key] = row_json(row, row.get(s.loop));
+    }
   }
   c["model"] = parameters_json(s.loop.model);
   j["controller"] = c;
+  for (const auto& [section, values] : sections.items()) j[section] = values;
   j["plant"] = parameters_json(s.plant);
   j["sensors"] = {{"quantize", s.sensors.quantize},
                   {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
@@ -281,6 +300,17 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["saturated_ticks"] = sm.saturated_ticks;
   j["saturation_v"] = s.loop.saturation_v;
   j["peak_abs_current_a"] = sm.peak_abs_current_a;
+  j["law"] = firmware::kLawNames[static_cast<int>(s.loop.law)];
+  if (sm.tracking.active) {
+    j["tracking"] = {{"reference", firmware::kReferenceKindNames[static_cast<int>(s.loop.reference_kind)]},
+                     {"max_abs_err_theta2_rad", sm.tracking.max_abs_err_theta2_rad},
+                     {"max_err_time_s", sm.tracking.max_err_time_s},
+                     {"rms_err_theta2_rad", sm.tracking.rms_err_theta2_rad},
+                     {"final_abs_err_theta2_rad", sm.tracking.final_abs_err_theta2_rad},
+                     {"peak_abs_ref_u_v", sm.tracking.peak_abs_ref_u_v}};
+  } else {
+    j["tracking"] = nullptr;
+  }
   j["min_normal_force_n"] = finite_or_null(sm.min_normal_force_n);
   j["min_normal_force_time_s"] = sm.min_normal_force_time_s;
   j["ball_left_wheel"] = r.separation.has_value();

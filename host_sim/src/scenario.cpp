@@ -2,6 +2,8 @@
 
 #include <toml++/toml.h>
 
+#include "ballwheel/control/linear_design.hpp"
+
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -152,8 +154,15 @@ std::string range_text(const firmware::ParamRow<double>& row) {
   switch (row.type) {
     case firmware::ParamType::kSign: return "-1 or +1";
     case firmware::ParamType::kBool: return "true or false";
+    case firmware::ParamType::kEnum: {
+      std::string names;
+      for (int i = 0; i <= static_cast<int>(row.maximum); ++i) {
+        if (!names.empty()) names += ", ";
+        names += std::string("\"") + row.choices[i] + "\"";
+      }
+      return names;
+    }
     case firmware::ParamType::kInteger:
-    case firmware::ParamType::kEnum:
     case firmware::ParamType::kFloat: break;
   }
   return format_number(row.minimum) + ".." + format_number(row.maximum) +
@@ -278,21 +287,36 @@ std::string_view keep(std::string text) {
 }
 
 /// A row's value from a TOML node: a number for float rows, an integer for
-/// integer, sign and enumeration rows, a boolean for bool rows.
+/// integer and sign rows, a boolean for bool rows, one of the names for
+/// enumeration rows (controller.law = "lqr").
 double row_value(const Row& row, const std::string& key, const toml::node& n) {
   switch (row.type) {
     case firmware::ParamType::kFloat: return number(key, n);
     case firmware::ParamType::kBool: return boolean(key, n) ? 1.0 : 0.0;
     case firmware::ParamType::kInteger:
-    case firmware::ParamType::kSign:
-    case firmware::ParamType::kEnum: return static_cast<double>(integer(key, n));
+    case firmware::ParamType::kSign: return static_cast<double>(integer(key, n));
+    case firmware::ParamType::kEnum: {
+      const std::string v = string(key, n);
+      for (int i = 0; i <= static_cast<int>(row.maximum); ++i) {
+        if (v == row.choices[i]) return static_cast<double>(i);
+      }
+      throw ScenarioError(key, "must be one of " + range_text(row) + ", got \"" + v + "\"" + where(n));
+    }
   }
   return 0.0;
 }
 
+/// A row's default as the key table shows it (an enumeration's by name).
+std::string default_text(const Row& row) {
+  if (row.type == firmware::ParamType::kEnum) {
+    return std::string("\"") + row.choices[static_cast<int>(row.default_value())] + "\"";
+  }
+  return format_number(row.default_value());
+}
+
 /// The key of a loop row (controller.*) or of its plant.* twin.
 Entry loop_entry(const Row& row) {
-  return {{row.name, row.unit, keep(format_number(row.default_value())),
+  return {{row.name, row.unit, keep(default_text(row)),
            keep(std::string(row.meaning) +
                 (std::string_view(row.name).starts_with("controller.model.") ? " (the controller's model)" : "")),
            keep(range_text(row))},
@@ -377,6 +401,25 @@ std::vector<Entry> make_entries() {
                  }
                  s.loop.gains = control::Gains<double>{v[0], v[1], v[2], v[3]};
                  p.gains_given = true;
+               }});
+  k.push_back({{"controller.lqr.q", "1/rad^2, s^2/rad^2", "[1.0, 0.0, 1.0, 0.0]",
+                "law lqr: the diagonal of Q for [theta1, theta1_dot, theta2, theta2_dot] in J = integral of "
+                "x^T Q x + R u^2; the host solves the Riccati equation on the controller's model and the loop "
+                "gets K_x (controller.lqr.k_*)",
+                "4 numbers >= 0 that make every mode of the model visible (theta2's weight > 0)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::vector<double> v = numbers(key, n);
+                 if (v.size() != 4) throw ScenarioError(key, "expected 4 weights, got " + std::to_string(v.size()));
+                 for (std::size_t i = 0; i < 4; ++i) {
+                   if (!(v[i] >= 0.0) || v[i] > 1e9) throw ScenarioError(key, "each weight must be in 0..1e9");
+                   s.lqr.q[i] = v[i];
+                 }
+               }});
+  k.push_back({{"controller.lqr.r", "1/V^2", "1.0", "law lqr: R, the weight of u^2", "1e-9..1e9"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const double v = number(key, n);
+                 if (!(v >= 1e-9 && v <= 1e9)) throw ScenarioError(key, "must be in 1e-9..1e9 (got " + format_number(v) + ")");
+                 s.lqr.r = v;
                }});
   // The loop's keys: firmware's parameter table, row by row (K1..K4 are the two keys above).
   for (const Row& row : firmware::kParameterTable<double>) {
@@ -569,6 +612,10 @@ void assemble(Scenario& s, const Pending& p) {
   s.gains_given = p.gains_given;
   // The host's design convenience: the loop gets the gains that place the poles.
   if (!s.gains_given) s.loop.gains = control::place_chain_of_integrators(s.poles).gains;
+  // ... and the LQR gains for Q and R on the controller's model (every law: they are parameters of the loop).
+  const control::LqrDesign lqr = lqr_design(s);
+  if (!lqr.ok()) throw ScenarioError("controller.lqr.q", control::to_string(lqr.error));
+  s.loop.lqr_gains = lqr.K;
   const std::size_t n = p.tap_time_s.size();
   if (p.tap_theta1_dot_rad_s.size() != n) {
     throw ScenarioError("disturbance.tap_theta1_dot_rad_s",
@@ -610,6 +657,8 @@ void check_row(const firmware::ParamRow<double>& row, double v, const std::strin
     case firmware::ParamError::kNotFinite:
     case firmware::ParamError::kNotInteger:
     case firmware::ParamError::kUnstableGains:
+    case firmware::ParamError::kUnstableStateFeedback:
+    case firmware::ParamError::kInfeasibleReference:
       throw ScenarioError(key, std::string("is ") + firmware::to_string(c.error) + " (got " + num(v) + ")");
   }
 }
@@ -696,6 +745,45 @@ void validate_mismatch(const Mismatch& m, const model::PlantParameters<double>& 
 
 }  // namespace
 
+control::LqrDesign lqr_design(const Scenario& s) {
+  return control::lqr(control::jacobian_linearization(model::coefficients(s.loop.model)), s.lqr);
+}
+
+double reference_current_limit_a(const Scenario& /*s*/) {
+  // The simulated amplifier has no current limit yet (issue 12 adds
+  // actuator.current_limit_a): not checked.
+  return 0.0;
+}
+
+std::string infeasibility_text(const Scenario& s, const control::FeasibilityReport<double>& rep) {
+  const double i_max = reference_current_limit_a(s);
+  const control::FeasibilityLimits<double> l = firmware::feasibility_limits(s.loop, i_max);
+  std::string why;
+  const auto add = [&](const std::string& part) { why += (why.empty() ? "" : "; ") + part; };
+  if ((rep.flags & control::kNoUprightState) != 0U) {
+    add("the wheel's acceleration it asks for cannot hold the ball on top anywhere (|xi3_ref| >= br - cq)");
+  }
+  if ((rep.flags & control::kNotFinite) != 0U) add("a non-finite value along the way");
+  if ((rep.flags & control::kVoltageTooHigh) != 0U) {
+    add("nominal |u| reaches " + num(rep.peak_abs_voltage_v) + " V at t = " + num(rep.peak_voltage_time_s) +
+        " s, above " + num(l.max_abs_voltage_v) + " V");
+  }
+  if ((rep.flags & control::kCurrentTooHigh) != 0U) {
+    add("nominal |i| reaches " + num(rep.peak_abs_current_a) + " A at t = " + num(rep.peak_current_time_s) +
+        " s, above " + num(l.max_abs_current_a) + " A");
+  }
+  if ((rep.flags & control::kNormalForceTooLow) != 0U) {
+    add("nominal N falls to " + num(rep.min_normal_force_n) + " N at t = " + num(rep.min_normal_force_time_s) +
+        " s, below " + num(l.min_normal_force_n) + " N");
+  }
+  if ((rep.flags & control::kTheta1TooLarge) != 0U) {
+    add("nominal |theta1| reaches " + num(rep.peak_abs_theta1_rad) + " rad at t = " + num(rep.peak_theta1_time_s) +
+        " s, above " + num(l.max_abs_theta1_rad) + " rad");
+  }
+  return "the reference is infeasible: " + why + " (reference.headroom = " + num(s.loop.reference_headroom) +
+         " of each limit is kept for the feedback; make the move slower or smaller)";
+}
+
 const std::vector<KeyInfo>& scenario_keys() {
   static const std::vector<KeyInfo> keys = [] {
     std::vector<KeyInfo> out;
@@ -749,6 +837,19 @@ void validate(const Scenario& s) {
   }
   for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
     if (row.scenario_key) check_row(row, row.get(s.loop), row.name);
+  }
+  for (std::size_t i = 0; i < 4; ++i) {
+    const firmware::ParamRow<double>& row = *firmware::find_parameter<double>(
+        firmware::parameter_id<double>("controller.lqr.k_theta1") + static_cast<std::uint16_t>(i));
+    check_row(row, s.loop.lqr_gains[i], "controller.lqr.q");
+  }
+  if (s.loop.law == 2.0 &&
+      !firmware::gains_stable(control::state_feedback_polynomial(model::coefficients(s.loop.model), s.loop.lqr_gains))) {
+    throw ScenarioError("controller.lqr.q", firmware::to_string(firmware::ParamError::kUnstableStateFeedback));
+  }
+  if (s.loop.reference_kind != 0.0) {
+    const control::FeasibilityReport<double> rep = firmware::reference_feasibility(s.loop, reference_current_limit_a(s));
+    if (!rep.feasible()) throw ScenarioError("reference.kind", infeasibility_text(s, rep));
   }
   check_parameters(s.plant, "plant.");
   const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1],

@@ -16,20 +16,30 @@ constexpr double kSnap_s = 1e-9;
 /// Stream tag that separates the jitter stream from the sensor-noise stream.
 constexpr std::uint64_t kJitterStream = 0x6A17E5ULL;
 
+/// The law in double at time t on state x: tracking the scenario's reference
+/// when it has one (its setpoint at t since the start, the loop arming at t = 0).
+control::LawOutput<double> exact_law(const control::LawConfig<double>& law, const control::ReferenceSpec<double>& ref,
+                                     double t_s, const model::State<double>& x) {
+  if (ref.kind == control::ReferenceKind::kNone) return control::evaluate(law, x);
+  const control::Setpoint<double> sp = control::setpoint(law.coefficients, control::flat_output(ref, t_s));
+  return control::evaluate(law, x, &sp);
+}
+
 /// The plant (14)-(15) with (17) and the parameters of the simulated plant;
 /// the input is either the held amplifier drive or, in ideal mode, the law.
 class Plant final : public OdeSystem {
  public:
-  Plant(const model::PlantParameters<double>& P, const control::LawConfig<double>* ideal_law)
-      : P_(P), law_(ideal_law) {}
+  Plant(const model::PlantParameters<double>& P, const control::LawConfig<double>* ideal_law,
+        const control::ReferenceSpec<double>& reference)
+      : P_(P), law_(ideal_law), reference_(reference) {}
 
   void set_drive(const hal::host::MotorDrive& d) { drive_ = d; }
   void set_parameters(const model::PlantParameters<double>& P) { P_ = P; }
 
-  void derivative(double /*t_s*/, const StateVector& x, StateVector& dx) override {
+  void derivative(double t_s, const StateVector& x, StateVector& dx) override {
     double tau = 0.0;  // amplifier off: no current, no torque
     if (law_ != nullptr) {
-      tau = model::motor_torque_n_m(P_, control::evaluate(*law_, x).voltage_v, x[model::kTheta2Dot]);
+      tau = model::motor_torque_n_m(P_, exact_law(*law_, reference_, t_s, x).voltage_v, x[model::kTheta2Dot]);
     } else if (drive_.enabled) {
       tau = model::motor_torque_n_m(P_, drive_.voltage_v, x[model::kTheta2Dot]);
     }
@@ -41,9 +51,9 @@ class Plant final : public OdeSystem {
     return model::normal_force_n(P_, x[model::kTheta1], x[model::kTheta1Dot]);
   }
 
-  void accepted_step(double /*t_s*/, const StateVector& x) override {
+  void accepted_step(double t_s, const StateVector& x) override {
     if (law_ == nullptr) return;
-    const control::LawOutput<double> out = control::evaluate(*law_, x);
+    const control::LawOutput<double> out = exact_law(*law_, reference_, t_s, x);
     peak_abs_law_v_ = std::max(peak_abs_law_v_, std::fabs(out.unsaturated_v));
   }
 
@@ -52,6 +62,7 @@ class Plant final : public OdeSystem {
  private:
   model::PlantParameters<double> P_;
   const control::LawConfig<double>* law_;
+  control::ReferenceSpec<double> reference_;
   hal::host::MotorDrive drive_{};
   double peak_abs_law_v_ = 0.0;
 };
@@ -95,12 +106,26 @@ firmware::LoopConfig loop_config(const Scenario& s) {
 }
 
 control::LawConfig<double> ideal_law_config(const Scenario& s) {
-  control::LawConfig<double> law{};
-  law.coefficients = model::coefficients(s.loop.model);
-  law.gains = s.feedback_gains();
-  law.saturation_v = s.loop.saturation_v;
-  return law;
+  // The law the loop's settings select, in double (firmware's make_law_config).
+  return firmware::make_law_config(s.loop);
 }
+
+control::ReferenceSpec<double> reference_spec(const Scenario& s) { return firmware::make_reference_spec(s.loop); }
+
+namespace {
+
+/// The row's reference columns.
+void set_reference(Row& row, const control::Coefficients<double>& k, const control::ReferenceSpec<double>& ref) {
+  if (ref.kind == control::ReferenceKind::kNone) return;
+  const control::Setpoint<double> sp = control::setpoint(k, control::flat_output(ref, row.t_s));
+  row.ref_xi = sp.xi;
+  row.ref_theta1_rad = sp.x[model::kTheta1];
+  row.ref_theta2_rad = sp.x[model::kTheta2];
+  row.ref_u_v = sp.u_v;
+  row.err_theta2_rad = row.x[model::kTheta2] - sp.x[model::kTheta2];
+}
+
+}  // namespace
 
 RunResult simulate(const Scenario& s) {
   RunResult r;
@@ -115,7 +140,8 @@ RunResult simulate(const Scenario& s) {
   const bool ideal = s.mode == Mode::kIdeal;
   const bool sampled = s.mode == Mode::kSampled;  // the same law, held from tick to tick
   const control::LawConfig<double> law = ideal_law_config(s);
-  Plant plant(s.plant, ideal ? &law : nullptr);
+  const control::ReferenceSpec<double> reference = reference_spec(s);
+  Plant plant(s.plant, ideal ? &law : nullptr, reference);
   model::State<double> x = s.initial;
   PlantIntegrator integrator(plant, 0.0, x,
                              IntegratorOptions{s.relative_tolerance, s.absolute_tolerance, 100000});
@@ -152,7 +178,7 @@ RunResult simulate(const Scenario& s) {
     row.x = x;
     row.normal_force_n = model::normal_force_n(plant_now, x[model::kTheta1], x[model::kTheta1Dot]);
     if (ideal || sampled) {
-      const control::LawOutput<double> out = control::evaluate(law, x);
+      const control::LawOutput<double> out = exact_law(law, reference, t_k, x);
       if (sampled) {
         plant.set_drive(hal::host::MotorDrive{out.voltage_v, true});
         restart = true;  // the held voltage changes here
@@ -223,11 +249,13 @@ RunResult simulate(const Scenario& s) {
       row.mode = static_cast<std::uint8_t>(tel.mode);
       row.fault = static_cast<std::uint8_t>(tel.fault);
       row.law_flags = tel.law_flags;
+      row.loop_ref_theta2_rad = tel.ref_theta2_rad;
       if (tel.mode == firmware::Mode::kFault && !r.fault) r.fault = FaultEvent{tel.fault, t_k, k};
       if (k == 0) r.arm = tel.arm;
       restart = true;  // the held voltage changes here
     }
     row.current_a = armature_current_a(plant_now, row);
+    set_reference(row, law.coefficients, reference);
     r.rows.push_back(row);
     if (k == last_tick) break;
 
@@ -275,12 +303,13 @@ RunResult simulate(const Scenario& s) {
       end.normal_force_n =
           model::normal_force_n(plant_now, end.x[model::kTheta1], end.x[model::kTheta1Dot]);
       if (ideal) {
-        const control::LawOutput<double> out = control::evaluate(law, end.x);
+        const control::LawOutput<double> out = exact_law(law, reference, end.t_s, end.x);
         end.u_v = out.voltage_v;
         end.law_v = static_cast<float>(out.unsaturated_v);
         end.commanded_v = static_cast<float>(out.voltage_v);
       }
       end.current_a = armature_current_a(plant_now, end);
+      set_reference(end, law.coefficients, reference);
       r.rows.push_back(end);
       break;
     }

@@ -50,10 +50,24 @@ Summary summarize(const RunResult& r) {
                          s.settling_min_band_rad);
   sm.min_normal_force_n = r.rows.empty() ? 0.0 : r.rows.front().normal_force_n;
   double last_tick_s = 0.0;
+  double err_sq_sum = 0.0;
+  std::size_t tracked_ticks = 0;
+  sm.tracking.active = s.loop.reference_kind != 0.0;
   for (const Row& row : r.rows) {
     if (row.event == RowEvent::kTick) {
       ++sm.ticks;
       last_tick_s = row.t_s;
+      if (sm.tracking.active && row.t_s >= s.loop.reference_start_s - 1e-9) {
+        const double e = std::fabs(row.err_theta2_rad);
+        if (e > sm.tracking.max_abs_err_theta2_rad) {
+          sm.tracking.max_abs_err_theta2_rad = e;
+          sm.tracking.max_err_time_s = row.t_s;
+        }
+        err_sq_sum += e * e;
+        ++tracked_ticks;
+        sm.tracking.final_abs_err_theta2_rad = e;
+        sm.tracking.peak_abs_ref_u_v = std::max(sm.tracking.peak_abs_ref_u_v, std::fabs(row.ref_u_v));
+      }
       if (std::fabs(row.u_v) > sm.peak_abs_u_v) {
         sm.peak_abs_u_v = std::fabs(row.u_v);
         sm.peak_abs_u_time_s = row.t_s;
@@ -80,6 +94,9 @@ Summary summarize(const RunResult& r) {
     } else {
       sm.peak_abs_u_v = std::max(sm.peak_abs_u_v, r.peak_abs_law_between_rows_v);
     }
+  }
+  if (sm.tracking.active && tracked_ticks > 0) {
+    sm.tracking.rms_err_theta2_rad = std::sqrt(err_sq_sum / static_cast<double>(tracked_ticks));
   }
   double segment_end = last_tick_s;
   std::vector<double> tap_times;

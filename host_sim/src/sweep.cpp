@@ -351,6 +351,9 @@ std::string sweep_gnuplot_script(const nlohmann::ordered_json& spec_json) {
   const auto& run = spec_json.at("scenario").at("run");
   const std::string mode = run.at("mode").get<std::string>();
   const double duration_s = run.at("duration_s").get<double>();
+  const auto& controller = spec_json.at("scenario").at("controller");
+  std::string law = controller.contains("law") ? controller.at("law").get<std::string>() : "linearizing";
+  std::replace(law.begin(), law.end(), '_', ' ');  // gnuplot's enhanced text would read '_' as a subscript
   auto label = [](std::size_t state_index) {
     const char* labels[] = {"theta_1(0) (rad)", "dtheta_1/dt(0) (rad/s)", "theta_2(0) (rad)",
                             "dtheta_2/dt(0) (rad/s)"};
@@ -369,7 +372,7 @@ std::string sweep_gnuplot_script(const nlohmann::ordered_json& spec_json) {
      << "set datafile separator ','\n"
      << "set datafile columnheaders\n"
      << "set title '" << grid_size(g) << " runs, " << mode << " mode, " << num(duration_s)
-     << " s each: what became of the ball'\n"
+     << " s each, law " << law << ": what became of the ball'\n"
      << "set xlabel '" << label(g.x.state_index) << "'\n"
      << "set ylabel '" << label(g.y.state_index) << "'\n"
      << "set xrange " << range(g.x) << "\n"

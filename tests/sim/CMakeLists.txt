@@ -18,6 +18,13 @@ ballwheel_add_test(sim_closed_loop_test
 target_compile_definitions(sim_closed_loop_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 
+# The selectable laws and tracking (issue 13) in every mode.
+ballwheel_add_test(sim_laws_test
+  SOURCES laws_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_laws_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+
 # The fault matrix and the model-mismatch table (docs/safety.md); also run by
 # the asan preset, which is how "nothing read out of bounds" is checked.
 ballwheel_add_test(sim_fault_matrix_test
@@ -72,4 +79,18 @@ endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(ballwheel_mismatch_tolerance PRIVATE -Wno-restrict)
   target_compile_options(sim_fault_matrix_test PRIVATE -Wno-restrict)
+endif()
+
+# docs/controllers.md's comparison of the laws (not a test: minutes on 2 cores):
+#   cmake --build --preset release --target controllers-comparison
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_custom_target(controllers-comparison
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_laws.py
+            --sim $<TARGET_FILE:ballwheel-sim> --mismatch $<TARGET_FILE:ballwheel_mismatch_tolerance>
+            --scenarios ${PROJECT_SOURCE_DIR}/host_sim/scenarios --out ${CMAKE_BINARY_DIR}/controllers
+    DEPENDS ballwheel-sim ballwheel_mismatch_tolerance
+    USES_TERMINAL
+    VERBATIM
+    COMMENT "The laws compared (docs/controllers.md): report.md, roa.png, from_rest.png in ${CMAKE_BINARY_DIR}/controllers")
 endif()

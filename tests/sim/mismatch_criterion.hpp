@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/sim/scenario.hpp"
@@ -24,11 +25,16 @@ struct MismatchOutcome {
   std::string why;  ///< how it failed
 };
 
-inline MismatchOutcome run_mismatch(const std::string& scenario_dir, const std::string& key, double fraction) {
-  const sim::Scenario s = sim::load_scenario(
-      scenario_dir + "/paper_experiment.toml",
-      {"run.duration_s=10", "disturbance.tap_time_s=[]", "disturbance.tap_theta1_dot_rad_s=[]", "output.plots=false",
-       "mismatch." + key + "=" + std::to_string(fraction)});
+/// extra: further KEY=VALUE settings (e.g. controller.law=lqr), applied first.
+inline MismatchOutcome run_mismatch(const std::string& scenario_dir, const std::string& key, double fraction,
+                                    const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> sets = extra;
+  for (const char* s : {"run.duration_s=10", "disturbance.tap_time_s=[]", "disturbance.tap_theta1_dot_rad_s=[]",
+                        "output.plots=false"}) {
+    sets.emplace_back(s);
+  }
+  sets.push_back("mismatch." + key + "=" + std::to_string(fraction));
+  const sim::Scenario s = sim::load_scenario(scenario_dir + "/paper_experiment.toml", sets);
   const sim::RunResult r = sim::simulate(s);
   if (r.fault) return {false, std::string("fault ") + firmware::to_string(r.fault->reason)};
   if (r.separation) return {false, "the ball left the wheel"};

@@ -111,6 +111,23 @@ std::map<std::string, KeySpec> make_expected_keys() {
   m["controller.poles"] = {Kind::kPoles, each("controller.poles", {"0.5+1j,0.5-1j,-2,-3", "-1,-2,-3", "-1,-2,-3,x",
                                                                    "-1+1j,-1+1j,-2,-3"})};
   m["controller.gains"] = {Kind::kNumbers, each("controller.gains", {"[1e6, 1, 1, 1]", "[1, 2]", "[-1, 2, 3, 4]"})};
+  // The laws (issue 13): a name; LQR weights that leave the wheel's angle unseen are refused.
+  m["controller.law"] = {Kind::kString, each("controller.law", {"\"pid\"", "LQR"})};
+  m["controller.lqr.q"] = {Kind::kNumbers,
+                           each("controller.lqr.q", {"[1, 2]", "[-1, 0, 1, 0]", "[1, 1, 0, 1]", "[1e10, 0, 1, 0]"})};
+  number("controller.lqr.r", {"0", "-1", "1e10"});
+  // The reference: its ranges, and a move the loop could not make (20 V nominally).
+  m["reference.kind"] = {Kind::kString,
+                         {{"reference.kind=\"step\""},
+                          {"reference.kind=\"point_to_point\"", "reference.theta2_end_rad=1", "reference.duration_s=0.3"}}};
+  number("reference.start_s", {"-1", "3601"});
+  number("reference.theta2_start_rad", {"-101", "101"});
+  number("reference.theta2_end_rad", {"101"});
+  number("reference.duration_s", {"0", "0.01", "601"});
+  number("reference.amplitude_rad", {"-1", "101"});
+  number("reference.frequency_hz", {"0", "51"});
+  number("reference.ramp_s", {"0", "601"});
+  number("reference.headroom", {"-0.1", "0.95"});
   // The loop's keys (firmware's parameter table): the ranges docs/link.md states.
   number("controller.saturation_v", {"0", "-1", "20.5"});
   number("controller.normal_force_margin_n", {"-1.5", "2"});

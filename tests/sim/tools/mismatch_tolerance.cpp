@@ -5,7 +5,10 @@
 // paper's experiment (host_sim/scenarios/paper_experiment.toml without its
 // tap, 10 s) no longer balances.
 //
-//   build/<preset>/tests/sim/ballwheel_mismatch_tolerance [SCENARIO_DIR]
+//   build/<preset>/tests/sim/ballwheel_mismatch_tolerance [SCENARIO_DIR] [--set KEY=VALUE ...]
+//
+// --set applies scenario keys to every run (controller.law=lqr: the table for
+// another law; docs/controllers.md).
 //
 // "Balances" is defined in ../mismatch_criterion.hpp. Prints the markdown
 // table of docs/safety.md. Not part of ctest (tests/sim/mismatch_test.cpp
@@ -21,8 +24,10 @@ namespace {
 
 using ballwheel::simtest::MismatchOutcome;
 
+std::vector<std::string> g_extra;  // --set KEY=VALUE
+
 MismatchOutcome run(const std::string& dir, const std::string& key, double fraction) {
-  return ballwheel::simtest::run_mismatch(dir, key, fraction);
+  return ballwheel::simtest::run_mismatch(dir, key, fraction, g_extra);
 }
 
 /// Bisects between a balancing fraction and a failing one to 0.001.
@@ -65,7 +70,25 @@ void scan_band(const std::string& dir, const std::string& key, double crossing, 
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string dir = argc > 1 ? argv[1] : BALLWHEEL_SCENARIO_DIR;
+  std::string dir = BALLWHEEL_SCENARIO_DIR;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--set" && i + 1 < argc) {
+      g_extra.emplace_back(argv[++i]);
+    } else if (a.rfind("--", 0) == 0) {
+      std::fprintf(stderr, "ballwheel_mismatch_tolerance: unknown option %s ([SCENARIO_DIR] [--set KEY=VALUE ...])\n",
+                   a.c_str());
+      return 2;
+    } else {
+      dir = a;
+    }
+  }
+  try {
+    (void)ballwheel::simtest::run_mismatch(dir, "ball_mass_fraction", 0.0, g_extra);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "ballwheel_mismatch_tolerance: %s\n", e.what());
+    return 2;
+  }
   struct Param {
     const char* key;
     const char* name;

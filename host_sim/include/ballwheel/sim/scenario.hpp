@@ -20,7 +20,9 @@
 #include <string_view>
 #include <vector>
 
+#include "ballwheel/control/flat_reference.hpp"
 #include "ballwheel/control/linearizing_law.hpp"
+#include "ballwheel/control/lqr.hpp"
 #include "ballwheel/control/pole_placement.hpp"
 #include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
@@ -31,10 +33,11 @@ namespace ballwheel::sim {
 
 /// firmware: the real loop (firmware/) at 1 kHz through hal/host's simulated
 /// sensors and DAC, the voltage held between ticks.
-/// ideal: the continuous-time law (37), (42) in double on the exact state inside
-/// the right-hand side, with saturation; no sensors, no sampling (the paper's
+/// ideal: the continuous-time law that controller.law selects ((37), (42) by
+/// default) in double on the exact state inside the right-hand side, with
+/// saturation and the reference; no sensors, no sampling (the paper's
 /// Simulink figures).
-/// sampled: the law (37), (42) in double on the exact state at each 1 kHz tick,
+/// sampled: that law in double on the exact state at each 1 kHz tick,
 /// with saturation, held until the next tick; no sensors, no estimator, no
 /// checks (a sampled-data loop as a textbook simulation writes it: the peer
 /// comparison with SciPy, tests/peer/).
@@ -110,6 +113,9 @@ struct Scenario {
   control::Poles<double> poles{std::complex<double>(-1.0, 14.0), std::complex<double>(-1.0, -14.0),
                                std::complex<double>(-2.0, 2.5), std::complex<double>(-2.0, -2.5)};
   bool gains_given = false;  ///< controller.gains was set (else loop.gains come from the poles)
+  /// controller.lqr.q and .r: the LQR weights; load_scenario puts the gains
+  /// they give on the controller's model into loop.lqr_gains.
+  control::LqrWeights lqr{};
 
   // [plant]  the simulated plant (differs from loop.model: model mismatch)
   model::PlantParameters<double> plant = model::table1<double>();
@@ -170,8 +176,20 @@ struct KeyInfo {
                                      const std::vector<std::string>& overrides);
 
 /// Validation alone (load_scenario calls it; tests that build a Scenario in
-/// code call it too). Throws ScenarioError naming the offending key.
+/// code call it too). Throws ScenarioError naming the offending key; an
+/// infeasible reference (reference.*) names reference.kind and gives the
+/// nominal peaks it would reach and the limits.
 void validate(const Scenario& s);
+
+/// The LQR design for the scenario's weights on its controller's model.
+[[nodiscard]] control::LqrDesign lqr_design(const Scenario& s);
+
+/// The current limit the reference's feasibility check uses [A]: the
+/// simulated amplifier's where one is modelled, else 0 (not checked).
+[[nodiscard]] double reference_current_limit_a(const Scenario& s);
+
+/// The numbers of an infeasible reference, as validate() reports them.
+[[nodiscard]] std::string infeasibility_text(const Scenario& s, const control::FeasibilityReport<double>& rep);
 
 /// Parses a complex number written as "a", "bj", "a+bj" or "a-bj" ('i' also
 /// accepted). Returns nullopt on anything else.

@@ -63,6 +63,14 @@ struct Row {
   std::uint8_t mode = 0;       ///< firmware::Mode
   std::uint8_t fault = 0;      ///< firmware::FaultReason
   std::uint8_t law_flags = 0;  ///< control::LawFlags
+  // The reference (reference.*; zeros without one), from the scenario in
+  // double at t_s (the loop arms at t = 0, so its clock is t_s too).
+  control::Xi<double> ref_xi{};  ///< xi_ref of (33)-(36)
+  double ref_theta1_rad = 0.0;   ///< x1_ref: the ball angle the reference asks for [rad]
+  double ref_theta2_rad = 0.0;   ///< x3_ref: the wheel angle [rad]
+  double ref_u_v = 0.0;          ///< u_ref: the nominal voltage [V]
+  double err_theta2_rad = 0.0;   ///< the tracking error, true theta2 - x3_ref [rad]
+  float loop_ref_theta2_rad = 0.0F;  ///< firmware mode: the loop's own x3_ref this tick (its float clock)
 };
 
 struct Separation {
@@ -109,8 +117,10 @@ struct RunResult {
 /// parameters (the controller's model, K, saturation, checks, the filter).
 [[nodiscard]] firmware::LoopConfig loop_config(const Scenario& s);
 
-/// The ideal mode's law, in double.
+/// The ideal and sampled modes' law, in double: the one the loop's settings
+/// select (firmware::make_law_config), with the scenario's reference.
 [[nodiscard]] control::LawConfig<double> ideal_law_config(const Scenario& s);
+[[nodiscard]] control::ReferenceSpec<double> reference_spec(const Scenario& s);
 
 /// Runs a validated scenario.
 [[nodiscard]] RunResult simulate(const Scenario& s);

@@ -29,6 +29,19 @@ struct Settling {
   double residual_abs_theta1_rad = 0.0; ///< largest true |theta1| in the stretch's last second
 };
 
+/// How well the wheel followed the reference (reference.*; summary.json's
+/// "tracking"): the error true theta2 - x3_ref over the tick rows from
+/// reference.start_s on (before it the loop regulates to theta2_start_rad
+/// from the initial state: that transient is not tracking).
+struct Tracking {
+  bool active = false;                 ///< a reference was set
+  double max_abs_err_theta2_rad = 0.0;  ///< the largest |error| [rad]
+  double max_err_time_s = 0.0;
+  double rms_err_theta2_rad = 0.0;     ///< its root mean square [rad]
+  double final_abs_err_theta2_rad = 0.0;  ///< at the last tick [rad]
+  double peak_abs_ref_u_v = 0.0;       ///< the largest nominal |u_ref| [V]
+};
+
 struct Summary {
   double band_rad = 0.0;
   Settling initial;              ///< from t = 0 to the first tap (or the end)
@@ -43,6 +56,7 @@ struct Summary {
   double min_normal_force_time_s = 0.0;
   double end_time_s = 0.0;
   std::size_t ticks = 0;          ///< tick rows
+  Tracking tracking{};
 };
 
 [[nodiscard]] Summary summarize(const RunResult& r);

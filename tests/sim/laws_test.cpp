@@ -1,0 +1,168 @@
+// The selectable laws and tracking (issue 13) in the simulator, through the
+// real loop (firmware mode) and the exact law in double (ideal, sampled):
+//  - every law balances the paper's experiment in every mode;
+//  - (a) and (b) from a start near the top: trajectories that differ by the
+//    cubic remainder of (37) only;
+//  - a feasible point-to-point move is tracked: in ideal mode to the
+//    integrator's tolerance (the reference is an exact trajectory of the
+//    model and the run starts on it), through the loop within 0.05 rad (the
+//    velocity estimator's 5 ms lag; sampled mode without sensors: 2 mrad);
+//    the loop's float reference is the host's;
+//  - an infeasible reference is refused before the run, with its numbers.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "ballwheel_test/report.hpp"
+#include "sim_helpers.hpp"
+
+namespace {
+
+using namespace ballwheel;
+using simtest::max_over;
+
+const char* const kLaws[] = {"linearizing", "pole_placement", "lqr"};
+const char* const kModes[] = {"firmware", "ideal", "sampled"};
+
+TEST(Laws, EachBalancesThePapersExperimentInEveryMode) {
+  for (const char* law : kLaws) {
+    for (const char* mode : kModes) {
+      const std::string what = std::string(law) + " " + mode;
+      const sim::RunResult r = simtest::run_file(
+          "paper_experiment.toml", {std::string("run.mode=") + mode, std::string("controller.law=") + law,
+                                    "disturbance.tap_time_s=[]", "disturbance.tap_theta1_dot_rad_s=[]"});
+      const sim::Summary sm = sim::summarize(r);
+      EXPECT_FALSE(r.fault.has_value()) << what;
+      EXPECT_FALSE(r.separation.has_value()) << what;
+      EXPECT_TRUE(sm.initial.settled) << what;
+      EXPECT_LT(sm.initial.time_s, 6.0) << what;  // the paper's slowest envelope e^-t: about 4.3 s
+      EXPECT_FALSE(sm.saturated) << what;
+      // Three ADC steps in the last second (paper_experiment_test's bound).
+      EXPECT_LT(max_over(r, 9.0, 10.0, [](const sim::Row& row) { return row.x[model::kTheta1]; }), 1.6e-3) << what;
+    }
+  }
+}
+
+// (a) and (b) share their linearization at the top; (37) is odd, so from a
+// start 1e-3 rad off the top their trajectories differ by the cubic remainder:
+// relative ~1e-6 of the response. Stated tolerance 1e-5 of each signal's peak
+// (measured recorded). From the paper's 0.08 rad the difference is still
+// small (recorded, not asserted: there the laws are allowed to differ).
+TEST(Laws, PolePlacementFollowsTheLinearizingLawNearTheTop) {
+  const auto run = [](const char* law, double theta1) {
+    return sim::simulate(sim::load_scenario("", {"run.mode=ideal", "run.duration_s=6", std::string("controller.law=") + law,
+                                                 "initial.theta1_rad=" + std::to_string(theta1)}));
+  };
+  for (const double theta1 : {1e-3, 0.08}) {
+    const sim::RunResult a = run("linearizing", theta1);
+    const sim::RunResult b = run("pole_placement", theta1);
+    ASSERT_EQ(a.rows.size(), b.rows.size());
+    double d1 = 0.0, d2 = 0.0, du = 0.0, p1 = 0.0, p2 = 0.0, pu = 0.0;
+    for (std::size_t i = 0; i < a.rows.size(); ++i) {
+      d1 = std::max(d1, std::fabs(a.rows[i].x[model::kTheta1] - b.rows[i].x[model::kTheta1]));
+      d2 = std::max(d2, std::fabs(a.rows[i].x[model::kTheta2] - b.rows[i].x[model::kTheta2]));
+      du = std::max(du, std::fabs(a.rows[i].u_v - b.rows[i].u_v));
+      p1 = std::max(p1, std::fabs(a.rows[i].x[model::kTheta1]));
+      p2 = std::max(p2, std::fabs(a.rows[i].x[model::kTheta2]));
+      pu = std::max(pu, std::fabs(a.rows[i].u_v));
+    }
+    const std::string at = theta1 < 0.01 ? "1e-3" : "0.08";
+    RecordProperty("relative_theta1_difference_from_" + at, ballwheel::test::sci(d1 / p1));
+    RecordProperty("relative_theta2_difference_from_" + at, ballwheel::test::sci(d2 / p2));
+    RecordProperty("relative_u_difference_from_" + at, ballwheel::test::sci(du / pu));
+    if (theta1 < 0.01) {
+      EXPECT_LT(d1, 1e-5 * p1);
+      EXPECT_LT(d2, 1e-5 * p2);
+      EXPECT_LT(du, 1e-5 * pu);
+    }
+  }
+}
+
+std::vector<std::string> one_turn(const char* law, const char* mode) {
+  return {std::string("run.mode=") + mode, std::string("controller.law=") + law, "run.duration_s=4",
+          "reference.kind=\"point_to_point\"", "reference.start_s=0.3",
+          "reference.theta2_end_rad=" + std::to_string(2.0 * std::numbers::pi), "reference.duration_s=2"};
+}
+
+// Ideal mode: the reference is an exact trajectory of the model (tests/control),
+// the run starts on it (at rest at 0), so the error is the integrator's: its
+// relative tolerance 1e-8 of theta2 ~ 6 rad, 1e-6 rad with margin.
+TEST(Tracking, IdealModeFollowsAFeasibleMoveToTheIntegratorsTolerance) {
+  for (const char* law : kLaws) {
+    const sim::RunResult r = sim::simulate(sim::load_scenario("", one_turn(law, "ideal")));
+    const sim::Summary sm = sim::summarize(r);
+    ASSERT_TRUE(sm.tracking.active);
+    EXPECT_LT(sm.tracking.max_abs_err_theta2_rad, 1e-6) << law;
+    EXPECT_NEAR(r.rows.back().x[model::kTheta2], 2.0 * std::numbers::pi, 1e-6) << law;
+    EXPECT_NEAR(r.rows.back().ref_theta2_rad, 2.0 * std::numbers::pi, 1e-12) << law;
+    EXPECT_FALSE(r.fault.has_value());
+  }
+}
+
+// Through the loop at 1 kHz (firmware mode, the rig's sensors): one turn in
+// 2 s. The loop's velocity estimates lag the true rates by 5 ms (backward
+// difference and 50 Hz filter, docs/velocity-estimation.md), which the
+// feedback reads as an error of about 5 ms x the reference's acceleration
+// (12 rad/s^2 peak): the wheel trails by up to 0.035 rad (2 deg; the same
+// without quantization), and catches up once the move ends. Stated: within
+// 0.05 rad during the move, 0.01 rad at its end + 1.7 s; the ball within
+// 0.06 rad of the top (the reference asks for 0.045 rad) and N above 0.9 m_b g.
+// Sampled mode (the law on the exact state, no sensors) is within 2 mrad.
+TEST(Tracking, FirmwareModeFollowsAFeasibleMoveWithinTheEstimatorsLag) {
+  for (const char* law : kLaws) {
+    const sim::RunResult r = sim::simulate(sim::load_scenario("", one_turn(law, "firmware")));
+    const sim::Summary sm = sim::summarize(r);
+    EXPECT_FALSE(r.fault.has_value()) << law;
+    EXPECT_EQ(r.arm, firmware::ArmResult::kArmed);
+    EXPECT_LT(sm.tracking.max_abs_err_theta2_rad, 0.05) << law;
+    EXPECT_LT(sm.tracking.final_abs_err_theta2_rad, 0.01) << law;
+    RecordProperty(std::string("max_abs_err_theta2_rad_") + law, ballwheel::test::sci(sm.tracking.max_abs_err_theta2_rad));
+    EXPECT_LT(max_over(r, 0.0, 4.0, [](const sim::Row& row) { return row.x[model::kTheta1]; }), 0.06) << law;
+    for (const sim::Row& row : r.rows) EXPECT_GT(row.normal_force_n, 0.9 * 0.042 * 9.81) << row.t_s;
+    // The loop's own reference (float, its tick clock) is the host's (double, t_s).
+    double worst = 0.0;
+    for (const sim::Row& row : r.rows) {
+      if (row.mode == static_cast<std::uint8_t>(firmware::Mode::kBalancing)) {
+        worst = std::max(worst, std::fabs(row.loop_ref_theta2_rad - row.ref_theta2_rad));
+      }
+    }
+    EXPECT_LT(worst, 1e-5) << law;  // float's 6e-8 of 6.3 rad, and its clock's rounding
+    const sim::Summary sampled = sim::summarize(sim::simulate(sim::load_scenario("", one_turn(law, "sampled"))));
+    EXPECT_LT(sampled.tracking.max_abs_err_theta2_rad, 2e-3) << law;
+  }
+}
+
+TEST(Tracking, AnInfeasibleReferenceIsRefusedBeforeTheRunWithItsNumbers) {
+  // 1 rad in 0.3 s asks for 20.03 V nominally (tests/control), over 0.8 x 20 V.
+  try {
+    (void)sim::load_scenario("", {"reference.kind=\"point_to_point\"", "reference.theta2_end_rad=1",
+                                  "reference.duration_s=0.3"});
+    ADD_FAILURE() << "accepted";
+  } catch (const sim::ScenarioError& e) {
+    EXPECT_EQ(e.key(), "reference.kind");
+    const std::string what = e.what();
+    EXPECT_NE(what.find("20.03"), std::string::npos) << what;
+    EXPECT_NE(what.find("above 16 V"), std::string::npos) << what;
+  }
+  // A sinusoid too fast for the wheel to keep the ball on top.
+  try {
+    (void)sim::load_scenario("", {"reference.kind=\"sinusoid\"", "reference.amplitude_rad=1",
+                                  "reference.frequency_hz=5", "reference.ramp_s=1"});
+    ADD_FAILURE() << "accepted";
+  } catch (const sim::ScenarioError& e) {
+    EXPECT_EQ(e.key(), "reference.kind");
+    EXPECT_NE(std::string(e.what()).find("cannot hold the ball"), std::string::npos) << e.what();
+  }
+  // 1 rad in 0.31 s asks for 17.6 V: refused with the default headroom (16 V), accepted with none (20 V).
+  const std::vector<std::string> move{"reference.kind=\"point_to_point\"", "reference.theta2_end_rad=1",
+                                      "reference.duration_s=0.31"};
+  EXPECT_THROW((void)sim::load_scenario("", move), sim::ScenarioError);
+  std::vector<std::string> no_headroom = move;
+  no_headroom.push_back("reference.headroom=0");
+  EXPECT_NO_THROW((void)sim::load_scenario("", no_headroom));
+}
+
+}  // namespace

@@ -136,11 +136,33 @@ ControlLoop::ControlLoop(hal::Peripherals& hw, const PreparedConfig& prepared)
 
 bool ControlLoop::reconfigure(const PreparedConfig& prepared) {
   if (telemetry_.mode == Mode::kBalancing) return false;
+  const hal::BoardDescription old = cfg_.board;
   cfg_ = prepared.config;
+  const hal::BoardDescription& now = cfg_.board;
   ball_rate_.replace_filter(prepared.velocity_filter, cfg_.velocity_filter.sample_period_s);
   wheel_rate_.replace_filter(prepared.velocity_filter, cfg_.velocity_filter.sample_period_s);
   frozen_bound_0_rad_s_ = prepared.frozen_bound_0_rad_s;
   frozen_bound_per_rad_ = prepared.frozen_bound_per_rad;
+  if (primed_) {
+    // A new calibration: the last samples and the estimates in its terms, so
+    // that the next difference compares like with like (a jump of the origin
+    // between two samples would be a rate pulse that can pass through zero).
+    const float theta1_now = last_exact_ ? last_theta1_ + old.ball_zero_offset_rad - now.ball_zero_offset_rad
+                                         : now.ball_angle_rad(last_adc_);
+    ball_rate_.shift_origin(last_theta1_ - theta1_now);
+    if (!last_exact_) {
+      // theta1 = sign (v - offset) / (gain_stage sensor_gain) - zero: its scale.
+      const float old_scale = static_cast<float>(old.ball_sign) * old.ball_rad_per_adc_volt();
+      const float new_scale = static_cast<float>(now.ball_sign) * now.ball_rad_per_adc_volt();
+      ball_rate_.rescale(new_scale / old_scale);
+      if (now.encoder_sign != old.encoder_sign) {
+        const float counts_rad = static_cast<float>(wheel_counts_) * now.encoder_rad_per_count();
+        wheel_rate_.shift_origin(static_cast<float>(old.encoder_sign - now.encoder_sign) * counts_rad);
+        wheel_rate_.rescale(-1.0F);
+      }
+    }
+    last_theta1_ = theta1_now;
+  }
   return true;
 }
 
@@ -273,6 +295,7 @@ void ControlLoop::tick() {
   float exact_theta1 = 0.0F;
   float exact_theta2 = 0.0F;
   const bool exact = hw_.exact_angles(exact_theta1, exact_theta2);
+  last_exact_ = exact;
   if (exact) {
     theta1 = exact_theta1 - board.ball_zero_offset_rad;
     theta2 = exact_theta2 - exact_wheel_origin_rad_;

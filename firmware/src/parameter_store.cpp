@@ -70,8 +70,9 @@ bool ParameterStore::decode(LoopSettings<float>& s, std::uint16_t& ignored) cons
     const auto id = static_cast<std::uint16_t>(get_u16(p));
     const float value = std::bit_cast<float>(get_u32(p + 2));
     bool known = false;
+    const auto& table = kParameterTable<float>;
     for (std::size_t r = 0; r < kParamCount; ++r) {
-      const ParamRow<float>& row = kParameterTable<float>[r];
+      const ParamRow<float>& row = table[r];
       if (row.id != id) continue;
       if (seen[r]) return false;  // the same id twice: not a record this code wrote
       seen[r] = true;
@@ -136,8 +137,9 @@ SaveResult ParameterStore::save(const LoopSettings<float>& s) {
   put_u16(b + 4, kLayout);
   put_u16(b + 6, static_cast<std::uint32_t>(kParamCount));
   put_u32(b + 8, generation);
+  const auto& table = kParameterTable<float>;
   for (std::size_t i = 0; i < kParamCount; ++i) {
-    const ParamRow<float>& row = kParameterTable<float>[i];
+    const ParamRow<float>& row = table[i];
     std::uint8_t* p = b + kHeaderBytes + i * kEntryBytes;
     put_u16(p, row.id);
     put_u32(p + 2, std::bit_cast<std::uint32_t>(canonical_value(row.get(s))));

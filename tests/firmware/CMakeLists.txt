@@ -13,3 +13,7 @@ ballwheel_add_test(firmware_parameters_test
 ballwheel_add_test(firmware_parameter_store_test
   SOURCES parameter_store_test.cpp
   LIBS ballwheel::firmware ballwheel::hal_host)
+
+ballwheel_add_test(firmware_reconfigure_test
+  SOURCES reconfigure_test.cpp
+  LIBS ballwheel::firmware)

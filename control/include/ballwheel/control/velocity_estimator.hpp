@@ -33,6 +33,11 @@ struct FilterSection {
     s2 = b2 * x - a2 * y;
     return y;
   }
+  /// Scales the state: the output then is what it would have been for an input scaled so.
+  constexpr void scale_state(T factor) {
+    s1 *= factor;
+    s2 *= factor;
+  }
   /// Sets the state as if the input had been x forever (DC gain of a low-pass is 1).
   constexpr void settle_at(T x) {
     const T y = x;  // unit DC gain
@@ -98,6 +103,10 @@ class ButterworthLowPass {
   constexpr void settle_at(T x) {
     for (std::size_t i = 0; i < count_; ++i) sections_[i].settle_at(x);
   }
+  /// As if every past input had been scaled by factor (the filter is linear).
+  constexpr void scale_state(T factor) {
+    for (std::size_t i = 0; i < count_; ++i) sections_[i].scale_state(factor);
+  }
   [[nodiscard]] constexpr std::size_t section_count() const { return count_; }
   [[nodiscard]] constexpr const FilterSection<T>& section(std::size_t i) const {
     return sections_[i];
@@ -153,6 +162,14 @@ class VelocityEstimator {
   /// (angle - origin_rad), and the previous sample is shifted by the same
   /// amount, so the rate estimate does not see the change of origin.
   constexpr void shift_origin(T origin_rad) { last_rad_ -= origin_rad; }
+
+  /// The angle's scale changes by factor (a new sensor gain, or sign -1): the
+  /// estimate and the filter's state are scaled with it, as if every past
+  /// sample had been converted so. Pair with shift_origin() for the last sample.
+  constexpr void rescale(T factor) {
+    filter_.scale_state(factor);
+    rate_rad_s_ *= factor;
+  }
 
   /// Restarts at rest at the given angle.
   constexpr void reset(T angle_rad) {

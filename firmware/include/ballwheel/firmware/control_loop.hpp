@@ -190,10 +190,10 @@ class ControlLoop {
   /// counter, the wheel's origin, the mode and a latched fault stay; each
   /// velocity estimator keeps its last sample and its current estimate, its
   /// new filter settled at that estimate, so the rates continue without a
-  /// step. A changed calibration (sensor zero, gain, signs) moves the next
-  /// sample: the estimators see a short rate pulse, during which the arming
-  /// window refuses (it never makes a moving ball look still). Calling
-  /// context: as arm(); copies a few hundred bytes, no maths.
+  /// step. A changed calibration (sensor zero, gain, signs) converts the last
+  /// samples and the estimates anew, so the next tick's difference sees no
+  /// jump (which could make a moving ball look still to the arming window).
+  /// Calling context: as arm(); copies a few hundred bytes and a few flops.
   bool reconfigure(const PreparedConfig& prepared);
 
   /// Asks for idle -> balancing. Evaluated by the next tick(): granted inside
@@ -243,6 +243,7 @@ class ControlLoop {
   float last_theta1_ = 0.0F;            ///< the previous tick's ball reading (frozen-sensor check)
   std::uint16_t last_period_ = 0;       ///< tick_period_count() at the previous tick's start
   bool primed_ = false;                 ///< first sample taken
+  bool last_exact_ = false;             ///< the last sample came through the exact-angle seam
   bool arm_requested_ = false;
   bool zero_requested_ = false;
   float last_theta1_dot_ = 0.0F;        ///< for the N check's lag compensation

@@ -387,17 +387,18 @@ template <typename T>
     const ParamCheck<T> c = check_value(row, row.get(s));
     if (!c.ok()) return c;
   }
-  if (!gains_stable(s.gains)) return {ParamError::kUnstableGains, kParameterTable<T>[0].id, T(0)};
+  const auto& table = kParameterTable<T>;
+  if (!gains_stable(s.gains)) return {ParamError::kUnstableGains, table.front().id, T(0)};
   return {};
 }
 
 /// The same settings in another scalar type, row by row (double -> float for the loop).
 template <typename U, typename T>
 [[nodiscard]] constexpr LoopSettings<U> settings_cast(const LoopSettings<T>& s) {
+  const auto& to = kParameterTable<U>;
+  const auto& from = kParameterTable<T>;
   LoopSettings<U> out{};
-  for (std::size_t i = 0; i < kParamCount; ++i) {
-    kParameterTable<U>[i].set(out, static_cast<U>(kParameterTable<T>[i].get(s)));
-  }
+  for (std::size_t i = 0; i < kParamCount; ++i) to[i].set(out, static_cast<U>(from[i].get(s)));
   return out;
 }
 

@@ -26,7 +26,7 @@
 
 namespace ballwheel::hal::host {
 
-class SimulatedFlash final : public FlashSectors {
+class SimulatedFlash final : public FlashSectors {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
  public:
   SimulatedFlash(std::size_t sector_count, std::size_t sector_size, std::uint64_t seed = 1);
   /// A device holding these contents (all sectors the same size, at least one):

@@ -1,13 +1,15 @@
-# firmware/: the 1 kHz loop and its parameters. These sources are compiled,
-# unchanged, into the simulator and the host tools (host build) and into the
-# board image (cross build).
+# firmware/: the 1 kHz loop, its parameters and the board's application layer.
+# These sources are compiled, unchanged, into the simulator and the host tools
+# (host build) and into the board image (cross build).
 #
 #   ballwheel::link      the wire format (include/ballwheel/link/): header-only,
 #                        freestanding, shared by the image and the host tools
 #   ballwheel::firmware  the loop (ControlLoop), the parameter table and the
 #                        parameter store over a flash device; knows nothing of
 #                        the link's frames
-# Dependencies point one way: firmware -> control -> model.
+#   ballwheel::app       the application layer on the link: commands, the
+#                        parameter protocol, telemetry, counters, Hello
+# Dependencies point one way: app -> (link, firmware), firmware -> control -> model.
 add_library(ballwheel_link INTERFACE)
 add_library(ballwheel::link ALIAS ballwheel_link)
 target_include_directories(ballwheel_link INTERFACE
@@ -20,6 +22,11 @@ target_include_directories(ballwheel_firmware PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_firmware PUBLIC ballwheel::control ballwheel::hal PRIVATE ballwheel::link)
 ballwheel_target_code(ballwheel_firmware)
+
+add_library(ballwheel_app STATIC src/app/application.cpp)
+add_library(ballwheel::app ALIAS ballwheel_app)
+target_link_libraries(ballwheel_app PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal)
+ballwheel_target_code(ballwheel_app)
 
 if(CMAKE_CROSSCOMPILING AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/target/CMakeLists.txt)
   add_subdirectory(target)

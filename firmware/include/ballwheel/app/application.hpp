@@ -1,0 +1,214 @@
+#pragma once
+// The board's application layer on the link (docs/link.md): the command table,
+// the parameter protocol, telemetry, log decimation, counters and Hello. The
+// same code runs in the image and, against a fake byte link, in the host
+// tests. The loop (ControlLoop) knows nothing of it; it drives the loop
+// through arm(), disarm(), reset_fault(), zero_wheel() and reconfigure().
+//
+// Two contexts, and what each may do:
+//
+//   tick interrupt   tick_begin() before ControlLoop::tick(), tick_end() after
+//                    it. Bounded, cheap work only: apply the requests queued
+//                    for the tick, in order (at most kMaxRequestsPerTick; an
+//                    arm or a start ends the tick's batch, so that its ack
+//                    carries that tick's arm result), then copy the tick's
+//                    telemetry into a queue when the log decimation says so.
+//                    No encoding, no CRC, no UART access: a request is a few
+//                    loads and stores, a parameter change a copy of a
+//                    PreparedConfig (~350 B), the snapshot ~70 B.
+//   thread mode      poll(), from the main loop: read received bytes, deframe,
+//                    check, answer; hand commands and prepared configurations
+//                    to the tick through a queue; encode the queued telemetry
+//                    and the answers into frames and write each only if it
+//                    fits whole. Parameter changes are validated and prepared
+//                    (filter coefficients, derived limits) here. A save writes
+//                    the flash from here, after the tick has confirmed the
+//                    loop is not balancing and locked out arming until it ends.
+//
+// Nothing is lost silently: a request that cannot be taken now (its queue
+// full, a reply not yet written) stays where it is (the received bytes in the
+// port's buffer) until it can; every command of a burst is applied in order and
+// acknowledged. Telemetry that does not fit (queue full) is dropped and
+// counted. Frames that are corrupt, truncated, oversized, of another protocol
+// version, replayed (sequence not newer than the last accepted) or carry a bad
+// payload are counted and never acted on; only those with a good CRC get a
+// Nack.
+//
+// No heap, no exceptions, no double. Queues and buffers are members: size
+// with sizeof(Application) (docs/link.md has the figure).
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "ballwheel/firmware/control_loop.hpp"
+#include "ballwheel/firmware/parameter_store.hpp"
+#include "ballwheel/firmware/parameters.hpp"
+#include "ballwheel/firmware/spsc_queue.hpp"
+#include "ballwheel/hal/board.hpp"
+#include "ballwheel/hal/serial_port.hpp"
+#include "ballwheel/link/frame.hpp"
+#include "ballwheel/link/messages.hpp"
+
+namespace ballwheel::app {
+
+/// What Hello says about the image (the build fills it in).
+struct ImageInfo {
+  std::string_view image_name;
+  std::string_view git_hash;
+  std::string_view build_type;
+};
+
+/// Applied to every configuration the application derives, after
+/// make_loop_config(): the emulator image's research overrides (opened arming
+/// window, timing checks off). nullptr: none.
+using ConfigAdjust = void (*)(firmware::LoopConfig&);
+
+/// The loop's configuration for settings on a board, as the application
+/// derives it; the image constructs its ControlLoop from this at boot.
+[[nodiscard]] firmware::LoopConfig loop_config_for(const firmware::LoopSettings<float>& s,
+                                                   const hal::BoardDescription& board, ConfigAdjust adjust);
+
+/// What the boot found: the parameters the store loaded (or the defaults),
+/// the reset cause and the previous boot's fault record (issue 10).
+struct BootInfo {
+  firmware::StoredParameters parameters{};
+  std::string_view reset_cause;
+  link::FaultRecord last_fault{};
+};
+
+/// The Telemetry message of a tick: firmware::Telemetry plus the tick's cost.
+[[nodiscard]] link::Telemetry to_wire(const firmware::Telemetry& t, std::uint32_t tick_cycles);
+
+class Application {
+ public:
+  static constexpr std::size_t kRequestQueue = 32;    ///< commands and changes queued for the tick
+  static constexpr std::size_t kTelemetryQueue = 16;  ///< ticks of telemetry awaiting encoding (16 ms)
+  static constexpr std::uint32_t kMaxRequestsPerTick = 8;
+
+  /// `loop` runs with loop_config_for(boot.parameters.settings, board, adjust).
+  /// `store` may be nullptr (a board without a parameter sector: saves are refused).
+  Application(firmware::ControlLoop& loop, hal::SerialPort& port, firmware::ParameterStore* store,
+              const hal::BoardDescription& board, const BootInfo& boot, const ImageInfo& image,
+              ConfigAdjust adjust = nullptr);
+
+  // ---- Tick interrupt ----
+  /// Before ControlLoop::tick(): applies the queued requests for this tick.
+  void tick_begin();
+  /// After ControlLoop::tick(): the arm result of this tick's arm, and the
+  /// tick's telemetry into the queue (every log-decimation-th tick while on).
+  /// tick_cycles: the interrupt's cost so far, as the board measures it.
+  void tick_end(std::uint32_t tick_cycles);
+
+  // ---- Thread mode ----
+  /// Moves bytes and frames; returns after a bounded amount of work (at most
+  /// one port read, the queued acks and telemetry that fit).
+  void poll();
+  /// Queues an unsolicited Hello (at boot; sent by the next poll()).
+  void announce();
+
+  [[nodiscard]] link::Counters counters() const;
+  [[nodiscard]] const firmware::LoopSettings<float>& settings() const { return settings_; }
+  [[nodiscard]] std::uint16_t log_decimation() const { return decimation_.load(std::memory_order_relaxed); }
+
+ private:
+  enum class RequestKind : std::uint8_t { kCommand, kLog, kReconfigure, kSaveLock, kSaveUnlock };
+  struct TickRequest {
+    RequestKind kind = RequestKind::kCommand;
+    std::uint8_t command = 0;
+    std::uint16_t arg = 0;
+    std::uint16_t sequence = 0;
+  };
+  struct TickResult {
+    RequestKind kind = RequestKind::kCommand;
+    std::uint8_t command = 0;
+    std::uint8_t status = 0;  ///< link::CommandStatus
+    std::uint8_t arm = 0;
+    std::uint16_t arg = 0;
+    std::uint16_t sequence = 0;
+    std::uint32_t tick = 0;
+  };
+  struct Sample {
+    firmware::Telemetry telemetry{};
+    std::uint32_t tick_cycles = 0;
+  };
+  enum class Pending : std::uint8_t { kNone, kReconfigure, kSaveLock };
+
+  // Thread mode.
+  bool send_reply();   ///< writes reply_ if it fits; true when nothing is left
+  template <class M>
+  void reply(const M& m);
+  void nack(const link::FrameView& f, link::NackReason reason, std::uint16_t param_id = 0,
+            link::BoundKind kind = link::BoundKind::kNone, float bound = 0.0F);
+  bool handle(const link::FrameView& f);  ///< false: cannot be taken now, retry
+  bool handle_command(const link::FrameView& f);
+  bool handle_log(const link::FrameView& f);
+  bool handle_set(const link::FrameView& f);
+  bool handle_defaults(const link::FrameView& f);
+  bool handle_save(const link::FrameView& f);
+  void handle_get(const link::FrameView& f);
+  bool stage(const firmware::LoopSettings<float>& candidate, const link::FrameView& f, std::uint8_t count);
+  bool push_request(const TickRequest& r);
+  void handle_result(const TickResult& r);
+  link::Hello hello() const;
+  link::ParamInfo info(std::size_t index) const;
+  void param_nack(const link::FrameView& f, const firmware::ParamCheck<float>& c);
+  bool tick_busy() const { return in_flight_ >= kRequestQueue; }
+
+  // Shared, fixed at construction.
+  firmware::ControlLoop& loop_;
+  hal::SerialPort& port_;
+  firmware::ParameterStore* store_;
+  hal::BoardDescription board_;
+  BootInfo boot_;
+  ImageInfo image_;
+  ConfigAdjust adjust_;
+
+  // Between the contexts.
+  firmware::SpscQueue<TickRequest, kRequestQueue> requests_{};
+  firmware::SpscQueue<TickResult, kRequestQueue> results_{};
+  firmware::SpscQueue<Sample, kTelemetryQueue> telemetry_{};
+  /// Written by thread mode only while no kReconfigure request is in flight;
+  /// read by the tick only while it applies one.
+  firmware::PreparedConfig staged_{};
+  std::atomic<std::uint16_t> decimation_{0};       ///< written by the tick (mirrors decimation for Hello)
+  std::atomic<std::uint8_t> mode_{0};              ///< the loop's mode after the latest tick
+  std::atomic<std::uint32_t> tick_{0};             ///< the loop's tick counter after the latest tick
+  std::atomic<std::uint32_t> commands_applied_{0};
+  std::atomic<std::uint32_t> telemetry_dropped_{0};
+
+  // Tick-interrupt state.
+  std::uint16_t tick_decimation_ = 0;
+  std::uint16_t tick_phase_ = 0;
+  bool save_lock_ = false;
+  bool holding_ = false;  ///< an arm or start whose ack waits for this tick's arm result
+  TickResult held_{};
+
+  // Thread-mode state.
+  firmware::LoopSettings<float> settings_{};  ///< the set the loop runs with
+  firmware::LoopSettings<float> candidate_{};  ///< staged, applied when its ack comes
+  std::uint8_t candidate_count_ = 0;
+  Pending pending_ = Pending::kNone;
+  std::uint16_t pending_sequence_ = 0;
+  std::uint8_t pending_request_id_ = 0;
+  std::size_t in_flight_ = 0;  ///< requests pushed whose result has not been popped
+  link::Deframer deframer_{};
+  bool frame_waiting_ = false;  ///< deframer_.frame() could not be taken yet
+  std::array<std::uint8_t, 64> rx_{};
+  std::size_t rx_size_ = 0;
+  std::size_t rx_pos_ = 0;
+  link::FrameBuffer reply_{};
+  std::size_t reply_size_ = 0;
+  link::FrameBuffer frame_{};  ///< a telemetry frame being written
+  bool hello_queued_ = false;
+  bool listing_ = false;
+  std::size_t list_index_ = 0;
+  std::uint16_t list_sequence_ = 0;
+  std::uint16_t tx_sequence_ = 0;
+  bool have_rx_sequence_ = false;
+  std::uint16_t last_rx_sequence_ = 0;
+  link::Counters counters_{};  ///< the thread-mode counts
+};
+
+}  // namespace ballwheel::app

@@ -452,17 +452,24 @@ TEST(Application, ASlowLinkDropsTelemetryAndCountsItButNoAnswer) {
     b.run(10);
     for (Received& r : h.receive()) got.push_back(std::move(r));
   }
+  // Logging off, the link fast again: whatever is still queued goes out.
+  lc.decimation = 0;
+  h.send(lc);
+  b.port.tx_capacity = 1U << 20;
+  b.run(50);
+  for (Received& r : h.receive()) got.push_back(std::move(r));
   const auto acks = all_of<link::CommandAck>(got);
-  ASSERT_EQ(acks.size(), 20U);  // every answer arrives
+  ASSERT_EQ(acks.size(), 20U);  // every answer arrives, in order
   for (std::size_t i = 0; i < 20; ++i) EXPECT_EQ(acks[i].request_sequence, seqs[i]);
+  const auto logs = all_of<link::LogAck>(got);
+  ASSERT_EQ(logs.size(), 2U);
   const link::Counters c = b.application.counters();
   const std::size_t telemetry = all_of<link::Telemetry>(got).size();
-  EXPECT_GT(c.telemetry_dropped, 0U);
-  EXPECT_LT(telemetry, 1000U);
-  // Every tick since the log started is either on the wire or counted as dropped.
-  EXPECT_EQ(telemetry + c.telemetry_dropped + b.application.counters().telemetry_dropped - c.telemetry_dropped,
-            telemetry + c.telemetry_dropped);
-  EXPECT_GE(telemetry + c.telemetry_dropped + 16U, 1000U);  // at most a queue's worth (16) still waiting
+  EXPECT_GT(c.telemetry_dropped, 500U);  // 150 B per 10 ms is 25 % of what 1 kHz needs
+  EXPECT_GT(telemetry, 100U);
+  // Every tick logged (from the first LogAck's tick to the one before the
+  // second's) is on the wire or counted as dropped: none is lost silently.
+  EXPECT_EQ(telemetry + c.telemetry_dropped, logs[1].tick - logs[0].tick);
 }
 
 TEST(Application, BadFramesAreCountedAndNeverActedOn) {

@@ -35,10 +35,10 @@ std::uint32_t reference_crc32(const std::uint8_t* p, std::size_t n) {
   }
   return ~c;
 }
-std::uint32_t le32(const std::vector<std::uint8_t>& b, std::size_t at) {
-  return b[at] | (b[at + 1] << 8U) | (b[at + 2] << 16U) | (static_cast<std::uint32_t>(b[at + 3]) << 24U);
+std::uint32_t le16(const std::vector<std::uint8_t>& b, std::size_t at) {
+  return static_cast<std::uint32_t>(b[at]) | (static_cast<std::uint32_t>(b[at + 1]) << 8U);
 }
-std::uint32_t le16(const std::vector<std::uint8_t>& b, std::size_t at) { return b[at] | (b[at + 1] << 8U); }
+std::uint32_t le32(const std::vector<std::uint8_t>& b, std::size_t at) { return le16(b, at) | (le16(b, at + 2) << 16U); }
 
 /// Every row's value equal, bit for bit.
 bool same(const LoopSettings<float>& a, const LoopSettings<float>& b) {

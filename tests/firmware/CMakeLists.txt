@@ -45,3 +45,9 @@ if(BALLWHEEL_LIBFUZZER)
   target_link_options(ballwheel_link_fuzzer PRIVATE -fsanitize=fuzzer,address,undefined)
   ballwheel_warnings(ballwheel_link_fuzzer)
 endif()
+
+# docs/link.md's generated tables against the code.
+ballwheel_add_test(firmware_link_docs_test
+  SOURCES link_docs_test.cpp
+  LIBS ballwheel::firmware ballwheel::link)
+target_compile_definitions(firmware_link_docs_test PRIVATE BALLWHEEL_LINK_DOC="${PROJECT_SOURCE_DIR}/docs/link.md")

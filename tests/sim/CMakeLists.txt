@@ -27,11 +27,12 @@ target_compile_definitions(sim_fault_matrix_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 
 ballwheel_add_test(sim_cli_test
-  SOURCES cli_test.cpp robust_input_test.cpp
+  SOURCES cli_test.cpp robust_input_test.cpp keys_doc_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_cli_test PRIVATE
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
-  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios"
+  BALLWHEEL_SIMULATOR_DOC="${PROJECT_SOURCE_DIR}/docs/simulator.md")
 add_dependencies(sim_cli_test ballwheel-sim)
 # GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for
 # "literal" + std::string (GCC bug 105329); this test builds many command lines so.

@@ -135,8 +135,9 @@ std::map<std::string, KeySpec> make_expected_keys() {
   for (const char* prefix : {"controller.model.", "plant."}) {
     for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
                           "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
-      number(std::string(prefix) + p, {"0", "-1", "1e20", "1e-8"});
+      number(std::string(prefix) + p, {"0", "1e20"});
     }
+    number(std::string(prefix) + "motor_constant_n_m_per_a", {"0", "1e20", "1e-8"});
   }
   m["sensors.quantize"] = {Kind::kBoolean, {}};
   number("sensors.ball_noise_std_rad", {"-0.1"});

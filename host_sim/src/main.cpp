@@ -11,14 +11,18 @@
 //                       --out DIR [--no-plots] [--quiet]
 // (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo.)
 //
-// Exit codes: 0 done (whatever the simulated ball did), 2 bad input (one line
-// on stderr naming the key and the reason; nothing written), 1 a failure of
-// the simulation or of writing the result.
+// Each subcommand is an options struct, a function that declares its options,
+// and a function that runs it; guarded() maps what a run throws to the exit
+// code. Exit codes: 0 done (whatever the simulated ball did), 2 bad input (one
+// line on stderr naming the key and the reason; nothing written), 1 a failure
+// of the simulation or of writing the result.
 #include <CLI/CLI.hpp>
 
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -35,14 +39,129 @@
 
 namespace {
 
+using namespace ballwheel::sim;
+
 constexpr int kBadInput = 2;
 constexpr int kFailure = 1;
+
+/// Bad input that a subcommand finds itself (not a scenario key, not --out):
+/// exit 2 with its message.
+class BadInput : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 int bad_input(const std::string& message) {
   std::cerr << "ballwheel-sim: error: " << message << "\n";
   return kBadInput;
 }
 
+/// Runs one subcommand; what it throws becomes the exit code: bad input
+/// (a scenario key, --out, BadInput) 2, anything else 1.
+template <typename Body>
+int guarded(Body&& body) {
+  try {
+    return body();
+  } catch (const ScenarioError& e) {
+    return bad_input(e.what());
+  } catch (const OutputDirError& e) {
+    return bad_input(e.what());
+  } catch (const BadInput& e) {
+    return bad_input(e.what());
+  } catch (const std::exception& e) {
+    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
+    return kFailure;
+  }
+}
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void add_overrides(CLI::App* cmd, std::vector<std::string>& overrides) {
+  cmd->add_option("--set", overrides, "override a scenario key, KEY=VALUE (repeatable)")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+}
+
+void print_counts(const std::vector<std::size_t>& counts, std::size_t total) {
+  for (std::size_t i = 0; i < kOutcomeCount; ++i) {
+    const double pct = total == 0 ? 0.0 : 100.0 * static_cast<double>(counts[i]) / static_cast<double>(total);
+    std::printf("  %-26s %8zu  %5.1f %%\n", to_string(static_cast<Outcome>(i)), counts[i], pct);
+  }
+}
+
+// ---------------------------------------------------------------- run
+struct RunOptions {
+  std::string scenario_path;
+  std::vector<std::string> overrides;
+  std::string out_dir;
+  bool no_plots = false;
+  bool quiet = false;
+};
+
+CLI::App* add_run(CLI::App& app, RunOptions& o) {
+  CLI::App* cmd = app.add_subcommand("run", "simulate a scenario; write trajectory.csv, summary.json, plots");
+  cmd->add_option("scenario", o.scenario_path, "scenario file (TOML); without it, the defaults");
+  add_overrides(cmd, o.overrides);
+  cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous result)")->required();
+  cmd->add_flag("--no-plots", o.no_plots, "skip the PNG plots (same as --set output.plots=false)");
+  cmd->add_flag("--quiet", o.quiet, "print nothing on success");
+  return cmd;
+}
+
+int run_run(const RunOptions& o) {
+  Scenario s = load_scenario(o.scenario_path, o.overrides);
+  if (o.no_plots) s.plots = false;
+  check_output_directory(o.out_dir);
+
+  const auto start = std::chrono::steady_clock::now();
+  const RunResult r = simulate(s);
+  const Summary sm = summarize(r);
+  const auto simulated = std::chrono::steady_clock::now();
+  write_result_directory(o.out_dir, r, sm, WriteOptions{s.plots, &std::cerr});
+  const auto written = std::chrono::steady_clock::now();
+  if (o.quiet) return 0;
+  const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
+  std::cout << "ballwheel-sim: " << to_string(s.mode) << " mode, " << sm.ticks << " ticks to t = " << sm.end_time_s
+            << " s" << (r.separation ? " (the ball left the wheel)" : "")
+            << (r.fault ? std::string(" (loop fault: ") + ballwheel::firmware::to_string(r.fault->reason) + ")"
+                        : std::string())
+            << (s.mode == Mode::kFirmware && r.arm != ballwheel::firmware::ArmResult::kArmed
+                    ? std::string(" (the loop did not arm: ") + ballwheel::firmware::to_string(r.arm) + ")"
+                    : std::string())
+            << "; simulated in " << ms(simulated - start) << " ms, written in " << ms(written - simulated)
+            << " ms\n"
+            << "  " << o.out_dir << "/trajectory.csv\n"
+            << "  " << o.out_dir << "/summary.json\n";
+  if (s.plots) std::cout << "  " << o.out_dir << "/{theta1,theta2,voltage,normal_force}.png\n";
+  return 0;
+}
+
+// ---------------------------------------------------------------- design
+struct DesignOptions {
+  std::string scenario_path;
+  std::vector<std::string> overrides;
+  std::string poles_text;
+};
+
+CLI::App* add_design(CLI::App& app, DesignOptions& o) {
+  CLI::App* cmd = app.add_subcommand("design", "print a..r of (19), K of (42) and the closed-loop poles");
+  cmd->add_option("scenario", o.scenario_path, "scenario file for controller.model.* (optional)");
+  cmd->add_option("--poles", o.poles_text, "four poles, comma-separated; write --poles=-1+14j,-1-14j,-2+2.5j,-2-2.5j");
+  add_overrides(cmd, o.overrides);
+  return cmd;
+}
+
+int run_design(const DesignOptions& o) {
+  std::vector<std::string> overrides = o.overrides;
+  if (!o.poles_text.empty()) overrides.push_back("controller.poles=" + o.poles_text);
+  const Scenario s = load_scenario(o.scenario_path, overrides);
+  std::cout << design_report(s.controller_model, s.feedback_gains());
+  return 0;
+}
+
+// ---------------------------------------------------------------- keys
 std::string cell(std::string_view text) {  // a markdown table cell: escape '|'
   std::string out;
   for (const char c : text) {
@@ -52,26 +171,16 @@ std::string cell(std::string_view text) {  // a markdown table cell: escape '|'
   return out;
 }
 
-void print_keys() {
+int run_keys() {
   std::cout << "| key | unit | default | meaning |\n|---|---|---|---|\n";
-  for (const auto& k : ballwheel::sim::scenario_keys()) {
+  for (const auto& k : scenario_keys()) {
     std::cout << "| `" << k.key << "` | " << cell(k.unit) << " | `" << cell(k.default_value) << "` | "
               << cell(k.meaning) << " |\n";
   }
+  return 0;
 }
 
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-void print_counts(const std::vector<std::size_t>& counts, std::size_t total) {
-  for (std::size_t i = 0; i < ballwheel::sim::kOutcomeCount; ++i) {
-    const double pct = total == 0 ? 0.0 : 100.0 * static_cast<double>(counts[i]) / static_cast<double>(total);
-    std::printf("  %-26s %8zu  %5.1f %%\n", ballwheel::sim::to_string(static_cast<ballwheel::sim::Outcome>(i)),
-                counts[i], pct);
-  }
-}
-
+// ---------------------------------------------------------------- batch: sweep, merge, montecarlo
 /// The batch commands' shared options.
 struct BatchOptions {
   std::string scenario_path;
@@ -85,9 +194,7 @@ struct BatchOptions {
 
 void add_batch_options(CLI::App* cmd, BatchOptions& o) {
   cmd->add_option("scenario", o.scenario_path, "base scenario file (TOML); without it, the defaults");
-  cmd->add_option("--set", o.overrides, "override a scenario key, KEY=VALUE (repeatable)")
-      ->expected(1)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  add_overrides(cmd, o.overrides);
   cmd->add_option("--seed", o.seed, "base seed; run i gets its own seed from it and i (default 1)");
   cmd->add_option("--threads", o.threads, "worker threads (default: one per core)");
   cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous result)")->required();
@@ -95,292 +202,221 @@ void add_batch_options(CLI::App* cmd, BatchOptions& o) {
   cmd->add_flag("--quiet", o.quiet, "print nothing on success (no progress bar either)");
 }
 
-int run_sweep_command(const BatchOptions& o, const std::string& x_text, const std::string& y_text,
-                      const std::string& shard_text) {
-  using namespace ballwheel::sim;
+struct SweepOptions {
+  BatchOptions batch;
+  std::string x_text;
+  std::string y_text;
+  std::string shard_text;
+};
+
+CLI::App* add_sweep(CLI::App& app, SweepOptions& o) {
+  CLI::App* cmd = app.add_subcommand(
+      "sweep", "classify the closed loop over a grid of initial states (docs/sweeps.md); write sweep.csv, sweep.png");
+  add_batch_options(cmd, o.batch);
+  cmd->add_option("--x", o.x_text, "first axis, VAR:MIN:MAX:COUNT (VAR: theta1, theta1dot, theta2, theta2dot)")
+      ->required();
+  cmd->add_option("--y", o.y_text, "second axis, VAR:MIN:MAX:COUNT")->required();
+  cmd->add_option("--shard", o.shard_text, "run only shard I of N (0 <= I < N): the points with index % N == I");
+  return cmd;
+}
+
+int run_sweep_command(const SweepOptions& opts) {
+  const BatchOptions& o = opts.batch;
   SweepSpec spec;
   Shard shard;
-  try {
-    spec.base = load_scenario(o.scenario_path, o.overrides);
-    spec.grid.x = parse_axis(x_text, "--x");
-    spec.grid.y = parse_axis(y_text, "--y");
-    spec.grid.seed = o.seed;
-    if (!shard_text.empty()) shard = parse_shard(shard_text, "--shard");
-    validate(spec);
-    check_sweep_directory(o.out_dir);
-  } catch (const ScenarioError& e) {
-    return bad_input(e.what());
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
+  spec.base = load_scenario(o.scenario_path, o.overrides);
+  spec.grid.x = parse_axis(opts.x_text, "--x");
+  spec.grid.y = parse_axis(opts.y_text, "--y");
+  spec.grid.seed = o.seed;
+  if (!opts.shard_text.empty()) shard = parse_shard(opts.shard_text, "--shard");
+  validate(spec);
+  check_sweep_directory(o.out_dir);
+
+  const unsigned workers = worker_count(o.threads);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<SweepPoint> points;
+  {
+    ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
+    points = run_sweep(spec, shard, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
   }
-  try {
-    const unsigned workers = worker_count(o.threads);
-    const auto start = std::chrono::steady_clock::now();
-    std::vector<SweepPoint> points;
-    {
-      ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
-      points = run_sweep(spec, shard, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
-    }
-    const double wall_s = seconds_since(start);
-    SweepRunInfo info;
-    info.shard = shard;
-    info.threads = workers;
-    info.wall_s = wall_s;
-    write_sweep_directory(o.out_dir, sweep_spec_json(spec), points, info, !o.no_plots, &std::cerr);
-    if (!o.quiet) {
-      std::printf("ballwheel-sim sweep: %zu of %zu grid points (shard %zu/%zu), %s mode, %g s runs, "
-                  "%u threads: %.2f s, %.1f runs/s\n",
-                  points.size(), grid_size(spec.grid), shard.index, shard.count, to_string(spec.base.mode),
-                  spec.base.duration_s, workers, wall_s, static_cast<double>(points.size()) / wall_s);
-      print_counts(outcome_counts(points), points.size());
-      std::printf("  %s/sweep.csv, sweep.json%s\n", o.out_dir.c_str(), o.no_plots ? "" : ", sweep.png");
-    }
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
-  } catch (const std::exception& e) {
-    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
-    return kFailure;
-  }
+  const double wall_s = seconds_since(start);
+  SweepRunInfo info;
+  info.shard = shard;
+  info.threads = workers;
+  info.wall_s = wall_s;
+  write_sweep_directory(o.out_dir, sweep_spec_json(spec), points, info, !o.no_plots, &std::cerr);
+  if (o.quiet) return 0;
+  std::printf("ballwheel-sim sweep: %zu of %zu grid points (shard %zu/%zu), %s mode, %g s runs, "
+              "%u threads: %.2f s, %.1f runs/s\n",
+              points.size(), grid_size(spec.grid), shard.index, shard.count, to_string(spec.base.mode),
+              spec.base.duration_s, workers, wall_s, static_cast<double>(points.size()) / wall_s);
+  print_counts(outcome_counts(points), points.size());
+  std::printf("  %s/sweep.csv, sweep.json%s\n", o.out_dir.c_str(), o.no_plots ? "" : ", sweep.png");
   return 0;
 }
 
-int run_merge_command(const std::vector<std::string>& shard_dirs, const std::string& out_dir, bool no_plots,
-                      bool quiet) {
-  using namespace ballwheel::sim;
+struct MergeOptions {
+  std::vector<std::string> shard_dirs;
+  std::string out_dir;
+  bool no_plots = false;
+  bool quiet = false;
+};
+
+CLI::App* add_merge(CLI::App& app, MergeOptions& o) {
+  CLI::App* cmd = app.add_subcommand("merge", "join the shards of a sweep into one sweep.csv and sweep.png");
+  cmd->add_option("shards", o.shard_dirs, "the shards' result directories")->required();
+  cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous sweep result)")
+      ->required();
+  cmd->add_flag("--no-plots", o.no_plots, "skip the PNG");
+  cmd->add_flag("--quiet", o.quiet, "print nothing on success");
+  return cmd;
+}
+
+int run_merge_command(const MergeOptions& o) {
+  check_sweep_directory(o.out_dir);
   MergedSweep merged;
   try {
-    check_sweep_directory(out_dir);
-    merged = merge_sweeps(shard_dirs);
-  } catch (const ScenarioError& e) {
-    return bad_input(e.what());
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
+    merged = merge_sweeps(o.shard_dirs);
+  } catch (const ScenarioError&) {
+    throw;
   } catch (const std::exception& e) {
-    return bad_input(std::string("merge: ") + e.what());
+    throw BadInput(std::string("merge: ") + e.what());  // the shards are input
   }
-  try {
-    SweepRunInfo info;
-    info.merged_from = shard_dirs;
-    write_sweep_directory(out_dir, merged.spec_json, merged.points, info, !no_plots, &std::cerr);
-    if (!quiet) {
-      std::printf("ballwheel-sim merge: %zu shards, %zu grid points\n", shard_dirs.size(), merged.points.size());
-      print_counts(outcome_counts(merged.points), merged.points.size());
-      std::printf("  %s/sweep.csv, sweep.json%s\n", out_dir.c_str(), no_plots ? "" : ", sweep.png");
-    }
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
-  } catch (const std::exception& e) {
-    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
-    return kFailure;
-  }
+  SweepRunInfo info;
+  info.merged_from = o.shard_dirs;
+  write_sweep_directory(o.out_dir, merged.spec_json, merged.points, info, !o.no_plots, &std::cerr);
+  if (o.quiet) return 0;
+  std::printf("ballwheel-sim merge: %zu shards, %zu grid points\n", o.shard_dirs.size(), merged.points.size());
+  print_counts(outcome_counts(merged.points), merged.points.size());
+  std::printf("  %s/sweep.csv, sweep.json%s\n", o.out_dir.c_str(), o.no_plots ? "" : ", sweep.png");
   return 0;
 }
 
-int run_montecarlo_command(const BatchOptions& o, std::size_t runs, const std::vector<std::string>& spreads,
-                           const std::string& distribution, std::size_t bins) {
-  using namespace ballwheel::sim;
+struct MonteCarloOptions {
+  BatchOptions batch;
+  std::size_t runs = 100;
+  std::vector<std::string> spreads;
+  std::string distribution = "normal";
+  std::size_t bins = 30;
+};
+
+CLI::App* add_montecarlo(CLI::App& app, MonteCarloOptions& o) {
+  CLI::App* cmd = app.add_subcommand(
+      "montecarlo", "runs with the plant's parameters drawn around Table 1, the controller nominal (docs/sweeps.md)");
+  add_batch_options(cmd, o.batch);
+  cmd->add_option("--runs", o.runs, "number of runs (default 100)");
+  cmd->add_option("--spread", o.spreads,
+                  "relative standard deviation of a plant parameter, NAME=S (NAME as in plant.*, or all: "
+                  "the six rig parameters); repeatable")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  cmd->add_option("--distribution", o.distribution, "normal (truncated at 3 sigma) or uniform (default normal)");
+  cmd->add_option("--bins", o.bins, "bins of the settling-time histogram (default 30)");
+  return cmd;
+}
+
+int run_montecarlo_command(const MonteCarloOptions& opts) {
+  const BatchOptions& o = opts.batch;
   MonteCarloSpec spec;
-  try {
-    spec.base = load_scenario(o.scenario_path, o.overrides);
-    spec.runs = runs;
-    spec.seed = o.seed;
-    spec.distribution = parse_distribution(distribution, "--distribution");
-    for (const std::string& sp : spreads) apply_spread(spec, sp, "--spread");
-    validate(spec);
-    if (bins < 1 || bins > 1000) throw ScenarioError("--bins", "must be in 1..1000");
-    check_montecarlo_directory(o.out_dir);
-  } catch (const ScenarioError& e) {
-    return bad_input(e.what());
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
+  spec.base = load_scenario(o.scenario_path, o.overrides);
+  spec.runs = opts.runs;
+  spec.seed = o.seed;
+  spec.distribution = parse_distribution(opts.distribution, "--distribution");
+  for (const std::string& sp : opts.spreads) apply_spread(spec, sp, "--spread");
+  validate(spec);
+  if (opts.bins < 1 || opts.bins > 1000) throw ScenarioError("--bins", "must be in 1..1000");
+  check_montecarlo_directory(o.out_dir);
+
+  const unsigned workers = worker_count(o.threads);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<MonteCarloRun> results;
+  {
+    ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
+    results = run_montecarlo(spec, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
   }
-  try {
-    const unsigned workers = worker_count(o.threads);
-    const auto start = std::chrono::steady_clock::now();
-    std::vector<MonteCarloRun> results;
-    {
-      ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
-      results = run_montecarlo(spec, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
-    }
-    const double wall_s = seconds_since(start);
-    write_montecarlo_directory(o.out_dir, spec, results, bins, workers, wall_s, !o.no_plots, &std::cerr);
-    if (!o.quiet) {
-      const SettlingStats st = settling_stats(results);
-      std::printf("ballwheel-sim montecarlo: %zu runs (%s spread), %s mode, %g s each, %u threads: %.2f s, "
-                  "%.1f runs/s\n",
-                  st.runs, to_string(spec.distribution), to_string(spec.base.mode), spec.base.duration_s, workers,
-                  wall_s, static_cast<double>(st.runs) / wall_s);
-      std::printf("  settled: %zu of %zu = %.4f (95 %% Wilson interval %.4f..%.4f)\n", st.settled, st.runs,
-                  st.fraction_settled, st.wilson95_low, st.wilson95_high);
-      if (st.settled > 0) {
-        std::printf("  settling time: median %.3f s, 95th percentile %.3f s, range %.3f..%.3f s\n", st.median_s,
-                    st.p95_s, st.min_s, st.max_s);
-      }
-      print_counts(std::vector<std::size_t>(st.counts.begin(), st.counts.end()), st.runs);
-      std::printf("  %s/montecarlo.csv, montecarlo.json, histogram.csv%s\n", o.out_dir.c_str(),
-                  o.no_plots ? "" : ", settling_time.png");
-    }
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
-  } catch (const std::exception& e) {
-    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
-    return kFailure;
+  const double wall_s = seconds_since(start);
+  write_montecarlo_directory(o.out_dir, spec, results, opts.bins, workers, wall_s, !o.no_plots, &std::cerr);
+  if (o.quiet) return 0;
+  const SettlingStats st = settling_stats(results);
+  std::printf("ballwheel-sim montecarlo: %zu runs (%s spread), %s mode, %g s each, %u threads: %.2f s, "
+              "%.1f runs/s\n",
+              st.runs, to_string(spec.distribution), to_string(spec.base.mode), spec.base.duration_s, workers, wall_s,
+              static_cast<double>(st.runs) / wall_s);
+  std::printf("  settled: %zu of %zu = %.4f (95 %% Wilson interval %.4f..%.4f)\n", st.settled, st.runs,
+              st.fraction_settled, st.wilson95_low, st.wilson95_high);
+  if (st.settled > 0) {
+    std::printf("  settling time: median %.3f s, 95th percentile %.3f s, range %.3f..%.3f s\n", st.median_s, st.p95_s,
+                st.min_s, st.max_s);
   }
+  print_counts(std::vector<std::size_t>(st.counts.begin(), st.counts.end()), st.runs);
+  std::printf("  %s/montecarlo.csv, montecarlo.json, histogram.csv%s\n", o.out_dir.c_str(),
+              o.no_plots ? "" : ", settling_time.png");
   return 0;
+}
+
+// ---------------------------------------------------------------- parsing
+/// CLI11 reports an unknown first word as "A subcommand is required": name it
+/// instead, with the subcommands there are.
+void check_subcommand_word(const CLI::App& app, int argc, char** argv) {
+  if (argc < 2) return;
+  const std::string_view word = argv[1];
+  if (word.empty() || word.front() == '-') return;
+  std::string known;
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+    if (sub->get_name() == word) return;
+    known += (known.empty() ? "" : ", ") + sub->get_name();
+  }
+  std::string shown(word.substr(0, 40));
+  for (char& c : shown) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) c = '?';
+  }
+  throw BadInput("unknown subcommand '" + shown + (word.size() > 40 ? "...'" : "'") + " (one of: " + known +
+                 "; ballwheel-sim --help)");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  using namespace ballwheel::sim;
   CLI::App app{"ballwheel-sim: the ball-and-wheel simulator (Ho, Tu, Lin) around the real 1 kHz loop"};
   app.require_subcommand(1);
 
-  std::string scenario_path;
-  std::vector<std::string> overrides;
-  std::string out_dir;
-  bool no_plots = false;
-  bool quiet = false;
-  CLI::App* run = app.add_subcommand("run", "simulate a scenario; write trajectory.csv, summary.json, plots");
-  run->add_option("scenario", scenario_path, "scenario file (TOML); without it, the defaults");
-  run->add_option("--set", overrides, "override a scenario key, KEY=VALUE (repeatable)")
-      ->expected(1)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-  run->add_option("--out", out_dir, "result directory (replaced only if it is a previous result)")
-      ->required();
-  run->add_flag("--no-plots", no_plots, "skip the PNG plots (same as --set output.plots=false)");
-  run->add_flag("--quiet", quiet, "print nothing on success");
+  RunOptions run_opts;
+  DesignOptions design_opts;
+  SweepOptions sweep_opts;
+  MergeOptions merge_opts;
+  MonteCarloOptions mc_opts;
+  const CLI::App* run = add_run(app, run_opts);
+  const CLI::App* design = add_design(app, design_opts);
+  const CLI::App* keys = app.add_subcommand("keys", "print the scenario keys (markdown table)");
+  const CLI::App* sweep = add_sweep(app, sweep_opts);
+  const CLI::App* merge = add_merge(app, merge_opts);
+  const CLI::App* mc = add_montecarlo(app, mc_opts);
 
-  std::string design_scenario;
-  std::vector<std::string> design_overrides;
-  std::string poles_text;
-  CLI::App* design = app.add_subcommand("design", "print a..r of (19), K of (42) and the closed-loop poles");
-  design->add_option("scenario", design_scenario, "scenario file for controller.model.* (optional)");
-  design->add_option("--poles", poles_text,
-                     "four poles, comma-separated; write --poles=-1+14j,-1-14j,-2+2.5j,-2-2.5j");
-  design->add_option("--set", design_overrides, "override a scenario key, KEY=VALUE (repeatable)")
-      ->expected(1)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-
-  app.add_subcommand("keys", "print the scenario keys (markdown table)");
-
-  BatchOptions sweep_opts;
-  std::string x_text;
-  std::string y_text;
-  std::string shard_text;
-  CLI::App* sweep = app.add_subcommand(
-      "sweep", "classify the closed loop over a grid of initial states (docs/sweeps.md); write sweep.csv, sweep.png");
-  add_batch_options(sweep, sweep_opts);
-  sweep->add_option("--x", x_text, "first axis, VAR:MIN:MAX:COUNT (VAR: theta1, theta1dot, theta2, theta2dot)")
-      ->required();
-  sweep->add_option("--y", y_text, "second axis, VAR:MIN:MAX:COUNT")->required();
-  sweep->add_option("--shard", shard_text, "run only shard I of N (0 <= I < N): the points with index % N == I");
-
-  std::vector<std::string> merge_dirs;
-  std::string merge_out;
-  bool merge_no_plots = false;
-  bool merge_quiet = false;
-  CLI::App* merge = app.add_subcommand("merge", "join the shards of a sweep into one sweep.csv and sweep.png");
-  merge->add_option("shards", merge_dirs, "the shards' result directories")->required();
-  merge->add_option("--out", merge_out, "result directory (replaced only if it is a previous sweep result)")
-      ->required();
-  merge->add_flag("--no-plots", merge_no_plots, "skip the PNG");
-  merge->add_flag("--quiet", merge_quiet, "print nothing on success");
-
-  BatchOptions mc_opts;
-  std::size_t mc_runs = 100;
-  std::vector<std::string> mc_spreads;
-  std::string mc_distribution = "normal";
-  std::size_t mc_bins = 30;
-  CLI::App* mc = app.add_subcommand(
-      "montecarlo", "runs with the plant's parameters drawn around Table 1, the controller nominal (docs/sweeps.md)");
-  add_batch_options(mc, mc_opts);
-  mc->add_option("--runs", mc_runs, "number of runs (default 100)");
-  mc->add_option("--spread", mc_spreads,
-                 "relative standard deviation of a plant parameter, NAME=S (NAME as in plant.*, or all: "
-                 "the six rig parameters); repeatable")
-      ->expected(1)
-      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
-  mc->add_option("--distribution", mc_distribution, "normal (truncated at 3 sigma) or uniform (default normal)");
-  mc->add_option("--bins", mc_bins, "bins of the settling-time histogram (default 30)");
-
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::CallForAllHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::string what = e.what();
-    for (char& c : what) {
-      if (c == '\n') c = ' ';
-    }
-    return bad_input(what + " (ballwheel-sim --help)");
-  }
-
-  if (app.got_subcommand("keys")) {
-    print_keys();
-    return 0;
-  }
-
-  if (app.got_subcommand("sweep")) return run_sweep_command(sweep_opts, x_text, y_text, shard_text);
-  if (app.got_subcommand("merge")) return run_merge_command(merge_dirs, merge_out, merge_no_plots, merge_quiet);
-  if (app.got_subcommand("montecarlo")) return run_montecarlo_command(mc_opts, mc_runs, mc_spreads, mc_distribution, mc_bins);
-
-  if (app.got_subcommand("design")) {
+  const int parsed = guarded([&] {
+    check_subcommand_word(app, argc, argv);
     try {
-      if (!poles_text.empty()) design_overrides.push_back("controller.poles=" + poles_text);
-      const Scenario s = load_scenario(design_scenario, design_overrides);
-      std::cout << design_report(s.controller_model, s.feedback_gains());
-    } catch (const ScenarioError& e) {
-      return bad_input(e.what());
+      app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+      return app.exit(e) == 0 ? -1 : kBadInput;
+    } catch (const CLI::CallForAllHelp& e) {
+      return app.exit(e) == 0 ? -1 : kBadInput;
+    } catch (const CLI::ParseError& e) {
+      std::string what = e.what();
+      for (char& c : what) {
+        if (c == '\n') c = ' ';
+      }
+      throw BadInput(what + " (ballwheel-sim --help)");
     }
     return 0;
-  }
+  });
+  if (parsed == -1) return 0;  // --help printed
+  if (parsed != 0) return parsed;
 
-  // run
-  Scenario s;
-  try {
-    s = load_scenario(scenario_path, overrides);
-    if (no_plots) s.plots = false;
-    check_output_directory(out_dir);
-  } catch (const ScenarioError& e) {
-    return bad_input(e.what());
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
-  }
-  try {
-    const auto start = std::chrono::steady_clock::now();
-    const RunResult r = simulate(s);
-    const Summary sm = summarize(r);
-    const auto simulated = std::chrono::steady_clock::now();
-    write_result_directory(out_dir, r, sm, WriteOptions{s.plots, &std::cerr});
-    const auto written = std::chrono::steady_clock::now();
-    if (!quiet) {
-      const auto ms = [](auto d) {
-        return std::chrono::duration<double, std::milli>(d).count();
-      };
-      std::cout << "ballwheel-sim: " << to_string(s.mode) << " mode, " << sm.ticks << " ticks to t = "
-                << sm.end_time_s << " s"
-                << (r.separation ? " (the ball left the wheel)" : "")
-                << (r.fault ? std::string(" (loop fault: ") + ballwheel::firmware::to_string(r.fault->reason) + ")"
-                            : std::string())
-                << (s.mode == Mode::kFirmware && r.arm != ballwheel::firmware::ArmResult::kArmed
-                        ? std::string(" (the loop did not arm: ") + ballwheel::firmware::to_string(r.arm) + ")"
-                        : std::string())
-                << "; simulated in " << ms(simulated - start) << " ms, written in "
-                << ms(written - simulated) << " ms\n"
-                << "  " << out_dir << "/trajectory.csv\n"
-                << "  " << out_dir << "/summary.json\n";
-      if (s.plots) {
-        std::cout << "  " << out_dir << "/{theta1,theta2,voltage,normal_force}.png\n";
-      }
-    }
-  } catch (const OutputDirError& e) {
-    return bad_input(e.what());
-  } catch (const std::exception& e) {
-    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
-    return kFailure;
-  }
-  return 0;
+  if (run->parsed()) return guarded([&] { return run_run(run_opts); });
+  if (design->parsed()) return guarded([&] { return run_design(design_opts); });
+  if (keys->parsed()) return guarded([] { return run_keys(); });
+  if (sweep->parsed()) return guarded([&] { return run_sweep_command(sweep_opts); });
+  if (merge->parsed()) return guarded([&] { return run_merge_command(merge_opts); });
+  if (mc->parsed()) return guarded([&] { return run_montecarlo_command(mc_opts); });
+  return bad_input("a subcommand is required (ballwheel-sim --help)");
 }

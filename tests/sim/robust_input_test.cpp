@@ -266,8 +266,9 @@ TEST(RobustInput, MalformedArgumentsAreBadInput) {
   expect_rejected("run --set =1", "--set", "--set without a key");
   expect_rejected("run --set", "--set", "--set without an argument", true);
   expect_rejected("run --bogus", "--bogus", "an unknown flag");
-  // CLI11 reports a misspelt subcommand as a missing one (main.cpp's parser).
-  expect_rejected("frobnicate", "subcommand", "an unknown subcommand");
+  // A misspelt subcommand is named, with the ones there are.
+  expect_rejected("frobnicate", "unknown subcommand 'frobnicate'", "an unknown subcommand");
+  expect_rejected("rnu", "unknown subcommand 'rnu' (one of: run,", "a misspelt subcommand");
   expect_rejected("run /nonexistent/s.toml", "/nonexistent/s.toml", "a missing file");
   expect_rejected("run " + quoted(work_dir().string()), work_dir().string(), "a directory as the scenario");
 }

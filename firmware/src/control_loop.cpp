@@ -33,6 +33,8 @@ const char* to_string(FaultReason r) {
     case FaultReason::kTickSkipped: return "tick_skipped";
     case FaultReason::kTickOverrun: return "tick_overrun";
     case FaultReason::kSaturationTooLong: return "saturation_too_long";
+    case FaultReason::kSensorTimeout: return "sensor_timeout";
+    case FaultReason::kMainLoopStalled: return "main_loop_stalled";
   }
   return "unknown";
 }
@@ -44,6 +46,16 @@ const char* to_string(ArmResult a) {
     case ArmResult::kRefusedFault: return "refused_fault";
     case ArmResult::kRefusedTheta1: return "refused_theta1";
     case ArmResult::kRefusedRate: return "refused_rate";
+  }
+  return "unknown";
+}
+
+const char* to_string(WheelOrigin o) {
+  switch (o) {
+    case WheelOrigin::kCounter: return "counter";
+    case WheelOrigin::kZeroed: return "zeroed";
+    case WheelOrigin::kReference: return "reference";
+    case WheelOrigin::kIndex: return "index";
   }
   return "unknown";
 }
@@ -126,6 +138,15 @@ ControlLoop::ControlLoop(hal::Peripherals& hw, const LoopConfig& cfg) : hw_(hw),
   frozen_bound_per_rad_ = 5.0F * P.gravity_m_s2 * window_s / (2.0F * P.wheel_radius_m);
   frozen_bound_0_rad_s_ = cfg_.frozen_wheel_rate_margin_rad_s + frozen_bound_per_rad_ * q;
   if (window_s > 0.0F) frozen_bound_0_rad_s_ += 7.0F * R / (2.0F * P.wheel_radius_m) * 8.0F * q / window_s;
+
+  index_counts_ = counts_for_angle(cfg_.encoder_index_theta2_rad);
+}
+
+std::int32_t ControlLoop::counts_for_angle(float theta2_rad) const {
+  // The counter's units: theta2 = encoder_sign * counts * rad_per_count.
+  const float counts = theta2_rad / cfg_.board.encoder_rad_per_count();
+  if (!std::isfinite(counts) || std::fabs(counts) > 1.0e9F) return 0;
+  return cfg_.board.encoder_sign * static_cast<std::int32_t>(std::lround(counts));
 }
 
 void ControlLoop::arm() { arm_requested_ = true; }
@@ -139,6 +160,37 @@ bool ControlLoop::zero_wheel() {
   if (telemetry_.mode == Mode::kBalancing) return false;
   zero_requested_ = true;
   return true;
+}
+
+bool ControlLoop::set_wheel_reference(std::uint16_t count, float theta2_rad) {
+  if (telemetry_.mode == Mode::kBalancing) return false;
+  reference_count_ = count;
+  reference_counts_ = counts_for_angle(theta2_rad);
+  reference_requested_ = true;
+  return true;
+}
+
+void ControlLoop::move_wheel_origin(std::uint16_t enc, std::uint16_t ref_count, std::int32_t ref_counts,
+                                    bool exact, float exact_theta2, float& theta2) {
+  // The reference reading is within half the counter (4 revolutions) of this
+  // one: its signed 16-bit difference is the motion since.
+  const auto since = static_cast<std::int16_t>(static_cast<std::uint16_t>(enc - ref_count));
+  wheel_counts_ = static_cast<std::int32_t>(since) + ref_counts;
+  const hal::BoardDescription& board = cfg_.board;
+  float moved = static_cast<float>(board.encoder_sign * wheel_counts_) * board.encoder_rad_per_count();
+  if (exact) {
+    // The seam's angle is continuous in the counter's signed frame (hal/host):
+    // the reference count sits at the edge `since` counts below this sample's.
+    const float step = board.encoder_rad_per_count();
+    const float k_now = static_cast<float>(board.encoder_sign) * exact_theta2 / step;
+    const auto k_ref = static_cast<std::int32_t>(std::floor(k_now)) - static_cast<std::int32_t>(since);
+    exact_wheel_origin_rad_ = static_cast<float>(board.encoder_sign * k_ref) * step -
+                              static_cast<float>(board.encoder_sign * ref_counts) * step;
+    moved = exact_theta2 - exact_wheel_origin_rad_;
+  }
+  // The rate estimator's previous sample moves with the origin.
+  if (primed_) wheel_rate_.shift_origin(theta2 - moved);
+  theta2 = moved;
 }
 
 void ControlLoop::reset_fault() {
@@ -235,9 +287,19 @@ void ControlLoop::tick() {
   const bool timing_ok = !primed_ || elapsed == 1U;
   t.skipped_periods = primed_ && elapsed > 1U ? static_cast<std::uint16_t>(elapsed - 1U) : std::uint16_t{0};
 
-  // 1. Sample. The encoder first: its count is latched, the ADC converts now.
+  // 1. Sample: the encoder count now, the ball's conversion (started by the
+  // hardware before the period began) and whether it arrived in time, an
+  // index capture, and whether the thread-mode loop ran since the last tick.
   const std::uint16_t enc = hw_.encoder_count();
   const std::uint16_t adc = hw_.ball_adc_code();
+  const bool sample_fresh = hw_.ball_sample_fresh();
+  std::uint16_t index_count = 0;
+  const bool index_seen = hw_.encoder_index(index_count);
+  if (hw_.main_loop_ran()) {
+    t.main_loop_silent_ticks = 0;
+  } else if (t.main_loop_silent_ticks < 0xFFFF'FFFFU) {
+    ++t.main_loop_silent_ticks;
+  }
 
   // 2. Angles. The 16-bit count is unwrapped by its signed difference: correct
   // while the wheel turns less than half the counter (32768 counts, 4 rev) per
@@ -261,15 +323,31 @@ void ControlLoop::tick() {
     theta1 = exact_theta1 - board.ball_zero_offset_rad;
     theta2 = exact_theta2 - exact_wheel_origin_rad_;
   }
-  // Wheel zero (zero_wheel() never leaves one pending while balancing): this
-  // sample is theta2 = 0, and the rate estimator's previous sample moves with it.
-  if (zero_requested_ && t.mode != Mode::kBalancing) {
-    if (primed_) wheel_rate_.shift_origin(theta2);
-    wheel_counts_ = 0;
-    if (exact) exact_wheel_origin_rad_ = exact_theta2;
-    theta2 = 0.0F;
+  // Wheel origin, never while balancing (a jump of theta2 is a step in xi1 of
+  // (33)): an index capture, unless the origin was set explicitly since boot;
+  // then a requested reference or zero, which win. zero_wheel() and
+  // set_wheel_reference() never leave one pending while balancing.
+  if (t.mode != Mode::kBalancing) {
+    if (index_seen && (t.wheel_origin == WheelOrigin::kCounter || t.wheel_origin == WheelOrigin::kIndex)) {
+      move_wheel_origin(enc, index_count, index_counts_, exact, exact_theta2, theta2);
+      t.wheel_origin = WheelOrigin::kIndex;
+    }
+    if (reference_requested_) {
+      move_wheel_origin(enc, reference_count_, reference_counts_, exact, exact_theta2, theta2);
+      t.wheel_origin = WheelOrigin::kReference;
+    }
+    // Zero: this sample is theta2 = 0, and the rate estimator's previous
+    // sample moves with it.
+    if (zero_requested_) {
+      if (primed_) wheel_rate_.shift_origin(theta2);
+      wheel_counts_ = 0;
+      if (exact) exact_wheel_origin_rad_ = exact_theta2;
+      theta2 = 0.0F;
+      t.wheel_origin = WheelOrigin::kZeroed;
+    }
   }
   zero_requested_ = false;
+  reference_requested_ = false;
 
   // 3. Rates.
   if (!primed_) {
@@ -310,6 +388,12 @@ void ControlLoop::tick() {
   if (t.mode == Mode::kBalancing) {
     FaultReason reason = FaultReason::kNone;
     if (cfg_.supervise_tick_timing && !timing_ok) reason = FaultReason::kTickSkipped;
+    if (reason == FaultReason::kNone && cfg_.max_main_loop_silence_ticks != 0U &&
+        t.main_loop_silent_ticks > cfg_.max_main_loop_silence_ticks) {
+      reason = FaultReason::kMainLoopStalled;
+    }
+    // A stale code says nothing about this tick: no check on it can be trusted.
+    if (reason == FaultReason::kNone && !sample_fresh) reason = FaultReason::kSensorTimeout;
     if (reason == FaultReason::kNone) reason = check_sensors(adc, encoder_step, frozen);
     if (reason == FaultReason::kNone) reason = check_state(x);
     if (reason == FaultReason::kNone) {

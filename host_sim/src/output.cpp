@@ -189,7 +189,11 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   j["sensors"] = {{"quantize", s.sensors.quantize},
                   {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
                   {"seed", s.sensors.seed},
-                  {"encoder_offset_counts", s.sensors.encoder_offset_counts}};
+                  {"encoder_offset_counts", s.sensors.encoder_offset_counts},
+                  {"wheel_origin", s.sensors.wheel_origin == hal::host::WheelOrigin::kZeroed  ? "zeroed"
+                                   : s.sensors.wheel_origin == hal::host::WheelOrigin::kIndex ? "index"
+                                                                                              : "counter"},
+                  {"encoder_index_rad", s.sensors.encoder_index_rad}};
   j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks}};
   j["timing"] = {{"tick_jitter_s", s.tick_jitter_s}};
   nlohmann::ordered_json taps = nlohmann::ordered_json::array();
@@ -205,6 +209,7 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   j["faults"] = {{"adc_rail_time_s", f.adc_rail_time_s},
                  {"adc_rail_code", f.adc_rail_code},
                  {"adc_stuck_time_s", f.adc_stuck_time_s},
+                 {"adc_timeout_time_s", f.adc_timeout_time_s},
                  {"ball_jump_time_s", f.ball_jump_time_s},
                  {"ball_jump_rad", f.ball_jump_rad},
                  {"noise_burst_time_s", f.noise_burst_time_s},

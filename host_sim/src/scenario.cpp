@@ -405,6 +405,34 @@ std::vector<Entry> make_entries() {
                  if (v < 0 || v > 65535) throw ScenarioError(key, "must be in 0..65535" + where(n));
                  s.sensors.encoder_offset_counts = static_cast<std::int32_t>(v);
                }});
+  k.push_back({{"sensors.wheel_origin", "-", "\"zeroed\"",
+                "firmware mode: where the loop's theta2 = 0 is: \"zeroed\", the rig was zeroed with the "
+                "wheel at theta2 = 0 before the run; \"index\", the encoder's index pulse at "
+                "sensors.encoder_index_rad (the rig homed through it before the run, and each pass "
+                "while not balancing); \"counter\", the counter's own zero (no zeroing)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::string v = string(key, n);
+                 if (v == "zeroed") {
+                   s.sensors.wheel_origin = hal::host::WheelOrigin::kZeroed;
+                 } else if (v == "index") {
+                   s.sensors.wheel_origin = hal::host::WheelOrigin::kIndex;
+                 } else if (v == "counter") {
+                   s.sensors.wheel_origin = hal::host::WheelOrigin::kCounter;
+                 } else {
+                   throw ScenarioError(key, "must be \"zeroed\" or \"index\" or \"counter\", got \"" + v +
+                                                "\"" + where(n));
+                 }
+               }});
+  k.push_back({{"sensors.encoder_index_rad", "rad", "0.0",
+                "firmware mode: the wheel angle theta2 of the encoder's index pulse, -pi..pi (the loop "
+                "is calibrated to the same angle)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const double v = number(key, n);
+                 if (!(v >= -std::numbers::pi && v <= std::numbers::pi)) {
+                   throw ScenarioError(key, "must be in -pi..pi rad" + where(n));
+                 }
+                 s.sensors.encoder_index_rad = v;
+               }});
   k.push_back({{"actuator.output_delay_ticks", "ticks", "0",
                 "firmware mode: 0, a DAC write drives the motor at once; 1, from the next tick on"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
@@ -440,6 +468,9 @@ std::vector<Entry> make_entries() {
                set_fault_integer(&F::adc_rail_code, 0, 4095)});
   k.push_back({{"faults.adc_stuck_time_s", "s", never, "firmware mode: from this time the ball ADC repeats its last code"},
                set_fault_number(&F::adc_stuck_time_s)});
+  k.push_back({{"faults.adc_timeout_time_s", "s", never,
+                "firmware mode: from this time the ball ADC delivers no conversion (every sample stale)"},
+               set_fault_number(&F::adc_timeout_time_s)});
   k.push_back({{"faults.ball_jump_time_s", "s", never,
                 "firmware mode: at this time the ball sensor's reading steps by faults.ball_jump_rad (and stays)"},
                set_fault_number(&F::ball_jump_time_s)});
@@ -615,6 +646,7 @@ void check_parameters(const model::PlantParameters<double>& P, const std::string
 void validate_faults(const FaultSchedule& f) {
   const std::pair<const char*, double> times[] = {
       {"faults.adc_rail_time_s", f.adc_rail_time_s},         {"faults.adc_stuck_time_s", f.adc_stuck_time_s},
+      {"faults.adc_timeout_time_s", f.adc_timeout_time_s},
       {"faults.ball_jump_time_s", f.ball_jump_time_s},       {"faults.noise_burst_time_s", f.noise_burst_time_s},
       {"faults.encoder_jump_time_s", f.encoder_jump_time_s}, {"faults.encoder_missed_time_s", f.encoder_missed_time_s},
       {"faults.dac_stuck_time_s", f.dac_stuck_time_s},       {"faults.weak_amplifier_time_s", f.weak_amplifier_time_s},

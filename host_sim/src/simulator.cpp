@@ -64,6 +64,7 @@ hal::host::InjectedFaults faults_at(const FaultSchedule& f, double t_s) {
   hal::host::InjectedFaults a{};
   if (fault_on(f.adc_rail_time_s, t_s)) a.adc_forced_code = static_cast<std::int32_t>(f.adc_rail_code);
   a.adc_stuck = fault_on(f.adc_stuck_time_s, t_s);
+  a.adc_timeout = fault_on(f.adc_timeout_time_s, t_s);
   if (fault_on(f.ball_jump_time_s, t_s)) a.ball_offset_rad = f.ball_jump_rad;
   if (fault_on(f.noise_burst_time_s, t_s) &&
       t_s < f.noise_burst_time_s + f.noise_burst_duration_s - kSnap_s) {
@@ -104,6 +105,7 @@ firmware::LoopConfig loop_config(const Scenario& s) {
   cfg.arm_max_abs_theta1_dot_rad_s = static_cast<float>(s.arm_max_abs_theta1_dot_rad_s);
   cfg.max_saturated_ticks =
       static_cast<std::uint32_t>(std::llround(s.max_saturation_s / static_cast<double>(cfg.board.tick_period_s)));
+  cfg.encoder_index_theta2_rad = static_cast<float>(s.sensors.encoder_index_rad);
   firmware::derive_physical_limits(cfg);  // from the controller's model, as the board would
   if (s.normal_force_lead_s >= 0.0) cfg.normal_force_lead_s = static_cast<float>(s.normal_force_lead_s);
   return cfg;
@@ -138,6 +140,11 @@ RunResult simulate(const Scenario& s) {
   hal::host::SimulatedPeripherals hw(board, s.sensors);
   std::optional<firmware::ControlLoop> loop;  // optional: a watchdog reset boots a new one
   loop.emplace(hw, cfg);
+  // The wheel's origin (sensors.wheel_origin): zeroed at theta2 = 0 before the
+  // run, so the loop has the count there; the index comes through hal/host.
+  if (s.sensors.wheel_origin == hal::host::WheelOrigin::kZeroed) {
+    (void)loop->set_wheel_reference(hw.encoder_count_at(0.0), 0.0F);
+  }
   loop->arm();
   hal::host::SeededNoise jitter(hal::host::splitmix64(s.sensors.seed ^ kJitterStream));
 

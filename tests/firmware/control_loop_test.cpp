@@ -54,8 +54,20 @@ class FakePeripherals final : public ballwheel::hal::Peripherals {
   int completed = 0;           // tick_completed() calls
   int writes_at_completion = -1;  // DAC writes when tick_completed() came last
 
+  bool fresh = true;           // the ADC delivered this tick's conversion
+  bool main_ran = true;        // the thread-mode loop ran since the previous tick
+  bool index_pending = false;  // an index edge latched ...
+  std::uint16_t index_count = 0;  // ... at this count
   std::uint16_t encoder_count() override { return encoder; }
   std::uint16_t ball_adc_code() override { return adc; }
+  bool ball_sample_fresh() override { return fresh; }
+  bool main_loop_ran() override { return main_ran; }
+  bool encoder_index(std::uint16_t& count) override {
+    if (!index_pending) return false;
+    index_pending = false;
+    count = index_count;
+    return true;
+  }
   void write_motor_dac(std::uint16_t code) override {
     dac = code;
     ++writes;
@@ -742,6 +754,182 @@ TEST(ControlLoopNormalForce, TheLagCompensatedRateIsExactForAConstantAcceleratio
   // rounding of the rate (1e-6 rad / 1 ms ~ 1e-3 rad/s, x 2 m_b R w): < 1e-3 N.
   EXPECT_GT(err_plain, 0.01);
   EXPECT_LT(err_check, 1e-3);
+}
+
+// ---- issue 10: the HAL's converter time-out and the thread-mode watch as loop faults ----
+
+TEST(ControlLoopSupervisor, AStaleBallSampleTripsSensorTimeoutInThatTick) {
+  // The converter did not deliver this tick's sample: the code is the previous
+  // one and no check on it can be trusted, so the first stale tick latches the
+  // fault; reset_fault() clears it like any other, and a fresh sample arms again.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  const int k = ticks_until_fault(loop, 50, [&](int tick) { hw.fresh = tick != 20; });
+  EXPECT_EQ(k, 20);
+  expect_safe(loop, hw, FaultReason::kSensorTimeout);
+  hw.fresh = true;  // the converter recovered
+  loop.reset_fault();
+  loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_EQ(loop.telemetry().fault, FaultReason::kNone);
+  loop.arm();
+  loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+}
+
+TEST(ControlLoopSupervisor, StaleSamplesInIdleOnlyReport) {
+  // In idle the loop only reports: stale samples latch nothing (and the output
+  // stays 0 V, amplifier off); arming on a stale sample faults in that tick.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  hw.fresh = false;
+  for (int i = 0; i < 10; ++i) loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_EQ(hw.dac, kZeroVoltCode);
+  EXPECT_FALSE(hw.amplifier);
+  loop.arm();
+  loop.tick();
+  expect_safe(loop, hw, FaultReason::kSensorTimeout);
+}
+
+TEST(ControlLoopSupervisor, AMainLoopSilentForMoreThan100msTripsAtThe101stTick) {
+  // The documented bound: 100 ms of silence at 1 kHz = 100 ticks are tolerated,
+  // the 101st consecutive tick without a pass of main() latches the fault.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  const int stall_from = 30;
+  const int k = ticks_until_fault(loop, 400, [&](int tick) { hw.main_ran = tick < stall_from; });
+  EXPECT_EQ(k, stall_from + 100);
+  expect_safe(loop, hw, FaultReason::kMainLoopStalled);
+  EXPECT_EQ(loop.telemetry().main_loop_silent_ticks, 101U);
+}
+
+TEST(ControlLoopSupervisor, AMainLoopThatRunsEvery100TicksNeverTrips) {
+  // Silent for 99 ticks, then one pass, over and over: never more than the bound.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  int k = ticks_until_fault(loop, 450, [&](int tick) {
+    hw.main_ran = tick % 100 == 0;
+    hw.adc = static_cast<std::uint16_t>(2048 + (tick / 50) % 2);  // one code of motion: not frozen
+  });
+  EXPECT_EQ(k, 0);
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+  // Off (0): a loop that never runs is not watched.
+  LoopConfig cfg = default_loop_config();
+  cfg.max_main_loop_silence_ticks = 0;
+  FakePeripherals hw2;
+  ControlLoop off(hw2, cfg);
+  hw2.main_ran = false;
+  k = ticks_until_fault(off, 450, [&](int tick) { hw2.adc = static_cast<std::uint16_t>(2048 + (tick / 50) % 2); });
+  EXPECT_EQ(k, 0);
+}
+
+// ---- issue 10: the wheel's origin from the encoder's index and from a reference ----
+
+constexpr std::uint16_t kBootCounts[] = {0, 123, 32767, 32768, 40000, 65535};
+
+TEST(ControlLoopWheelOrigin, TheIndexGivesTheRightAngleForAnyBootCount) {
+  // The index sits at theta2 = 0.5 rad (configured). Whatever the counter held
+  // at boot, once the wheel has passed the index (the HAL latched the count at
+  // the edge) theta2 is 0.5 rad plus the counts turned since the edge.
+  LoopConfig cfg = default_loop_config();
+  cfg.encoder_index_theta2_rad = 0.5F;
+  const double index_counts = std::round(0.5 / kEncoderRadPerCount);  // 637 counts
+  for (const std::uint16_t boot : kBootCounts) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, cfg);
+    hw.encoder = boot;
+    loop.tick();
+    EXPECT_EQ(loop.telemetry().wheel_origin, ballwheel::firmware::WheelOrigin::kCounter);
+    // Turned by hand 3000 counts (more than a third of a turn), through the
+    // index at 1000 counts from boot; the tick sees it 7 counts later.
+    hw.encoder = static_cast<std::uint16_t>(boot + 1007U);
+    hw.index_count = static_cast<std::uint16_t>(boot + 1000U);
+    hw.index_pending = true;
+    loop.tick();
+    EXPECT_EQ(loop.telemetry().wheel_origin, ballwheel::firmware::WheelOrigin::kIndex) << boot;
+    EXPECT_NEAR(loop.telemetry().theta2_rad, (index_counts + 7.0) * kEncoderRadPerCount, 1e-5) << boot;
+    hw.encoder = static_cast<std::uint16_t>(boot + 3000U);
+    loop.tick();
+    EXPECT_NEAR(loop.telemetry().theta2_rad, (index_counts + 2000.0) * kEncoderRadPerCount, 1e-5) << boot;
+  }
+}
+
+TEST(ControlLoopWheelOrigin, TheIndexIsNotAppliedWhileBalancingAndAnExplicitZeroWins) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  hw.encoder = 100;
+  loop.arm();
+  loop.tick();
+  ASSERT_EQ(loop.mode(), Mode::kBalancing);
+  // While balancing an origin jump would be a step in xi1: the capture is dropped.
+  hw.encoder = 110;
+  hw.index_count = 105;
+  hw.index_pending = true;
+  loop.tick();
+  EXPECT_NEAR(loop.telemetry().theta2_rad, 110.0 * kEncoderRadPerCount, 1e-6);
+  EXPECT_EQ(loop.telemetry().wheel_origin, ballwheel::firmware::WheelOrigin::kCounter);
+  // Idle: the next index pass is used ...
+  loop.disarm();
+  hw.encoder = 300;
+  hw.index_count = 290;
+  hw.index_pending = true;
+  loop.tick();
+  EXPECT_NEAR(loop.telemetry().theta2_rad, 10.0 * kEncoderRadPerCount, 1e-6);
+  // ... until the user zeroes the wheel: then later passes leave the origin alone.
+  ASSERT_TRUE(loop.zero_wheel());
+  hw.encoder = 400;
+  loop.tick();
+  EXPECT_EQ(loop.telemetry().theta2_rad, 0.0F);
+  hw.encoder = 500;
+  hw.index_count = 490;
+  hw.index_pending = true;
+  loop.tick();
+  EXPECT_NEAR(loop.telemetry().theta2_rad, 100.0 * kEncoderRadPerCount, 1e-6);
+  EXPECT_EQ(loop.telemetry().wheel_origin, ballwheel::firmware::WheelOrigin::kZeroed);
+}
+
+TEST(ControlLoopWheelOrigin, AnIndexPassLeavesTheRateEstimateAlone) {
+  // The wheel turns at 4 counts per tick (3.14 rad/s) through the index: the
+  // origin moves by thousands of counts, the rate estimate must not see it.
+  LoopConfig cfg = default_loop_config();
+  cfg.encoder_index_theta2_rad = -2.0F;
+  FakePeripherals hw;
+  ControlLoop loop(hw, cfg);
+  for (int i = 0; i < 300; ++i) {
+    hw.encoder = static_cast<std::uint16_t>(40000 + 4 * i);
+    if (i == 200) {
+      hw.index_count = static_cast<std::uint16_t>(40000 + 4 * i - 2);
+      hw.index_pending = true;
+    }
+    loop.tick();
+    if (i >= 150) {
+      ASSERT_NEAR(loop.telemetry().theta2_dot_rad_s, 4.0 * kEncoderRadPerCount / 1e-3, 1e-3) << i;
+    }
+  }
+  EXPECT_NEAR(loop.telemetry().theta2_rad, std::round(-2.0 / kEncoderRadPerCount) * kEncoderRadPerCount +
+                                                (2.0 + 4.0 * 99) * kEncoderRadPerCount, 1e-5);
+}
+
+TEST(ControlLoopWheelOrigin, AReferenceGivesTheRightAngleForAnyBootCountAndIsRefusedWhileBalancing) {
+  // The rig was zeroed at theta2 = 0 when the counter read c, then turned by
+  // 101 counts (0.0793 rad, the paper's theta2(0) = 0.08 rad as counted) before
+  // the first tick: theta2 must read those 101 counts whatever c is.
+  for (const std::uint16_t c : kBootCounts) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    ASSERT_TRUE(loop.set_wheel_reference(c, 0.0F));
+    hw.encoder = static_cast<std::uint16_t>(c + 101U);
+    loop.arm();
+    loop.tick();
+    ASSERT_EQ(loop.mode(), Mode::kBalancing);
+    EXPECT_EQ(loop.telemetry().wheel_origin, ballwheel::firmware::WheelOrigin::kReference);
+    EXPECT_NEAR(loop.telemetry().theta2_rad, 101.0 * kEncoderRadPerCount, 1e-6) << c;
+    EXPECT_FALSE(loop.set_wheel_reference(0, 0.0F));
+    hw.encoder = static_cast<std::uint16_t>(c + 111U);
+    loop.tick();
+    EXPECT_NEAR(loop.telemetry().theta2_rad, 111.0 * kEncoderRadPerCount, 1e-6) << c;
+  }
 }
 
 }  // namespace

@@ -113,6 +113,8 @@ TEST(FaultMatrix, EachSensorAndTimingFaultIsDetectedInItsBound) {
       // at or before the tick the ADC stuck, so at most 500 ticks later (check
       // (a) may come first, when the wheel accelerates).
       {"ADC stuck at its last code", {"faults.adc_stuck_time_s=3"}, FaultReason::kBallSensorFrozen, 1, 500},
+      // The converter stops delivering: the first stale sample is the fault, that tick.
+      {"ADC delivers no conversion", {"faults.adc_timeout_time_s=3"}, FaultReason::kSensorTimeout, 0, 0},
       // 1000 counts in one tick, beyond the 481 of the motor's no-load speed: that tick.
       {"encoder jump of 1000 counts", {"faults.encoder_jump_time_s=3"}, FaultReason::kEncoderJump, 0, 0},
       // Ticks 3000..3002 do not run; tick 3003 sees the period count advanced by 4.

@@ -302,4 +302,66 @@ TEST(HostFaults, AStuckDacKeepsItsCodeButTheEnableStillCutsAndAWeakAmplifierClip
   EXPECT_EQ(hw.motor_drive().voltage_v, 5.0);
 }
 
+TEST(HostFaults, AConverterTimeOutHoldsTheCodeAndSaysTheSampleIsStale) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  hw.begin_tick(0.1, 0.0);
+  const std::uint16_t before = hw.ball_adc_code();
+  EXPECT_TRUE(hw.ball_sample_fresh());
+  InjectedFaults f{};
+  f.adc_timeout = true;
+  hw.set_faults(f);
+  hw.begin_tick(-0.2, 0.0);  // the ball moved, but no conversion arrives
+  EXPECT_EQ(hw.ball_adc_code(), before);
+  EXPECT_FALSE(hw.ball_sample_fresh());
+  hw.set_faults(InjectedFaults{});
+  hw.begin_tick(-0.2, 0.0);
+  EXPECT_TRUE(hw.ball_sample_fresh());
+  EXPECT_EQ(hw.ball_adc_code(), SimulatedPeripherals::adc_code_for(kBoard, -0.2));
+}
+
+TEST(HostFaults, AStalledMainLoopIsReported) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  EXPECT_TRUE(hw.main_loop_ran());
+  InjectedFaults f{};
+  f.main_loop_stalled = true;
+  hw.set_faults(f);
+  EXPECT_FALSE(hw.main_loop_ran());
+}
+
+TEST(HostEncoderIndex, LatchesTheCountAtTheIndexAngleOncePerPass) {
+  // The index at 1.0 rad, the counter 40000 at theta2 = 0: at 1.0 rad it reads
+  // 40000 + floor(1.0 / (2 pi / 8000)) = 40000 + 1273.
+  SensorOptions opt;
+  opt.wheel_origin = ballwheel::hal::host::WheelOrigin::kIndex;
+  opt.encoder_index_rad = 1.0;
+  opt.encoder_offset_counts = 40000;
+  SimulatedPeripherals hw(kBoard, opt);
+  std::uint16_t c = 0;
+  hw.begin_tick(0.9, 0.0);  // first sample: homed through the nearest index before the run
+  ASSERT_TRUE(hw.encoder_index(c));
+  EXPECT_EQ(c, 40000 + 1273);
+  EXPECT_FALSE(hw.encoder_index(c));  // reported once
+  hw.begin_tick(0.0, 0.95);
+  EXPECT_FALSE(hw.encoder_index(c));
+  hw.begin_tick(0.0, 1.05);  // passed it
+  ASSERT_TRUE(hw.encoder_index(c));
+  EXPECT_EQ(c, 40000 + 1273);
+  hw.begin_tick(0.0, 1.0 + 2.0 * std::numbers::pi + 0.01);  // the next turn's index
+  ASSERT_TRUE(hw.encoder_index(c));
+  EXPECT_EQ(c, static_cast<std::uint16_t>(40000 + 1273 + 8000));
+  hw.begin_tick(0.0, 0.99);  // back through both (not physical in 1 ms): the latest edge passed
+  ASSERT_TRUE(hw.encoder_index(c));
+  EXPECT_EQ(c, 40000 + 1273);
+}
+
+TEST(HostEncoderIndex, NoIndexUnlessTheRigHasOne) {
+  SimulatedPeripherals hw(kBoard, SensorOptions{});
+  std::uint16_t c = 7;
+  for (const double theta2 : {0.0, 3.0, 7.0, -7.0}) {
+    hw.begin_tick(0.0, theta2);
+    EXPECT_FALSE(hw.encoder_index(c));
+  }
+  EXPECT_EQ(c, 7);
+}
+
 }  // namespace

@@ -130,6 +130,8 @@ std::map<std::string, KeySpec> make_expected_keys() {
   number("sensors.ball_noise_std_rad", {"-0.1"});
   integer("sensors.seed", {"-1"});
   integer("sensors.encoder_offset_counts", {"-1", "65536"});
+  m["sensors.wheel_origin"] = {Kind::kString, each("sensors.wheel_origin", {"\"home\"", "ZEROED"})};
+  number("sensors.encoder_index_rad", {"3.2", "-3.2"});
   integer("actuator.output_delay_ticks", {"2", "-1"});
   number("timing.tick_jitter_s", {"-1e-4", "0.0005"});
   m["disturbance.tap_time_s"] = {
@@ -138,7 +140,7 @@ std::map<std::string, KeySpec> make_expected_keys() {
   m["disturbance.tap_theta2_dot_rad_s"] = {
       Kind::kNumbers,
       {{"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]", "disturbance.tap_theta2_dot_rad_s=[1, 2]"}}};
-  for (const char* t : {"adc_rail", "adc_stuck", "ball_jump", "noise_burst", "encoder_jump", "encoder_missed",
+  for (const char* t : {"adc_rail", "adc_stuck", "adc_timeout", "ball_jump", "noise_burst", "encoder_jump", "encoder_missed",
                         "dac_stuck", "weak_amplifier", "skip_ticks", "overrun"}) {
     number(std::string("faults.") + t + "_time_s", {"3601"});
   }

@@ -84,10 +84,36 @@ void SimulatedPeripherals::begin_tick(double theta1_rad, double theta2_rad) {
     --missed_left_;
   }
   last_true_encoder_ = true_count;
+  if (options_.wheel_origin == WheelOrigin::kIndex) {
+    // The index edges at encoder_index_rad + 2 pi n. First sample: the rig was
+    // homed through the one nearest the wheel; later: one the wheel passed.
+    constexpr double kTurn = 2.0 * std::numbers::pi;
+    const double from_index = theta2_rad - options_.encoder_index_rad;
+    const double turns = std::floor(from_index / kTurn);
+    double edge_turns = turns;
+    bool edge = false;
+    if (!sampled_) {
+      edge_turns = std::round(from_index / kTurn);
+      edge = std::isfinite(edge_turns);
+    } else if (turns != index_turns_ && std::isfinite(turns)) {
+      edge_turns = turns > index_turns_ ? turns : turns + 1.0;  // the latest edge passed
+      edge = true;
+    }
+    if (edge) {
+      const std::uint16_t at_edge = encoder_count_for(
+          board_, options_.encoder_index_rad + edge_turns * kTurn, options_.encoder_offset_counts);
+      index_count_ = static_cast<std::uint16_t>(
+          static_cast<std::uint32_t>(static_cast<std::int32_t>(at_edge) + encoder_fault_counts_) & 0xFFFFU);
+      index_pending_ = true;
+    }
+    index_turns_ = turns;
+  }
   sampled_ = true;
   encoder_ = static_cast<std::uint16_t>(
       static_cast<std::uint32_t>(static_cast<std::int32_t>(true_count) + encoder_fault_counts_) & 0xFFFFU);
-  if (faults_.adc_forced_code >= 0) {
+  if (faults_.adc_timeout) {
+    // No conversion arrived: the data register keeps the previous one.
+  } else if (faults_.adc_forced_code >= 0) {
     adc_ = static_cast<std::uint16_t>(
         std::min<std::int32_t>(faults_.adc_forced_code, static_cast<std::int32_t>(board_.adc_codes - 1U)));
   } else if (faults_.adc_stuck) {
@@ -101,8 +127,10 @@ void SimulatedPeripherals::begin_tick(double theta1_rad, double theta2_rad) {
   const double step_rad = 2.0 * std::numbers::pi / static_cast<double>(board_.encoder_counts_per_rev);
   const auto origin = static_cast<std::int16_t>(static_cast<std::uint16_t>(
       static_cast<std::uint32_t>(options_.encoder_offset_counts) & 0xFFFFU));
-  exact_theta1_rad_ = faults_.adc_stuck ? stuck_exact_theta1_rad_ : static_cast<float>(measured_theta1);
-  if (faults_.adc_forced_code >= 0) exact_theta1_rad_ = board_.ball_angle_rad(adc_) + board_.ball_zero_offset_rad;
+  if (!faults_.adc_timeout) {
+    exact_theta1_rad_ = faults_.adc_stuck ? stuck_exact_theta1_rad_ : static_cast<float>(measured_theta1);
+    if (faults_.adc_forced_code >= 0) exact_theta1_rad_ = board_.ball_angle_rad(adc_) + board_.ball_zero_offset_rad;
+  }
   exact_theta2_rad_ = static_cast<float>(
       theta2_rad + static_cast<double>(board_.encoder_sign) *
                        (static_cast<double>(origin) + static_cast<double>(encoder_fault_counts_)) * step_rad);
@@ -147,6 +175,13 @@ double SimulatedPeripherals::amplifier_limit_v() const {
 
 void SimulatedPeripherals::write_motor_dac(std::uint16_t code) {
   written_.code = std::min<std::uint16_t>(code, static_cast<std::uint16_t>(board_.dac_codes - 1U));
+}
+
+bool SimulatedPeripherals::encoder_index(std::uint16_t& count) {
+  if (!index_pending_) return false;
+  index_pending_ = false;
+  count = index_count_;
+  return true;
 }
 
 bool SimulatedPeripherals::exact_angles(float& theta1_rad, float& theta2_rad) {

@@ -2,10 +2,12 @@
 // The 1 kHz control loop: the very code the STM32F4's timer interrupt runs and
 // the simulator calls between integration steps.
 //
-// One tick: read the tick-timer's period count, encoder and ball ADC -> angles
-// (encoder unwrapping, ball-zero calibration) -> velocity estimates (backward
-// difference + low-pass) -> arming -> supervision -> the linearizing law with
-// saturation -> DAC code -> write -> overrun check -> tick_completed().
+// One tick: read the tick-timer's period count, encoder, ball ADC (and whether
+// its conversion arrived), an index capture and the thread-mode loop's
+// heartbeat -> angles (encoder unwrapping, the wheel's origin, ball-zero
+// calibration) -> velocity estimates (backward difference + low-pass) ->
+// arming -> supervision -> the linearizing law with saturation -> DAC code ->
+// write -> overrun check -> tick_completed().
 //
 // The supervisor (docs/safety.md has every check, its bound and its speed):
 //   idle       0 V, amplifier off. arm() asks for balancing; the next tick grants
@@ -49,6 +51,8 @@ enum class FaultReason : std::uint8_t {
   kTickSkipped = 9,        ///< tick-timer periods passed without a tick (or two ticks in one period)
   kTickOverrun = 10,       ///< the tick did not finish within its period
   kSaturationTooLong = 11, ///< the law's output held at saturation longer than the limit
+  kSensorTimeout = 12,     ///< the ball sample was not converted in time for this tick (hal::Peripherals::ball_sample_fresh())
+  kMainLoopStalled = 13,   ///< the board's thread-mode loop (telemetry, commands) has not run for longer than the bound
 };
 
 /// What became of the latest arm() request (telemetry and the status line).
@@ -60,9 +64,18 @@ enum class ArmResult : std::uint8_t {
   kRefusedRate = 4,    ///< |theta1_dot| outside the arming window
 };
 
+/// Where the wheel's origin theta2 = 0 comes from (telemetry and the status line).
+enum class WheelOrigin : std::uint8_t {
+  kCounter = 0,    ///< the encoder counter's own zero: the first count taken as a signed 16-bit value (on the board: where the wheel was at power-up)
+  kZeroed = 1,     ///< zero_wheel(): where the wheel was at that tick
+  kReference = 2,  ///< set_wheel_reference(): a count recorded at a known angle (e.g. the rig zeroed before a run)
+  kIndex = 3,      ///< the encoder's index pulse, at LoopConfig::encoder_index_theta2_rad
+};
+
 [[nodiscard]] const char* to_string(Mode m);
 [[nodiscard]] const char* to_string(FaultReason r);
 [[nodiscard]] const char* to_string(ArmResult a);
+[[nodiscard]] const char* to_string(WheelOrigin o);
 
 struct LoopConfig {
   control::LawConfig<float> law;               ///< coefficients, K, saturation, guard
@@ -133,10 +146,31 @@ struct LoopConfig {
   /// tick, with 25 % for the uncertainty of K_m: 481.
   std::int32_t max_encoder_step_counts = 481;
 
+  // ---- Wheel origin ----
+  /// The wheel's angle theta2 at the encoder's index pulse [rad]: at every
+  /// index capture the HAL reports (hal::Peripherals::encoder_index()) while
+  /// the loop is not balancing, the captured count becomes this angle (so
+  /// theta2 counts from the latest index pass, and missed counts are undone
+  /// there), unless zero_wheel() or set_wheel_reference() set the origin since
+  /// boot. Captures while balancing are dropped: a jump of theta2 there would
+  /// be a step in xi1 of (33). Default 0: the index marks theta2 = 0; a rig
+  /// whose home is elsewhere puts the index's angle from home here.
+  float encoder_index_theta2_rad = 0.0F;
+
   // ---- Timing ----
   /// Skipped-tick and overrun checks (hal::Peripherals::tick_period_count()).
   /// Only the emulator image turns them off (QEMU's timers do not keep the period).
   bool supervise_tick_timing = true;
+  /// Fault (main_loop_stalled) when hal::Peripherals::main_loop_ran() has
+  /// answered false in more than this many consecutive ticks while balancing
+  /// [ticks]; 0: off. Default 100 (100 ms). The board's main loop sleeps in
+  /// WFI and wakes at every tick interrupt, and a pass (one status line
+  /// formatted, a few UART bytes moved) takes well under one period, so a
+  /// healthy loop is silent for at most 1-2 ticks; 100 ticks is 50x that, and
+  /// one status period: a stall is caught before a second status line is
+  /// missed, and the board never balances for more than 0.1 s without a
+  /// working disarm command.
+  std::uint32_t max_main_loop_silence_ticks = 100;
 };
 
 /// Recomputes the bounds that follow from physics (max_adc_step_codes,
@@ -166,6 +200,8 @@ struct Telemetry {
   std::uint16_t skipped_periods = 0;  ///< periods without a tick before this one (0 normally)
   std::uint32_t saturated_ticks = 0;  ///< consecutive balancing ticks with the law saturated
   std::uint32_t adc_unchanged_ticks = 0;  ///< consecutive ticks with the same ball reading (ADC code)
+  WheelOrigin wheel_origin = WheelOrigin::kCounter;  ///< where theta2 = 0 comes from
+  std::uint32_t main_loop_silent_ticks = 0;  ///< consecutive ticks without a pass of the thread-mode loop
 };
 
 class ControlLoop {
@@ -192,6 +228,15 @@ class ControlLoop {
   /// while balancing: a jump of theta2 there is a step in xi1 of (33), and the
   /// law would answer it with a transient. Same calling context as arm().
   bool zero_wheel();
+  /// Asks for the wheel's origin to be set from a reference reading: the
+  /// wheel was at theta2_rad [rad] when the encoder counted `count` (the same
+  /// 16-bit counter, within 4 revolutions of where the wheel is at the next
+  /// tick). The next tick applies it as zero_wheel() does: before a pending
+  /// arm() request, the rate estimate unaffected, refused (false, nothing
+  /// pending) while balancing. The simulator uses it for a rig that was
+  /// zeroed before the run; zero_wheel() is the reference (next reading, 0).
+  /// Same calling context as arm(); a few flops.
+  bool set_wheel_reference(std::uint16_t count, float theta2_rad);
 
   /// The 1 kHz step. Calling context: the timer interrupt on the board, the
   /// simulator's loop on the host. Budget: well under 1 % of the period
@@ -209,6 +254,9 @@ class ControlLoop {
                                           bool frozen) const;
   [[nodiscard]] FaultReason check_state(const model::State<float>& x) const;
   [[nodiscard]] bool frozen_reading(float theta1, float theta2_dot);
+  [[nodiscard]] std::int32_t counts_for_angle(float theta2_rad) const;
+  void move_wheel_origin(std::uint16_t enc, std::uint16_t ref_count, std::int32_t ref_counts,
+                         bool exact, float exact_theta2, float& theta2);
 
   hal::Peripherals& hw_;
   LoopConfig cfg_;
@@ -223,6 +271,10 @@ class ControlLoop {
   bool primed_ = false;                 ///< first sample taken
   bool arm_requested_ = false;
   bool zero_requested_ = false;
+  bool reference_requested_ = false;
+  std::uint16_t reference_count_ = 0;    ///< set_wheel_reference(): the count ...
+  std::int32_t reference_counts_ = 0;    ///< ... and its angle in counts (encoder sign applied)
+  std::int32_t index_counts_ = 0;        ///< encoder_index_theta2_rad in counts (encoder sign applied)
   float last_theta1_dot_ = 0.0F;        ///< for the N check's lag compensation
   float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
   float frozen_bound_0_rad_s_ = 0.0F;   ///< frozen (a): rate-change bound at theta1 = 0

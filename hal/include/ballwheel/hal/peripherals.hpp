@@ -29,9 +29,37 @@ class Peripherals {
   /// counter-clockwise (theta2 increasing) once board.encoder_sign is applied.
   virtual std::uint16_t encoder_count() = 0;
 
-  /// Ball-sensor sample taken at the start of this tick: a 12-bit ADC code
-  /// 0..4095 of the conditioned sensor voltage (board.hpp: conditioning).
+  /// Ball-sensor sample of this tick: a 12-bit ADC code 0..4095 of the
+  /// conditioned sensor voltage (board.hpp: conditioning), sampled at a fixed
+  /// instant just before the tick's period began (board: TIM2's compare event
+  /// 5 us before the update starts the conversion; host: the sample instant).
+  /// Never waits.
   virtual std::uint16_t ball_adc_code() = 0;
+
+  /// Whether the code the latest ball_adc_code() returned was converted for
+  /// this tick. false: the converter did not deliver in time, and the code is
+  /// the previous conversion's (or 0); the loop latches
+  /// FaultReason::kSensorTimeout if it is balancing. Called once per tick,
+  /// right after ball_adc_code(); one register read. (Board: ADC1's
+  /// end-of-conversion flag; host: true unless a converter time-out is
+  /// injected.)
+  virtual bool ball_sample_fresh() = 0;
+
+  /// The encoder's index pulse. Returns true if an index edge came since the
+  /// previous call, with `count` set to the counter value the hardware latched
+  /// at that edge (the same 16-bit counter as encoder_count(); the latest edge
+  /// if several came); false otherwise, `count` untouched. Called once per
+  /// tick. Default: no index wired, always false. (Board: TIM3 channel 3's
+  /// input capture; host: the simulated encoder's index.)
+  virtual bool encoder_index(std::uint16_t& /*count*/) { return false; }
+
+  /// Whether the board's thread-mode loop (main(): telemetry out, commands
+  /// in) completed a pass since the previous call. The loop latches
+  /// FaultReason::kMainLoopStalled when it has not for more than
+  /// LoopConfig::max_main_loop_silence_ticks ticks while balancing. Called
+  /// once per tick. (Board: a flag main() raises every pass; host: true, the
+  /// simulator is the main loop, unless a stall is injected.)
+  virtual bool main_loop_ran() = 0;
 
   /// Motor command: a 12-bit DAC code 0..4095 into the power amplifier
   /// (board.hpp: dac_code_for_voltage). Values above 4095 are clamped.

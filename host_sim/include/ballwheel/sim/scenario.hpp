@@ -53,6 +53,7 @@ struct FaultSchedule {
   double adc_rail_time_s = -1.0;       ///< the ADC reads adc_rail_code from then on
   unsigned adc_rail_code = 4095;       ///< 0..4095 (4095: open sensor pulled up; 0: shorted)
   double adc_stuck_time_s = -1.0;      ///< the ADC repeats its last code
+  double adc_timeout_time_s = -1.0;    ///< the ADC stops converting: every sample is stale (not fresh)
   double ball_jump_time_s = -1.0;      ///< the sensor's angle steps by ball_jump_rad
   double ball_jump_rad = 0.05;
   double noise_burst_time_s = -1.0;    ///< extra sensor noise for noise_burst_duration_s

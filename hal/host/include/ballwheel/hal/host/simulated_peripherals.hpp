@@ -11,7 +11,12 @@
 // Models (hal/board.hpp's BoardDescription, shared with the loop):
 //  - encoder: 2000 lines in quadrature = 8000 counts/rev; the counter holds
 //    floor(theta2 / (2 pi / 8000)) + encoder_offset_counts modulo 65536 (an edge
-//    at every multiple of the count step; 16 bits, wraps);
+//    at every multiple of the count step; 16 bits, wraps); with
+//    wheel_origin = kIndex, an index pulse at encoder_index_rad + 2 pi n: when
+//    a sample finds the wheel past one since the previous sample, the count at
+//    that index angle is latched (the board's TIM3 input capture), and the
+//    first sample reports the index nearest the initial angle (the rig was
+//    homed through it before the run);
 //  - ball sensor: v_b = 9.2 V/rad * (theta1 + noise), the conditioning stage
 //    v_adc = 1.65 V + (1.65 / 9.2) v_b, a 12-bit ADC that rounds to the nearest
 //    code (code c is the level c * 3.3 V / 4096) clamped to 0..4095;
@@ -55,6 +60,13 @@
 
 namespace ballwheel::hal::host {
 
+/// Where the loop's wheel origin theta2 = 0 comes from on the simulated rig.
+enum class WheelOrigin : std::uint8_t {
+  kZeroed,   ///< the rig was zeroed with the wheel at theta2 = 0 before the run (the simulator hands the loop the count there)
+  kIndex,    ///< the encoder's index pulse at encoder_index_rad (the rig was homed through it before the run)
+  kCounter,  ///< nothing: the loop takes the counter's own zero (its first count as a signed 16-bit value)
+};
+
 struct SensorOptions {
   /// false: the quantization-free test seam described above.
   bool quantize = true;
@@ -63,8 +75,13 @@ struct SensorOptions {
   double ball_noise_std_rad = 0.0;
   /// Seed of the noise stream.
   std::uint64_t seed = 1;
-  /// Counter value [counts] when theta2 = 0 (where the encoder was zeroed).
+  /// Counter value [counts] when theta2 = 0 (0..65535).
   std::int32_t encoder_offset_counts = 0;
+  /// Where the loop's wheel origin comes from (see WheelOrigin).
+  WheelOrigin wheel_origin = WheelOrigin::kZeroed;
+  /// The wheel angle theta2 of the encoder's index pulse [rad] (wheel_origin
+  /// = kIndex; the loop is configured with the same angle).
+  double encoder_index_rad = 0.0;
   /// 0: the DAC code drives the motor from the tick that writes it on;
   /// 1: from the next tick on (a one-period output delay).
   unsigned output_delay_ticks = 0;
@@ -88,8 +105,10 @@ struct InjectedFaults {
   // Actuator.
   bool dac_stuck = false;            ///< the amplifier keeps the DAC code it had when this came on
   double amplifier_limit_v = 0.0;    ///< > 0: the amplifier clips here instead of at board.amplifier_limit_v [V]
+  bool adc_timeout = false;          ///< the converter delivers nothing: the code holds, ball_sample_fresh() is false
   // Timing.
   bool overrun = false;              ///< the running tick's period ends while it runs (one tick: the next begin_tick clears it)
+  bool main_loop_stalled = false;    ///< the board's thread-mode loop does not run: main_loop_ran() is false
   bool operator==(const InjectedFaults&) const = default;
 };
 
@@ -141,6 +160,11 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   [[nodiscard]] std::uint16_t latched_encoder_count() const { return encoder_; }
   [[nodiscard]] std::uint16_t latched_adc_code() const { return adc_; }
   [[nodiscard]] double latched_ball_noise_rad() const { return noise_rad_; }
+  /// The counter value at a wheel angle [rad] without faults (the count the
+  /// rig read when it was zeroed there).
+  [[nodiscard]] std::uint16_t encoder_count_at(double theta2_rad) const {
+    return encoder_count_for(board_, theta2_rad, options_.encoder_offset_counts);
+  }
 
   // ---- the models as pure functions (used above; public for the tests) ----
 
@@ -161,6 +185,9 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   // ---- loop side: hal::Peripherals (called from ControlLoop::tick()) ----
   std::uint16_t encoder_count() override { return encoder_; }
   std::uint16_t ball_adc_code() override { return adc_; }
+  bool ball_sample_fresh() override { return !faults_.adc_timeout; }
+  bool encoder_index(std::uint16_t& count) override;
+  bool main_loop_ran() override { return !faults_.main_loop_stalled; }
   void write_motor_dac(std::uint16_t code) override;
   void set_amplifier_enabled(bool enabled) override { written_.enabled = enabled; }
   bool exact_angles(float& theta1_rad, float& theta2_rad) override;
@@ -202,6 +229,9 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   std::int32_t encoder_fault_counts_ = 0;  ///< jumps plus missed counts so far
   std::int32_t missed_left_ = 0;           ///< counts still to be missed
   std::uint16_t last_true_encoder_ = 0;    ///< the count without faults at the previous sample
+  double index_turns_ = 0.0;               ///< floor((theta2 - index) / 2 pi) at the previous sample
+  std::uint16_t index_count_ = 0;          ///< the count latched at the latest index edge
+  bool index_pending_ = false;             ///< ... not yet read by encoder_index()
   bool sampled_ = false;                   ///< a begin_tick() has happened
 };
 

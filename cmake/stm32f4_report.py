@@ -25,6 +25,13 @@ start-up code, in thread mode before interrupts are enabled. Each exception
 level that can preempt the one below adds its handler's depth and the 108-byte
 exception frame with the FPU context (26 words + 1 alignment word, ARM DUI 0553
 §2.3.7).
+
+The fault path (every fault vector, the PVD and the unused vectors:
+hal/stm32f4/fault.cpp) moves SP to a stack of its own before it uses any: on
+the main stack it costs only the exception frame the core pushes, and its
+depth, plus one more frame for a HardFault or NMI that preempts it there, must
+fit _fault_stack_size. And no single frame may be larger than the MPU guard
+below the main stack (_guard_size), so that an overflow cannot step over it.
 """
 
 import argparse
@@ -39,16 +46,16 @@ FLASH = (0x0800_0000, 1024 * 1024)
 RAM = (0x2000_0000, 128 * 1024)
 EXCEPTION_FRAME_BYTES = 108
 
-# Preemption levels, lowest first: thread mode, then the tick interrupt
-# (NVIC priority 1), then the configurable-priority handlers (priority 0 if they
-# were ever enabled), HardFault (-1), NMI (-2). See firmware/target/startup.cpp.
+# Preemption levels on the main stack, lowest first: thread mode, then the
+# tick interrupt (NVIC priority 1). See firmware/target/startup.cpp.
 DEFAULT_LEVELS = [
     ["Reset_Handler"],
     ["TIM2_IRQHandler"],
-    ["Unexpected_Handler", "MemManage_Handler", "BusFault_Handler", "UsageFault_Handler"],
-    ["HardFault_Handler"],
-    ["NMI_Handler"],
 ]
+# The fault path's entries: each runs on the fault stack (fault.cpp), the core
+# having pushed one exception frame on the main stack when it entered.
+FAULT_ENTRIES = ["Unexpected_Handler", "MemManage_Handler", "BusFault_Handler", "UsageFault_Handler",
+                 "PVD_IRQHandler", "HardFault_Handler", "NMI_Handler"]
 
 HEAP_SYMBOLS = {"malloc", "_malloc_r", "free", "_free_r", "calloc", "_calloc_r", "realloc",
                 "_realloc_r", "_sbrk", "_sbrk_r", "__wrap_malloc", "_Znwj", "_Znaj"}
@@ -239,12 +246,18 @@ def cmd_size(args):
 
     ram_static = 0
     stack_reserve = 0
+    fault_stack = 0
+    guard = 0
     for s in elf.sections:
         if not (s["flags"] & 0x2):  # SHF_ALLOC
             continue
         in_ram = RAM[0] <= s["addr"] < RAM[0] + RAM[1]
         if s["name"] == ".stack":
             stack_reserve = s["size"]
+        elif s["name"] == ".fault_stack":
+            fault_stack = s["size"]
+        elif s["name"] == ".stack_guard":
+            guard = s["size"]
         elif in_ram:
             ram_static += s["size"]
     # Flash: from the vector table to the end of .data's load image (its
@@ -326,6 +339,16 @@ def cmd_size(args):
             extra = 0 if i == 0 else EXCEPTION_FRAME_BYTES
             total += best + extra
             breakdown.append((level[0] if i else "thread", best, extra, path))
+        # A fault preempting the deepest level pushes one frame on the main stack.
+        total += EXCEPTION_FRAME_BYTES
+        fault_best, fault_path = 0, []
+        memo = {}
+        for root in FAULT_ENTRIES:
+            if root in funcs:
+                d, p = depth(root, stored, memo, [])
+                if d > fault_best:
+                    fault_best, fault_path = d, p
+        fault_total = fault_best + EXCEPTION_FRAME_BYTES
     except RecursionError as e:
         problems.append(f"recursion, the stack cannot be bounded: {e}")
     except ValueError as e:
@@ -334,20 +357,35 @@ def cmd_size(args):
     name = os.path.basename(args.elf)
     print(f"-- {name}: flash {flash_bytes} B of {FLASH[1]} B ({100.0 * flash_bytes / FLASH[1]:.1f} %)")
     print(f"-- {name}: RAM   {ram_static} B static (.data .bss .noinit) + {stack_reserve} B stack "
-          f"reserve of {RAM[1]} B ({100.0 * (ram_static + stack_reserve) / RAM[1]:.1f} %)")
+          f"reserve + {fault_stack} B fault stack + {guard} B guard of {RAM[1]} B "
+          f"({100.0 * (ram_static + stack_reserve + fault_stack + guard) / RAM[1]:.1f} %)")
     if breakdown:
         pretty = demangle(sorted({n for _, _, _, p in breakdown for n in p}), args.cxxfilt)
+        pretty.update(demangle(sorted(set(fault_path) - set(pretty)), args.cxxfilt))
         print(f"-- {name}: stack worst case {total} B of {stack_reserve} B reserved "
-              f"(thread mode + every preemption level + {EXCEPTION_FRAME_BYTES} B per exception frame):")
+              f"(thread mode + every preemption level + {EXCEPTION_FRAME_BYTES} B per exception frame, "
+              f"one more for a fault's entry):")
         for label, d, extra, path in breakdown:
             chain = " > ".join(f"{short(pretty.get(n, n))} {frame(n)[0]}" for n in path)
             print(f"     {label:18s} {d:5d} B + {extra:3d} B frame   {chain}")
+        chain = " > ".join(f"{short(pretty.get(n, n))} {frame(n)[0]}" for n in fault_path)
+        print(f"-- {name}: fault stack worst case {fault_total} B of {fault_stack} B "
+              f"({fault_best} B + {EXCEPTION_FRAME_BYTES} B for a HardFault or NMI on top):   {chain}")
+        largest = max(((frame(n)[0], n) for n in funcs), default=(0, ""))
+        print(f"-- {name}: largest single frame {largest[0]} B ({short(demangle([largest[1]], args.cxxfilt)[largest[1]])})"
+              f", below the {guard} B stack guard")
         lib = sorted(n for n, s in frame_src.items() if s == "disassembly" and n in funcs)
         if lib:
             print(f"     frames from the disassembly (no compiler data): {', '.join(lib)}")
         if total > stack_reserve:
             problems.append(f"worst-case stack {total} B exceeds the {stack_reserve} B reserve "
                             "(_stack_size in firmware/target/stm32f405_407.ld)")
+        if fault_total > fault_stack:
+            problems.append(f"the fault path needs {fault_total} B, more than the {fault_stack} B fault stack "
+                            "(_fault_stack_size in firmware/target/stm32f405_407.ld)")
+        if largest[0] >= guard:
+            problems.append(f"a frame of {largest[0]} B ({largest[1]}) could step over the {guard} B stack guard "
+                            "(_guard_size in firmware/target/stm32f405_407.ld, and fault.cpp's MPU region)")
     if problems:
         for p in problems:
             print(f"error: {name}: {p}", file=sys.stderr)

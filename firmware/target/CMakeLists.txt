@@ -15,6 +15,11 @@ set(BALLWHEEL_EMULATOR_STATUS_LINES 20 CACHE STRING "Status lines the emulator i
 ballwheel_stm32f4_image(ballwheel_stm32f4_emulator SOURCES ${image_sources} LIBS ${image_libs}
   DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_EMULATOR_STATUS_LINES=${BALLWHEEL_EMULATOR_STATUS_LINES})
 
+# The fault-test image (fault_test.hpp, docs/emulator.md): the emulator image
+# plus one fault or stall chosen by QEMU's command line; tests/target runs it.
+ballwheel_stm32f4_image(ballwheel_stm32f4_fault_test SOURCES ${image_sources} fault_test.cpp LIBS ${image_libs}
+  DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_EMULATOR_STATUS_LINES=3 BALLWHEEL_FAULT_TEST=1)
+
 # `cmake --build --preset stm32f4 --target flash`: writes the board image over
 # ST-LINK with OpenOCD's STM32F4-Discovery configuration, verifies, resets.
 # (docs/hardware.md also gives the st-flash command of stlink-tools.)

@@ -3,8 +3,9 @@
 // takes one-letter commands.
 //
 // Contexts:
-//   TIM2_IRQHandler (1 kHz, highest priority in use): starts the ball-sensor
-//     conversion, applies a pending command, runs the loop's tick (which ends
+//   TIM2_IRQHandler (1 kHz, highest priority in use but the fault and PVD
+//     handlers): applies a pending command, runs the loop's tick (which reads
+//     the ball sample TIM2's compare event converted before the period, and ends
 //     by refreshing the watchdog through the HAL's tick_completed(): only a
 //     completed tick keeps the board alive), measures its own cost, and every
 //     status_period_ticks hands
@@ -36,6 +37,7 @@
 #include "stm32f4/tick_timer.hpp"
 #include "stm32f4/uart.hpp"
 #include "stm32f4/watchdog.hpp"
+#include "fault_test.hpp"
 #include "text_line.hpp"
 
 #ifndef BALLWHEEL_EMULATOR_RUN
@@ -103,8 +105,7 @@ struct Snapshot {
   fw::Telemetry telemetry;
   TickWindow window;
   std::uint32_t overruns = 0;
-  std::uint32_t adc_timeouts = 0;
-  bool sensor_fault = false;
+  std::uint32_t stale_samples = 0;
   bool amplifier_enabled = false;
 };
 
@@ -132,7 +133,7 @@ void apply_command(std::uint8_t c) {
 }
 
 void update_leds(const fw::Telemetry& t) {
-  bw::gpio::write(kBoard.led_fault, t.mode == fw::Mode::kFault || g_board.sensor_fault());
+  bw::gpio::write(kBoard.led_fault, t.mode == fw::Mode::kFault);
   bw::gpio::write(kBoard.led_balancing, t.mode == fw::Mode::kBalancing);
   if (t.tick % 500U == 0U) bw::gpio::toggle(kBoard.led_heartbeat);
 }
@@ -161,7 +162,6 @@ void account(std::uint32_t entry, std::uint32_t cost, bool law) {
 extern "C" void TIM2_IRQHandler() {
   const std::uint32_t entry = bw::cycles::now();
   bw::acknowledge_tick();
-  g_board.start_ball_conversion();  // sampled at the start of the tick
   apply_command(g_command.exchange(0, std::memory_order_acquire));
 #if BALLWHEEL_EMULATOR_RUN
   if (g_loop.mode() == fw::Mode::kFault) g_loop.reset_fault();
@@ -169,6 +169,7 @@ extern "C" void TIM2_IRQHandler() {
 #endif
   g_loop.tick();  // ends with g_board.tick_completed(): the watchdog refresh
   const fw::Telemetry& t = g_loop.telemetry();
+  fw::target::fault_test::in_tick(t);
   update_leds(t);
   const std::uint32_t cost = bw::cycles::since(entry);
 
@@ -178,8 +179,7 @@ extern "C" void TIM2_IRQHandler() {
       g_mailbox.telemetry = t;
       g_mailbox.window = g_window;
       g_mailbox.overruns = g_overruns;
-      g_mailbox.adc_timeouts = g_board.adc_timeouts();
-      g_mailbox.sensor_fault = g_board.sensor_fault();
+      g_mailbox.stale_samples = g_board.stale_samples();
       g_mailbox.amplifier_enabled = g_board.amplifier_enabled();
       g_mailbox_full.store(true, std::memory_order_release);
     } else {
@@ -193,7 +193,7 @@ extern "C" void TIM2_IRQHandler() {
 namespace {
 
 void print_boot(const bw::ClockTree& clocks, const bw::TickTimerSetup& tick, const char* reset_cause) {
-  TextLine<256> l;
+  TextLine<384> l;
   l.text("BW boot image=").text(BALLWHEEL_IMAGE_NAME);
   l.text(" clk=").text(bw::to_string(clocks.source));
   l.text(" sysclk_hz=").u32(clocks.sysclk_hz);
@@ -201,14 +201,16 @@ void print_boot(const bw::ClockTree& clocks, const bw::TickTimerSetup& tick, con
   l.text(" pll=").text(clocks.pll_locked ? "locked" : "timeout");
   l.text(" flash_ws=").u32(clocks.flash_wait_states);
   l.text(" reset=").text(reset_cause);
-  bw::FaultRecord fr{};
-  if (bw::take_fault_record(fr)) {
-    l.text(" last_fault=exc").u32(fr.exception);
-    l.text(" cfsr=").hex32(fr.cfsr).text(" hfsr=").hex32(fr.hfsr).text(" bfar=").hex32(fr.bfar);
+  if (const bw::FaultRecord* f = bw::previous_fault()) {
+    l.text(" last_fault=exc").u32(f->exception).text(" pc=").hex32(f->pc).text(" lr=").hex32(f->lr);
+    l.text(" xpsr=").hex32(f->xpsr).text(" cfsr=").hex32(f->cfsr).text(" hfsr=").hex32(f->hfsr);
+    l.text(" mmfar=").hex32(f->mmfar).text(" bfar=").hex32(f->bfar).text(" sp=").hex32(f->sp);
+    l.text(" stop=").u32(f->flags & bw::kFlagStopStored);
   } else {
     l.text(" last_fault=none");
   }
   l.text(" tick_psc=").u32(tick.prescaler).text(" tick_arr=").u32(tick.reload);
+  l.text(" adc_ccr=").u32(bw::reg::tim2().CCR2);
   l.text(" uart_brr=").u32(g_uart.baud_register());
   (void)g_uart.write(l.end_line().view());
   (void)g_uart.write("BW commands: a=arm d=disarm r=reset-fault\r\n");
@@ -228,8 +230,8 @@ void print_status(const Snapshot& s) {
   l.text(" u_v=").fixed(t.commanded_v, 2);
   l.text(" dac=").u32(t.dac_code);
   l.text(" amp=").text(s.amplifier_enabled ? "on" : "off");
-  l.text(" hal=").text(s.sensor_fault ? "adc_timeout" : "ok");
-  l.text(" adc_to=").u32(s.adc_timeouts);
+  l.text(" origin=").text(fw::to_string(t.wheel_origin));
+  l.text(" adc_to=").u32(s.stale_samples);
   l.text(" ticks=").u32(w.ticks);
   l.text(" cyc_avg=").u32(w.ticks > 0 ? w.cost_sum / w.ticks : 0U);
   l.text(" cyc_max=").u32(w.cost_max);
@@ -252,8 +254,11 @@ void print_status(const Snapshot& s) {
 
 int main() {
   bw::cycles::start();
+  fw::target::fault_test::begin();
   const bw::ClockTree clocks = bw::configure_clocks(kBoard.clocks);
-  g_board.init(clocks, kBoard);
+  g_board.init(clocks, kBoard,
+               fw::target::fault_test::sample_trigger(BALLWHEEL_EMULATOR_RUN ? bw::SampleTrigger::kSoftwareForEmulator
+                                                                             : bw::SampleTrigger::kTimerCompare));
   bw::gpio::configure_output_low(kBoard.led_heartbeat);
   bw::gpio::configure_output_low(kBoard.led_fault);
   bw::gpio::configure_output_low(kBoard.led_balancing);
@@ -270,6 +275,7 @@ int main() {
 
   [[maybe_unused]] std::uint32_t lines = 0;
   for (;;) {
+    g_board.note_main_loop_pass();  // the tick's watch on this loop (main_loop_stalled)
     const int c = g_uart.read();
     if (c == 'a' || c == 'd' || c == 'r') g_command.store(static_cast<std::uint8_t>(c), std::memory_order_release);
 
@@ -280,6 +286,7 @@ int main() {
       ++lines;
     }
     const bool busy = g_uart.poll_tx();
+    fw::target::fault_test::in_main_loop(lines, g_uart);
 
 #if BALLWHEEL_EMULATOR_RUN
     if (lines >= BALLWHEEL_EMULATOR_STATUS_LINES && !busy) {

@@ -3,11 +3,15 @@
  *   128 KiB SRAM at 0x20000000 (SRAM1 112 KiB + SRAM2 16 KiB, contiguous).
  * The 64 KiB CCM at 0x10000000 is left unused.
  *
- * RAM layout, bottom up: the main stack, then .data, .bss, .noinit. The stack
- * sits at the bottom so that an overflow runs off the start of SRAM into
- * unmapped memory (a bus fault -> HardFault -> motor off) instead of silently
- * into the data. Its size is checked against the computed worst case by the
- * size report (cmake/stm32f4_report.py) after every link.
+ * RAM layout, bottom up: the stack guard, the main stack, .data, .bss,
+ * .noinit, the fault stack. The guard (1 KiB at the start of SRAM) is an MPU
+ * region no code may touch (hal/stm32f4/fault.cpp), so an overflow of the
+ * stack faults at its first push below the stack, and the fault handler (which
+ * stops the motor before it touches any stack, then moves to the fault stack)
+ * stays in control; below the guard SRAM ends. The guard is larger than any
+ * single frame, so no function can step over it. The stack's and the fault
+ * stack's sizes and the guard are checked against the computed worst cases by
+ * the size report (cmake/stm32f4_report.py) after every link.
  */
 ENTRY(Reset_Handler)
 
@@ -18,6 +22,8 @@ MEMORY
 }
 
 _stack_size = 8K;
+_guard_size = 1024;
+_fault_stack_size = 256;
 
 SECTIONS
 {
@@ -57,6 +63,14 @@ SECTIONS
     __init_array_end = .;
   } > FLASH
 
+  .stack_guard (NOLOAD) :
+  {
+    . = ALIGN(1024);
+    _sguard = .;
+    . = . + _guard_size;
+    _eguard = .;
+  } > RAM
+
   .stack (NOLOAD) :
   {
     . = ALIGN(8);
@@ -94,6 +108,14 @@ SECTIONS
     . = ALIGN(4);
   } > RAM
 
+  /* The fault handler's own stack: its SP is set to _efault_stack. */
+  .fault_stack (NOLOAD) : ALIGN(8)
+  {
+    _sfault_stack = .;
+    . = . + _fault_stack_size;
+    _efault_stack = .;
+  } > RAM
+
   /* No heap: nothing may call malloc (the link wraps it to an undefined symbol). */
 
   /DISCARD/ :
@@ -102,4 +124,6 @@ SECTIONS
   }
 }
 
-ASSERT(_estack == ORIGIN(RAM) + _stack_size, "the stack must start at the bottom of SRAM")
+ASSERT(_sguard == ORIGIN(RAM), "the stack guard must be at the bottom of SRAM")
+ASSERT(_sstack == _eguard, "the stack must start right above its guard")
+ASSERT(_guard_size == 1024, "fault.cpp's MPU region is 1 KiB")

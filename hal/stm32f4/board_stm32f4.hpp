@@ -65,20 +65,56 @@ struct Stm32f4Board {
   // Wheel encoder: TIM3 in encoder mode 3 (x4), CH1 = A, CH2 = B, 16-bit count.
   Pin encoder_a{Port::kB, 4, 2};  ///< PB4 TIM3_CH1 (AF2)
   Pin encoder_b{Port::kB, 5, 2};  ///< PB5 TIM3_CH2 (AF2)
+  /// The encoder's index (Z) into TIM3 channel 3's input capture: the
+  /// counter's value is latched in hardware at the index's rising edge (no
+  /// interrupt, no latency), and the tick reads it. Pulled down: with no index
+  /// wired it never rises, and the loop keeps its other origin.
+  Pin encoder_index{Port::kB, 0, 2};  ///< PB0 TIM3_CH3 (AF2)
   /// TIMx_CCMR1.ICxF = 0011: f_CK_INT, N = 8: rejects pulses shorter than
   /// 8 / 84 MHz = 95 ns. A 2000-line encoder at 50 rad/s gives 64 k edges/s.
   std::uint32_t encoder_filter = 0x3;
 
-  // Ball sensor: ADC1 channel 1 on PA1, one conversion started at the top of
-  // each tick, 15-cycle sampling (the conditioning stage's op-amp drives it).
+  // Ball sensor: ADC1 channel 1 on PA1, 15-cycle sampling (the conditioning
+  // stage's op-amp drives it). Each conversion is started in hardware by
+  // TIM2's channel 2 compare event, adc_trigger_lead_counts() before the
+  // update that starts the tick, so the result waits in the data register
+  // when the tick begins: a fixed sample instant, no waiting in the tick.
   Pin ball_sensor{Port::kA, 1, 0};  ///< PA1 ADC123_IN1
   std::uint32_t ball_adc_channel = 1;
   std::uint32_t adc_prescaler_code = 1;  ///< ADCPRE = 01: PCLK2 / 4 = 21 MHz (max 36)
-  /// A conversion takes (15 + 12) / 21 MHz = 1.3 us; wait for it at most this long.
-  std::uint32_t adc_timeout_us = 2;
-  /// After this many consecutive conversion time-outs the HAL latches a sensor
-  /// fault: DAC to 0 V, amplifier disabled until reset.
-  std::uint32_t adc_timeouts_to_fault = 3;
+  std::uint32_t adc_sample_cycles = 15;  ///< SMP = 001 (RM0090 §13.13.5)
+  /// Between the end of the conversion and the update [us]: the ADC's trigger
+  /// synchronisation (< 2 ADC clocks) and the tick's interrupt entry are far
+  /// shorter; the margin keeps the result ready if the sampling time grows.
+  std::uint32_t adc_trigger_margin_us = 3;
+
+  /// ADC clock [Hz] for a PCLK2 (ADCPRE: PCLK2 / (2 (code + 1))).
+  [[nodiscard]] constexpr std::uint32_t adc_clock_hz(std::uint32_t pclk2_hz) const {
+    return pclk2_hz / (2U * (adc_prescaler_code + 1U));
+  }
+  /// The conversion's start before the update, in TIM2 counts (1 counter
+  /// cycle = 1 us): the conversion time, sampling + 12 ADC clocks rounded up,
+  /// plus the margin. 5 us at 168 MHz (1.29 us conversion), 10 us on the 16 MHz
+  /// HSI fallback (6.75 us).
+  [[nodiscard]] constexpr std::uint32_t adc_trigger_lead_counts(std::uint32_t pclk2_hz) const {
+    // In us (the counter's 1 MHz) times the ADC clock in MHz: 32 bits suffice.
+    const std::uint32_t cycles = adc_sample_cycles + 12U;
+    const std::uint32_t adc_mhz = adc_clock_hz(pclk2_hz) / 1'000'000U;
+    const std::uint32_t conversion_us = adc_mhz == 0U ? tick_counts : (cycles + adc_mhz - 1U) / adc_mhz;
+    return (conversion_us + adc_trigger_margin_us) * (tick_counter_hz / 1'000'000U);
+  }
+
+  // Supply supervision: the programmable voltage detector (RM0090 §5.2.3) at
+  // PLS = 110, 2.8 V nominal, raises the PVD interrupt (EXTI line 16) while
+  // VDD falls, before it reaches the 2.7 V below which 5 flash wait states at
+  // 168 MHz are no longer valid (RM0090 §3.5.1, Table 10); 0.2 V below the
+  // Discovery's 3.0 V. Its handler is the fault path: motor off, clock to the
+  // 16 MHz HSI (0 wait states would do from 1.8 V, the 5 set are more than
+  // enough), record, wait for the watchdog. The alternative, BOR level 3 in
+  // the option bytes, would program flash at boot (untestable under QEMU,
+  // persistent if wrong) and reset without a record (docs/safety.md).
+  std::uint32_t pvd_level_code = 6;
+  std::uint32_t pvd_irq = 1;  ///< PVD through EXTI line 16 (RM0090 §12.2 Table 61)
 
   // Motor command: DAC channel 1 on PA4 (buffered). On the Discovery PA4 is
   // also the CS43L22 audio codec's LRCK: the codec is held in reset (PD4 low).
@@ -134,5 +170,8 @@ static_assert(kStm32f4Board.clocks.pll_sysclk_hz() == 168'000'000U);
 static_assert(kStm32f4Board.tick_counter_hz / kStm32f4Board.tick_counts == 1000U,
               "the loop's period is 1 ms (BoardDescription::tick_period_s)");
 static_assert(kStm32f4Board.zero_volt_dac_code() == 2048U);
+static_assert(kStm32f4Board.adc_trigger_lead_counts(84'000'000U) == 5U, "5 us at 168 MHz (PCLK2 84 MHz)");
+static_assert(kStm32f4Board.adc_trigger_lead_counts(16'000'000U) < kStm32f4Board.tick_counts / 10U,
+              "the sample stays within 1 % of the period before the tick even on the HSI");
 
 }  // namespace ballwheel::hal::stm32f4

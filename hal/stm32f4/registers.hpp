@@ -31,6 +31,7 @@ inline constexpr std::uintptr_t kDacBase = 0x4000'7400U;
 inline constexpr std::uintptr_t kUsart1Base = 0x4001'1000U;
 inline constexpr std::uintptr_t kAdc1Base = 0x4001'2000U;
 inline constexpr std::uintptr_t kAdcCommonBase = 0x4001'2300U;
+inline constexpr std::uintptr_t kExtiBase = 0x4001'3C00U;
 inline constexpr std::uintptr_t kGpioBase = 0x4002'0000U;  ///< GPIOA; port n at + n * 0x400
 inline constexpr std::uintptr_t kGpioStride = 0x400U;
 inline constexpr std::uintptr_t kRccBase = 0x4002'3800U;
@@ -39,6 +40,7 @@ inline constexpr std::uintptr_t kDbgmcuBase = 0xE004'2000U;  ///< RM0090 §38.16
 inline constexpr std::uintptr_t kSysTickBase = 0xE000'E010U;  ///< DUI 0553 §4.4
 inline constexpr std::uintptr_t kNvicBase = 0xE000'E100U;     ///< DUI 0553 §4.2
 inline constexpr std::uintptr_t kScbBase = 0xE000'ED00U;      ///< DUI 0553 §4.3
+inline constexpr std::uintptr_t kMpuBase = 0xE000'ED90U;      ///< DUI 0553 §4.5
 
 // ---------------------------------------------------------------------------
 // Embedded flash interface: RM0090 §3.9 "Flash interface registers".
@@ -60,6 +62,12 @@ struct Pwr {
 };
 namespace pwr_cr {
 inline constexpr std::uint32_t kVosScale1 = 1U << 14;  ///< needed for 168 MHz
+inline constexpr std::uint32_t kPvde = 1U << 4;        ///< programmable voltage detector on
+inline constexpr unsigned kPlsShift = 5;               ///< PLS[2:0]: the PVD threshold (datasheet: 000 2.0 V .. 111 2.9 V)
+inline constexpr std::uint32_t kPlsMask = 0x7U << kPlsShift;
+}  // namespace pwr_cr
+namespace pwr_csr {
+inline constexpr std::uint32_t kPvdo = 1U << 2;  ///< VDD is below the PVD threshold
 }
 
 // ---------------------------------------------------------------------------
@@ -130,6 +138,9 @@ inline constexpr std::uint32_t kPpreMask = 0x7U;
 namespace rcc_ahb1enr {
 inline constexpr std::uint32_t kGpioaen = 1U << 0;  ///< port n: bit n (A..I)
 }
+namespace rcc_cfgr_sw {
+inline constexpr std::uint32_t kMask = 0x3U;  ///< SW[1:0] of RCC_CFGR; 00 = HSI
+}
 namespace rcc_apb1enr {
 inline constexpr std::uint32_t kTim2en = 1U << 0;
 inline constexpr std::uint32_t kTim3en = 1U << 1;
@@ -196,9 +207,16 @@ struct Tim {
   Reg CNT;    // 0x24
   Reg PSC;    // 0x28: counter clock = timer clock / (PSC + 1)
   Reg ARR;    // 0x2C: period = ARR + 1 counts
+  Reg reserved0;  // 0x30 (RCR on the advanced timers)
+  Reg CCR1;   // 0x34 §18.4.13: compare value / captured count of channel 1
+  Reg CCR2;   // 0x38
+  Reg CCR3;   // 0x3C
+  Reg CCR4;   // 0x40
 };
 static_assert(offsetof(Tim, CNT) == 0x24);
 static_assert(offsetof(Tim, ARR) == 0x2C);
+static_assert(offsetof(Tim, CCR2) == 0x38);
+static_assert(offsetof(Tim, CCR3) == 0x3C);
 namespace tim_cr1 {
 inline constexpr std::uint32_t kCen = 1U << 0;
 inline constexpr std::uint32_t kUrs = 1U << 2;  ///< only over/underflow raises UIF (not EGR.UG)
@@ -216,6 +234,8 @@ inline constexpr std::uint32_t kUie = 1U << 0;
 }
 namespace tim_sr {
 inline constexpr std::uint32_t kUif = 1U << 0;
+inline constexpr std::uint32_t kCc3if = 1U << 3;   ///< channel 3 captured (cleared by reading CCR3)
+inline constexpr std::uint32_t kCc3of = 1U << 11;  ///< channel 3 captured again before CCR3 was read
 }
 namespace tim_egr {
 inline constexpr std::uint32_t kUg = 1U << 0;  ///< reload PSC and ARR now
@@ -225,11 +245,19 @@ inline constexpr std::uint32_t kCc1sTi1 = 0x1U << 0;  ///< IC1 on TI1
 inline constexpr unsigned kIc1fShift = 4;
 inline constexpr std::uint32_t kCc2sTi2 = 0x1U << 8;  ///< IC2 on TI2
 inline constexpr unsigned kIc2fShift = 12;
+/// OC2M = 111, PWM mode 2 (§18.4.7): in upcounting OC2REF is low while
+/// CNT < CCR2 and high from CCR2 on: one rising edge per period at CNT = CCR2.
+inline constexpr std::uint32_t kOc2mPwm2 = 0x7U << 12;
 }  // namespace tim_ccmr1
+namespace tim_ccmr2 {
+inline constexpr std::uint32_t kCc3sTi3 = 0x1U << 0;  ///< IC3 on TI3 (§18.4.8)
+inline constexpr unsigned kIc3fShift = 4;
+}  // namespace tim_ccmr2
 namespace tim_ccer {
 inline constexpr std::uint32_t kCc1e = 1U << 0;
 inline constexpr std::uint32_t kCc1p = 1U << 1;  ///< inverts TI1 (reverses the count direction)
 inline constexpr std::uint32_t kCc2e = 1U << 4;
+inline constexpr std::uint32_t kCc3e = 1U << 8;  ///< capture enabled on channel 3 (CC3P = CC3NP = 0: rising edge)
 }  // namespace tim_ccer
 
 // ---------------------------------------------------------------------------
@@ -309,9 +337,19 @@ namespace adc {
 inline constexpr std::uint32_t kSrEoc = 1U << 1;
 inline constexpr std::uint32_t kCr2Adon = 1U << 0;
 inline constexpr std::uint32_t kCr2Swstart = 1U << 30;
+inline constexpr std::uint32_t kCr2ExtenRising = 0x1U << 28;   ///< EXTEN = 01: regular conversion on the trigger's rising edge
+inline constexpr std::uint32_t kCr2ExtselTim2Cc2 = 0x3U << 24;  ///< EXTSEL = 0011: TIM2's CC2 event (§13.13.3)
 inline constexpr unsigned kCcrAdcpreShift = 16;  ///< 00 /2, 01 /4, 10 /6, 11 /8 of PCLK2
 inline constexpr std::uint32_t kSmp15Cycles = 0x1U;
 }  // namespace adc
+
+// ---------------------------------------------------------------------------
+// External interrupt controller: RM0090 §12.3 (line 16 = the PVD output).
+struct Exti {
+  Reg IMR, EMR, RTSR, FTSR, SWIER, PR;  // PR: rc_w1
+};
+static_assert(offsetof(Exti, PR) == 0x14);
+inline constexpr unsigned kExtiLinePvd = 16;
 
 // ---------------------------------------------------------------------------
 // Debug MCU freeze: RM0090 §38.16.4 DBGMCU_APB1_FZ.
@@ -360,6 +398,35 @@ struct Scb {
 };
 static_assert(offsetof(Scb, CFSR) == 0x28);
 static_assert(offsetof(Scb, BFAR) == 0x38);
+namespace scb_bits {
+inline constexpr std::uint32_t kAircrVectkey = 0x05FAU << 16;
+inline constexpr std::uint32_t kAircrSysresetreq = 1U << 2;
+inline constexpr std::uint32_t kCcrDiv0Trp = 1U << 4;          ///< §4.3.8: integer divide by 0 is a UsageFault
+inline constexpr std::uint32_t kShcsrMemfaultena = 1U << 16;   ///< §4.3.9
+inline constexpr std::uint32_t kShcsrBusfaultena = 1U << 17;
+inline constexpr std::uint32_t kShcsrUsgfaultena = 1U << 18;
+// CFSR (§4.3.10): MMFSR bits 0-7, BFSR 8-15, UFSR 16-31.
+inline constexpr std::uint32_t kCfsrMstkerr = 1U << 4;    ///< MemManage on exception entry stacking
+inline constexpr std::uint32_t kCfsrMlsperr = 1U << 5;    ///< ... on lazy FP state preservation
+inline constexpr std::uint32_t kCfsrMmarvalid = 1U << 7;
+inline constexpr std::uint32_t kCfsrStkerr = 1U << 12;    ///< BusFault on exception entry stacking
+inline constexpr std::uint32_t kCfsrLsperr = 1U << 13;
+inline constexpr std::uint32_t kCfsrBfarvalid = 1U << 15;
+}  // namespace scb_bits
+
+// Memory protection unit (ARMv7-M PMSA): DUI 0553 §4.5.
+struct Mpu {
+  Reg TYPE, CTRL, RNR, RBAR, RASR;
+};
+static_assert(offsetof(Mpu, RASR) == 0x10);
+namespace mpu_bits {
+inline constexpr std::uint32_t kCtrlEnable = 1U << 0;
+inline constexpr std::uint32_t kCtrlPrivdefena = 1U << 2;  ///< the default map where no region applies
+inline constexpr std::uint32_t kRasrEnable = 1U << 0;
+inline constexpr unsigned kRasrSizeShift = 1;              ///< region size 2^(SIZE + 1) bytes
+inline constexpr std::uint32_t kRasrXn = 1U << 28;
+// AP[2:0] (bits 26:24) = 000: no access, privileged or not.
+}  // namespace mpu_bits
 inline constexpr std::uintptr_t kCpacrAddress = 0xE000'ED88U;  ///< DUI 0553 §4.6.1
 
 // ---------------------------------------------------------------------------
@@ -383,6 +450,8 @@ inline Dbgmcu& dbgmcu() { return *reinterpret_cast<Dbgmcu*>(kDbgmcuBase); }
 inline SysTick& systick_regs() { return *reinterpret_cast<SysTick*>(kSysTickBase); }
 inline Nvic& nvic() { return *reinterpret_cast<Nvic*>(kNvicBase); }
 inline Scb& scb() { return *reinterpret_cast<Scb*>(kScbBase); }
+inline Mpu& mpu() { return *reinterpret_cast<Mpu*>(kMpuBase); }
+inline Exti& exti() { return *reinterpret_cast<Exti*>(kExtiBase); }
 // NOLINTEND(performance-no-int-to-ptr)
 
 }  // namespace ballwheel::hal::stm32f4::reg

@@ -18,4 +18,19 @@ namespace ballwheel::hal::stm32f4 {
   }
 }
 
+/// SYS_GET_CMDLINE (IHI 0071 §6.4): the emulator's command line for the image
+/// (QEMU: -semihosting-config ...,arg=WORD) into buf, NUL-terminated. Returns
+/// false if the host gave none. Emulator images only, like semihosting_exit().
+inline bool semihosting_command_line(char* buf, unsigned size) {
+  struct Block {
+    char* buffer;
+    unsigned length;
+  };
+  Block block{buf, size};
+  register unsigned r0 __asm("r0") = 0x15U;  // SYS_GET_CMDLINE
+  register Block* r1 __asm("r1") = &block;
+  __asm volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
+  return r0 == 0U;
+}
+
 }  // namespace ballwheel::hal::stm32f4

@@ -23,6 +23,12 @@ TickTimerSetup configure_tick_timer(const ClockTree& clocks, const Stm32f4Board&
   t.SR = 0;
   t.DIER = tim_dier::kUie;
   t.CR2 = tim_cr2::kMmsUpdate;  // each update event is a TRGO pulse for TIM5
+  // Channel 2: the ADC's trigger, a rising OC2REF edge lead counts before the update.
+  const std::uint32_t lead = board.adc_trigger_lead_counts(clocks.pclk2_hz);
+  s.adc_trigger_count = lead < board.tick_counts ? board.tick_counts - lead : 0U;
+  t.CCMR1 = tim_ccmr1::kOc2mPwm2;
+  t.CCR2 = s.adc_trigger_count;
+  t.CCER = tim_ccer::kCc2e;
 
   // TIM5 counts those pulses: external clock mode 1 on ITR0 (TIM2), no prescaler.
   rcc.APB1ENR = rcc.APB1ENR | rcc_apb1enr::kTim5en;

@@ -11,6 +11,14 @@
 // it reads k during the k-th period's tick. (QEMU does not emulate the slave
 // mode: there TIM5 free-runs and the count is meaningless; docs/emulator.md.)
 //
+// The ball sensor's conversion trigger: TIM2 channel 2 in PWM mode 2 with
+// CCR2 = ARR + 1 - lead, so OC2REF rises at CNT = CCR2, lead counts (us)
+// before each update; ADC1 converts on that edge (EXTSEL = TIM2_CC2,
+// board_peripherals.cpp) and its result is ready when the tick starts. CC2E is
+// set (the ADC takes the channel's output); TIM2_CH2's pins stay unconnected
+// (PA1 is the analog input, PB3 keeps its debug function). QEMU stores CCR2
+// but models no compare event and no ADC trigger (docs/emulator.md).
+//
 // Calling context: start() once from main() (interrupts may be enabled
 // afterwards); acknowledge(), overrun() and period_count() from
 // TIM2_IRQHandler only.
@@ -26,6 +34,7 @@ struct TickTimerSetup {
   bool ok = false;              ///< false: the timer clock is not a multiple of 1 MHz
   std::uint32_t prescaler = 0;  ///< PSC written
   std::uint32_t reload = 0;     ///< ARR written
+  std::uint32_t adc_trigger_count = 0;  ///< CCR2 written: the conversion starts at this count of each period
 };
 
 /// Configures TIM2 and TIM5 (the period count) and enables TIM2's interrupt in

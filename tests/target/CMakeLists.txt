@@ -10,6 +10,10 @@
 #   target.emulator_run          the emulator image in QEMU: boot line, 2000 ticks, status lines
 #   target.tick_cost             instructions per tick under -icount vs the 1 % budget
 #   target.board_image_boots     the board image in QEMU: idle until commanded, commands work
+#   target.fault.<kind>          the fault-test image with one fault: motor-off stores before any
+#                                stack use, no lockup, the record at the next boot
+#   target.main_loop_stall       ... with main() stalled: main_loop_stalled at the 101st tick
+#   target.adc_trigger_ignored   ... with the board's ADC trigger: every sample stale, sensor_timeout
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 find_program(BALLWHEEL_ARM_GXX arm-none-eabi-g++)
 find_program(BALLWHEEL_ARM_OBJDUMP arm-none-eabi-objdump)
@@ -51,3 +55,11 @@ set_tests_properties(target.no_double_check_bites target.malloc_link_fails PROPE
 ballwheel_target_test(emulator_run TIMEOUT 120 ARGS emulator --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --lines 20 --shift 3 --timeout 60)
 ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 60)
 ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)
+# The fault-test image (firmware/target/fault_test.hpp): one QEMU run per
+# fault, each booting twice (the fault, then the record).
+foreach(kind stack_overflow null_pointer bad_address undefined_instruction divide_by_zero pvd)
+  ballwheel_target_test(fault.${kind} TIMEOUT 120 ARGS fault --kind ${kind}
+    --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --work-dir ${CMAKE_CURRENT_BINARY_DIR} --shift 3 --timeout 60)
+endforeach()
+ballwheel_target_test(main_loop_stall TIMEOUT 120 ARGS stall --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
+ballwheel_target_test(adc_trigger_ignored TIMEOUT 120 ARGS adc-trigger --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)

@@ -67,9 +67,11 @@ struct Stm32f4Board {
   Pin encoder_b{Port::kB, 5, 2};  ///< PB5 TIM3_CH2 (AF2)
   /// The encoder's index (Z) into TIM3 channel 3's input capture: the
   /// counter's value is latched in hardware at the index's rising edge (no
-  /// interrupt, no latency), and the tick reads it. Pulled down: with no index
-  /// wired it never rises, and the loop keeps its other origin.
-  Pin encoder_index{Port::kB, 0, 2};  ///< PB0 TIM3_CH3 (AF2)
+  /// interrupt, no latency, no jitter), and the tick reads it. PC8 is 5 V
+  /// tolerant like PB4/PB5 (PB0, the other TIM3_CH3 pin, is an analog pin and
+  /// is not) and free on the Discovery. Pulled down: with no index wired it
+  /// never rises, and the loop keeps its other origin.
+  Pin encoder_index{Port::kC, 8, 2};  ///< PC8 TIM3_CH3 (AF2)
   /// TIMx_CCMR1.ICxF = 0011: f_CK_INT, N = 8: rejects pulses shorter than
   /// 8 / 84 MHz = 95 ns. A 2000-line encoder at 50 rad/s gives 64 k edges/s.
   std::uint32_t encoder_filter = 0x3;

@@ -64,6 +64,7 @@ hal::host::InjectedFaults faults_at(const FaultSchedule& f, double t_s) {
   hal::host::InjectedFaults a{};
   if (fault_on(f.adc_rail_time_s, t_s)) a.adc_forced_code = static_cast<std::int32_t>(f.adc_rail_code);
   a.adc_stuck = fault_on(f.adc_stuck_time_s, t_s);
+  a.adc_timeout = fault_on(f.adc_timeout_time_s, t_s);
   if (fault_on(f.ball_jump_time_s, t_s)) a.ball_offset_rad = f.ball_jump_rad;
   if (fault_on(f.noise_burst_time_s, t_s) &&
       t_s < f.noise_burst_time_s + f.noise_burst_duration_s - kSnap_s) {
@@ -90,8 +91,11 @@ double tick_period_s(const hal::BoardDescription& board) {
 
 firmware::LoopConfig loop_config(const Scenario& s) {
   // As the board derives it from its parameters (firmware/parameters.hpp),
-  // from the float conversion of the scenario's values.
-  return firmware::make_loop_config(firmware::settings_cast<float>(s.loop));
+  // from the float conversion of the scenario's values; the loop is
+  // calibrated to the simulated rig's index (sensors.encoder_index_rad).
+  firmware::LoopSettings<double> settings = s.loop;
+  settings.encoder_index_theta2_rad = s.sensors.encoder_index_rad;
+  return firmware::make_loop_config(firmware::settings_cast<float>(settings));
 }
 
 control::LawConfig<double> ideal_law_config(const Scenario& s) {
@@ -125,6 +129,11 @@ RunResult simulate(const Scenario& s) {
   hal::host::SimulatedPeripherals hw(hal::kBoard, s.sensors);
   std::optional<firmware::ControlLoop> loop;  // optional: a watchdog reset boots a new one
   loop.emplace(hw, cfg);
+  // The wheel's origin (sensors.wheel_origin): zeroed at theta2 = 0 before the
+  // run, so the loop has the count there; the index comes through hal/host.
+  if (s.sensors.wheel_origin == hal::host::WheelOrigin::kZeroed) {
+    (void)loop->set_wheel_reference(hw.encoder_count_at(0.0), 0.0F);
+  }
   loop->arm();
   hal::host::SeededNoise jitter(hal::host::splitmix64(s.sensors.seed ^ kJitterStream));
 

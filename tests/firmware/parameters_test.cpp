@@ -136,6 +136,8 @@ TEST(ParameterTable, DefaultConfigurationIsThePapersAndTheDocumentedSupervisor) 
   EXPECT_EQ(c.frozen_wheel_rate_margin_rad_s, 0.25F);
   EXPECT_EQ(c.max_frozen_ticks, 500U);
   EXPECT_TRUE(c.supervise_tick_timing);
+  EXPECT_EQ(c.max_main_loop_silence_ticks, 100U);  // issue 10: 100 ms
+  EXPECT_EQ(c.encoder_index_theta2_rad, 0.0F);
   // Derived: sqrt(9.81 / 0.086) = 10.68 rad/s = 10.68 mrad per tick = 20.2
   // codes of 5.28e-4 rad, rounded up, + 2 = 23; 1.25 x 20 / 0.0662 x 1 ms x
   // 8000 / 2 pi = 480.8 -> 481 counts; the lead T/2 + the filter's delay.
@@ -186,6 +188,8 @@ std::map<std::uint16_t, Reach> reaches() {
   m[27] = {0.7, [](const LoopConfig& c) { return c.plant.armature_resistance_ohm; }, 0.7F};
   m[28] = {0.07, [](const LoopConfig& c) { return c.plant.motor_constant_n_m_per_a; }, 0.07F};
   m[29] = {9.8, [](const LoopConfig& c) { return c.plant.gravity_m_s2; }, 9.8F};
+  m[30] = {250, [](const LoopConfig& c) { return c.max_main_loop_silence_ticks; }, 250};
+  m[31] = {0.5, [](const LoopConfig& c) { return c.encoder_index_theta2_rad; }, 0.5};
   return m;
 }
 

@@ -107,6 +107,16 @@ struct LoopSettings {
   /// grows e-fold every 0.11 s.
   T max_frozen_ticks{T(500)};
 
+  // ---- Timing ----
+  /// Fault (main_loop_stalled) when the board's thread-mode loop has not run
+  /// for more than this many consecutive ticks while balancing (0: off).
+  /// Default 100 (100 ms): the main loop sleeps in WFI and wakes at every tick
+  /// interrupt, and a pass takes well under one period, so a healthy loop is
+  /// silent for at most 1-2 ticks; 100 ticks is 50x that, and one status
+  /// period: the board never balances for more than 0.1 s without a working
+  /// disarm command.
+  T max_main_loop_silence_ticks{T(100)};
+
   // ---- The loop's calibration of the rig (docs/hardware.md, bring-up) ----
   /// Defaults: the rig of hal::kBoard. In the simulator these are the loop's
   /// view; the simulated sensors stay hal::kBoard's, so a changed value is a
@@ -115,6 +125,11 @@ struct LoopSettings {
   T ball_sensor_v_per_rad{T(hal::kBallSensorVPerRad)};
   T ball_sign{T(hal::kBoard.ball_sign)};
   T encoder_sign{T(hal::kBoard.encoder_sign)};
+  /// The wheel's angle at the encoder's index pulse [rad] (LoopConfig has the
+  /// rule). Default 0: the index marks theta2 = 0; a rig whose home is
+  /// elsewhere puts the index's angle from home here. In the simulator the
+  /// loop is calibrated to the rig's index, sensors.encoder_index_rad.
+  T encoder_index_theta2_rad{T(0)};
 
   // ---- The controller's model of the plant: Table 1 (model/parameters.hpp) ----
   model::PlantParameters<T> model{};
@@ -154,7 +169,8 @@ struct ParamRow {
   const char* lives_in = "";  ///< where make_loop_config() puts it (LoopConfig's field)
   const char* meaning = "";
   /// false: not a scenario key of its own (K1..K4: the scenario's
-  /// controller.gains or controller.poles give them).
+  /// controller.gains or controller.poles give them; the index's angle: the
+  /// rig's sensors.encoder_index_rad, to which the loop is calibrated).
   bool scenario_key = true;
   const char* const* choices = nullptr;  ///< kEnum: the names of 0..maximum
 
@@ -167,9 +183,9 @@ struct ParamRow {
   .set = [](LoopSettings<T>& s, T v) { s.member = v; }
 
 // Rows are appended; an id is never reused or renumbered (docs/link.md:
-// "Adding a parameter"). The next free id is 30.
+// "Adding a parameter"). The next free id is 32.
 template <typename T>
-inline constexpr std::array<ParamRow<T>, 29> kParameterTable{{
+inline constexpr std::array<ParamRow<T>, 31> kParameterTable{{
     {.id = 1, .name = "controller.k1", .unit = "1/s^4", .type = ParamType::kFloat,
      .minimum = T(1e-3), .maximum = T(1e8), BALLWHEEL_PARAM_FIELD(gains[0]),
      .lives_in = "law.gains[0]",
@@ -286,6 +302,17 @@ inline constexpr std::array<ParamRow<T>, 29> kParameterTable{{
      .minimum = T(9.7), .maximum = T(9.9), BALLWHEEL_PARAM_FIELD(model.gravity_m_s2),
      .lives_in = "plant.gravity_m_s2",
      .meaning = "g, gravitational acceleration (Earth's surface: 9.78..9.83)"},
+    {.id = 30, .name = "controller.max_main_loop_silence_ticks", .unit = "ticks", .type = ParamType::kInteger,
+     .minimum = T(0), .maximum = T(10000), BALLWHEEL_PARAM_FIELD(max_main_loop_silence_ticks),
+     .lives_in = "max_main_loop_silence_ticks",
+     .meaning = "firmware mode: the loop faults (main_loop_stalled) when the board's thread-mode loop has not "
+                "run for more than this many balancing ticks (0: off)"},
+    {.id = 31, .name = "controller.encoder_index_theta2_rad", .unit = "rad", .type = ParamType::kFloat,
+     .minimum = T(-3.1416), .maximum = T(3.1416), BALLWHEEL_PARAM_FIELD(encoder_index_theta2_rad),
+     .lives_in = "encoder_index_theta2_rad",
+     .meaning = "the wheel's angle theta2 at the encoder's index pulse, -pi..pi (scenario: the loop is "
+                "calibrated to the rig's sensors.encoder_index_rad)",
+     .scenario_key = false},
 }};
 
 #undef BALLWHEEL_PARAM_FIELD

@@ -222,12 +222,21 @@ struct PilSensor {
 
 // ---------------------------------------------------------------- board -> host
 
-/// The previous boot's fault record (issue 10 fills it; valid = false until then).
+/// The previous boot's fault record: hal/stm32f4's FaultRecord (issue 10)
+/// field by field; valid = false when the board kept none.
 struct FaultRecord {
   bool valid = false;
-  std::uint8_t exception = 0;  ///< exception number (3 HardFault, 4 MemManage, 5 BusFault, 6 UsageFault)
-  std::uint32_t pc = 0, lr = 0, xpsr = 0;     ///< stacked
-  std::uint32_t cfsr = 0, hfsr = 0, mmfar = 0, bfar = 0;
+  std::uint8_t exception = 0;  ///< IPSR: 2 NMI, 3 HardFault, 4 MemManage, 5 BusFault, 6 UsageFault, 16+n IRQ n
+  std::uint32_t pc = 0;        ///< stacked PC (0xFFFFFFFF: not readable)
+  std::uint32_t lr = 0;        ///< stacked LR
+  std::uint32_t xpsr = 0;      ///< stacked xPSR
+  std::uint32_t cfsr = 0;
+  std::uint32_t hfsr = 0;
+  std::uint32_t mmfar = 0;
+  std::uint32_t bfar = 0;
+  std::uint32_t sp = 0;          ///< SP at the handler's entry (in the guard: a stack overflow)
+  std::uint32_t exc_return = 0;  ///< LR at the handler's entry
+  std::uint32_t flags = 0;       ///< bit 0: the motor-off stores ran; bit 1: the stacked frame was read
   template <class S, class V>
   static constexpr void fields(S& s, V& v) {
     v(s.valid);
@@ -239,6 +248,9 @@ struct FaultRecord {
     v(s.hfsr);
     v(s.mmfar);
     v(s.bfar);
+    v(s.sp);
+    v(s.exc_return);
+    v(s.flags);
   }
   friend constexpr bool operator==(const FaultRecord&, const FaultRecord&) = default;
 };

@@ -52,7 +52,9 @@ LoopConfig make_loop_config(const LoopSettings<float>& s, const hal::BoardDescri
   cfg.frozen_wheel_rate_margin_rad_s = s.frozen_wheel_rate_margin_rad_s;
   cfg.max_frozen_ticks = to_unsigned<std::uint32_t>(s.max_frozen_ticks, 0xFFFF'FFFFU);
 
+  cfg.encoder_index_theta2_rad = s.encoder_index_theta2_rad;
   cfg.supervise_tick_timing = true;
+  cfg.max_main_loop_silence_ticks = to_unsigned<std::uint32_t>(s.max_main_loop_silence_ticks, 0xFFFF'FFFFU);
   derive_physical_limits(cfg);  // the ADC and encoder steps, the N check's lead
   if (s.normal_force_lead_s >= 0.0F) cfg.normal_force_lead_s = s.normal_force_lead_s;
   return cfg;

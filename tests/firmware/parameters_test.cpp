@@ -137,6 +137,8 @@ TEST(ParameterTable, DefaultConfigurationIsThePapersAndTheDocumentedSupervisor) 
   EXPECT_EQ(c.frozen_wheel_rate_margin_rad_s, 0.25F);
   EXPECT_EQ(c.max_frozen_ticks, 500U);
   EXPECT_TRUE(c.supervise_tick_timing);
+  EXPECT_EQ(c.max_main_loop_silence_ticks, 100U);  // issue 10: 100 ms
+  EXPECT_EQ(c.encoder_index_theta2_rad, 0.0F);
   // Derived: sqrt(9.81 / 0.086) = 10.68 rad/s = 10.68 mrad per tick = 20.2
   // codes of 5.28e-4 rad, rounded up, + 2 = 23; 1.25 x 20 / 0.0662 x 1 ms x
   // 8000 / 2 pi = 480.8 -> 481 counts; the lead T/2 + the filter's delay.
@@ -189,26 +191,28 @@ std::map<std::uint16_t, Reach> reaches() {
   m[27] = {0.7, [](const LoopConfig& c) { return c.plant.armature_resistance_ohm; }, 0.7F};
   m[28] = {0.07, [](const LoopConfig& c) { return c.plant.motor_constant_n_m_per_a; }, 0.07F};
   m[29] = {9.8, [](const LoopConfig& c) { return c.plant.gravity_m_s2; }, 9.8F};
+  m[30] = {250, [](const LoopConfig& c) { return c.max_main_loop_silence_ticks; }, 250};
+  m[31] = {0.5, [](const LoopConfig& c) { return c.encoder_index_theta2_rad; }, 0.5};
   // Issue 13: the law (its kind) and the LQR gains (in use with law lqr), the reference.
-  m[30] = {2, [](const LoopConfig& c) { return static_cast<double>(c.law.kind); }, 2};
+  m[32] = {2, [](const LoopConfig& c) { return static_cast<double>(c.law.kind); }, 2};
   const auto lqr = [](LoopSettings<float>& s) { s.law = 2; };
-  m[31] = {40, [](const LoopConfig& c) { return c.law.state_gains[0]; }, 40, lqr};
-  m[32] = {4.5, [](const LoopConfig& c) { return c.law.state_gains[1]; }, 4.5, lqr};
-  m[33] = {-1.5, [](const LoopConfig& c) { return c.law.state_gains[2]; }, -1.5, lqr};
-  m[34] = {-0.75, [](const LoopConfig& c) { return c.law.state_gains[3]; }, -0.75, lqr};
-  m[35] = {2, [](const LoopConfig& c) { return static_cast<double>(c.reference.kind); }, 2};
-  m[36] = {2.5, [](const LoopConfig& c) { return c.reference.start_s; }, 2.5};
-  m[37] = {0.5, [](const LoopConfig& c) { return c.reference.theta2_start_rad; }, 0.5};
-  m[38] = {3, [](const LoopConfig& c) { return c.reference.theta2_end_rad; }, 3};
-  m[39] = {4, [](const LoopConfig& c) { return c.reference.duration_s; }, 4};
-  m[40] = {0.25, [](const LoopConfig& c) { return c.reference.amplitude_rad; }, 0.25};
-  m[41] = {1.5, [](const LoopConfig& c) { return c.reference.frequency_hz; }, 1.5};
-  m[42] = {1.5, [](const LoopConfig& c) { return c.reference.ramp_s; }, 1.5};
+  m[33] = {40, [](const LoopConfig& c) { return c.law.state_gains[0]; }, 40, lqr};
+  m[34] = {4.5, [](const LoopConfig& c) { return c.law.state_gains[1]; }, 4.5, lqr};
+  m[35] = {-1.5, [](const LoopConfig& c) { return c.law.state_gains[2]; }, -1.5, lqr};
+  m[36] = {-0.75, [](const LoopConfig& c) { return c.law.state_gains[3]; }, -0.75, lqr};
+  m[37] = {2, [](const LoopConfig& c) { return static_cast<double>(c.reference.kind); }, 2};
+  m[38] = {2.5, [](const LoopConfig& c) { return c.reference.start_s; }, 2.5};
+  m[39] = {0.5, [](const LoopConfig& c) { return c.reference.theta2_start_rad; }, 0.5};
+  m[40] = {3, [](const LoopConfig& c) { return c.reference.theta2_end_rad; }, 3};
+  m[41] = {4, [](const LoopConfig& c) { return c.reference.duration_s; }, 4};
+  m[42] = {0.25, [](const LoopConfig& c) { return c.reference.amplitude_rad; }, 0.25};
+  m[43] = {1.5, [](const LoopConfig& c) { return c.reference.frequency_hz; }, 1.5};
+  m[44] = {1.5, [](const LoopConfig& c) { return c.reference.ramp_s; }, 1.5};
   return m;
 }
 
 /// Rows that live in validate() only (the feasibility check's headroom): tested below.
-bool lives_in_validation(std::uint16_t id) { return id == 43; }
+bool lives_in_validation(std::uint16_t id) { return id == 45; }
 
 TEST(ParameterTable, EachRowReachesTheFieldItLivesIn) {
   const std::map<std::uint16_t, Reach> m = reaches();
@@ -357,7 +361,7 @@ TEST(ParameterValidation, RefusesAnUnstableLqrGainOnlyWhenItIsInUse) {
   s.law = 2;
   const fw::ParamCheck<float> c = fw::validate(s);
   EXPECT_EQ(c.error, ParamError::kUnstableStateFeedback);
-  EXPECT_EQ(c.id, 31U);
+  EXPECT_EQ(c.id, 33U);
   // The default gains, and a model they were not designed for but still stabilize.
   LoopSettings<float> d{};
   d.law = 2;
@@ -373,7 +377,7 @@ TEST(ParameterValidation, RefusesAnInfeasibleReferenceWithTheLimitItExceeds) {
   s.reference_duration_s = 0.3F;  // 20.03 V nominally (tests/control)
   fw::ParamCheck<float> c = fw::validate(s);
   EXPECT_EQ(c.error, ParamError::kInfeasibleReference);
-  EXPECT_EQ(c.id, 35U);
+  EXPECT_EQ(c.id, 37U);
   EXPECT_NEAR(c.bound, 16.0F, 1e-5F);  // (1 - 0.2) x 20 V
   // 17.6 V: refused with the default headroom, accepted without (the row that lives in validate()).
   s.reference_duration_s = 0.31F;

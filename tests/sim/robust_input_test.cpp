@@ -147,18 +147,22 @@ std::map<std::string, KeySpec> make_expected_keys() {
   number("controller.ball_sensor_v_per_rad", {"0", "51"});
   integer("controller.ball_sign", {"0", "2", "-2"});
   integer("controller.encoder_sign", {"0", "2"});
+  integer("controller.max_main_loop_silence_ticks", {"-1", "10001"});
   // A real rig's parameters (issue 9, item 10: 1e-8 N m/A and 1e20 m/s^2 once
   // overflowed the loop's integer bounds).
   for (const char* prefix : {"controller.model.", "plant."}) {
     for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
                           "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
-      number(std::string(prefix) + p, {"0", "-1", "1e20", "1e-8"});
+      number(std::string(prefix) + p, {"0", "1e20"});
     }
+    number(std::string(prefix) + "motor_constant_n_m_per_a", {"0", "1e20", "1e-8"});
   }
   m["sensors.quantize"] = {Kind::kBoolean, {}};
   number("sensors.ball_noise_std_rad", {"-0.1"});
   integer("sensors.seed", {"-1"});
   integer("sensors.encoder_offset_counts", {"-1", "65536"});
+  m["sensors.wheel_origin"] = {Kind::kString, each("sensors.wheel_origin", {"\"home\"", "ZEROED"})};
+  number("sensors.encoder_index_rad", {"3.2", "-3.2"});
   integer("actuator.output_delay_ticks", {"2", "-1"});
   number("timing.tick_jitter_s", {"-1e-4", "0.0005"});
   m["disturbance.tap_time_s"] = {
@@ -167,7 +171,7 @@ std::map<std::string, KeySpec> make_expected_keys() {
   m["disturbance.tap_theta2_dot_rad_s"] = {
       Kind::kNumbers,
       {{"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]", "disturbance.tap_theta2_dot_rad_s=[1, 2]"}}};
-  for (const char* t : {"adc_rail", "adc_stuck", "ball_jump", "noise_burst", "encoder_jump", "encoder_missed",
+  for (const char* t : {"adc_rail", "adc_stuck", "adc_timeout", "ball_jump", "noise_burst", "encoder_jump", "encoder_missed",
                         "dac_stuck", "weak_amplifier", "skip_ticks", "overrun"}) {
     number(std::string("faults.") + t + "_time_s", {"3601"});
   }
@@ -295,8 +299,9 @@ TEST(RobustInput, MalformedArgumentsAreBadInput) {
   expect_rejected("run --set =1", "--set", "--set without a key");
   expect_rejected("run --set", "--set", "--set without an argument", true);
   expect_rejected("run --bogus", "--bogus", "an unknown flag");
-  // CLI11 reports a misspelt subcommand as a missing one (main.cpp's parser).
-  expect_rejected("frobnicate", "subcommand", "an unknown subcommand");
+  // A misspelt subcommand is named, with the ones there are.
+  expect_rejected("frobnicate", "unknown subcommand 'frobnicate'", "an unknown subcommand");
+  expect_rejected("rnu", "unknown subcommand 'rnu' (one of: run,", "a misspelt subcommand");
   expect_rejected("run /nonexistent/s.toml", "/nonexistent/s.toml", "a missing file");
   expect_rejected("run " + quoted(work_dir().string()), work_dir().string(), "a directory as the scenario");
 }

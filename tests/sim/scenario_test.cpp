@@ -90,7 +90,8 @@ TEST(ScenarioLoop, EveryLoopKeyReachesTheLoopAsTheImagesParameterWould) {
     ballwheel::test::expect_same_config(ballwheel::sim::loop_config(s), fw::make_loop_config(board));
     EXPECT_NE(fw::parameter_set_hash(fw::settings_cast<float>(s.loop)), fw::parameter_set_hash(fw::LoopSettings<float>{}));
   }
-  EXPECT_EQ(keys, static_cast<int>(fw::kParamCount) - 4);  // all but K1..K4 (controller.gains)
+  // All but K1..K4 (controller.gains) and the index's angle (the rig's sensors.encoder_index_rad).
+  EXPECT_EQ(keys, static_cast<int>(fw::kParamCount) - 5);
 }
 
 TEST(ScenarioKeys, EveryKeyHasAUnitAndAMeaning) {

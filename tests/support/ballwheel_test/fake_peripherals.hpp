@@ -16,9 +16,13 @@ class FakePeripherals final : public hal::Peripherals {
   bool amplifier = false;
   std::uint16_t period = 0;
   int completed = 0;
+  bool fresh = true;     ///< the ball's conversion arrived in time
+  bool main_ran = true;  ///< the thread-mode loop ran since the last tick
 
   std::uint16_t encoder_count() override { return encoder; }
   std::uint16_t ball_adc_code() override { return adc; }
+  bool ball_sample_fresh() override { return fresh; }
+  bool main_loop_ran() override { return main_ran; }
   void write_motor_dac(std::uint16_t code) override { dac = code; }
   void set_amplifier_enabled(bool enabled) override { amplifier = enabled; }
   std::uint16_t tick_period_count() override { return period; }

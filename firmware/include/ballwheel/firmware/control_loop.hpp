@@ -2,13 +2,15 @@
 // The 1 kHz control loop: the very code the STM32F4's timer interrupt runs and
 // the simulator calls between integration steps.
 //
-// One tick: read the tick-timer's period count, encoder and ball ADC -> angles
-// (encoder unwrapping, ball-zero calibration) -> velocity estimates (backward
-// difference + low-pass) -> arming -> supervision -> the linearizing law with
-// saturation -> DAC code -> write -> overrun check -> tick_completed(). The
-// law is LoopConfig::law.kind's (control/linearizing_law.hpp: the paper's
-// (37), (42) by default, or linear state feedback), tracking
-// LoopConfig::reference when one is set; the supervisor is the same for all.
+// One tick: read the tick-timer's period count, encoder, ball ADC (and whether
+// its conversion arrived), an index capture and the thread-mode loop's
+// heartbeat -> angles (encoder unwrapping, the wheel's origin, ball-zero
+// calibration) -> velocity estimates (backward difference + low-pass) ->
+// arming -> supervision -> the law with saturation -> DAC code -> write ->
+// overrun check -> tick_completed(). The law is LoopConfig::law.kind's
+// (control/linearizing_law.hpp: the paper's (37), (42) by default, or linear
+// state feedback), tracking LoopConfig::reference when one is set; the
+// supervisor is the same for all.
 //
 // The supervisor (docs/safety.md has every check, its bound and its speed):
 //   idle       0 V, amplifier off. arm() asks for balancing; the next tick grants
@@ -53,6 +55,8 @@ enum class FaultReason : std::uint8_t {
   kTickSkipped = 9,        ///< tick-timer periods passed without a tick (or two ticks in one period)
   kTickOverrun = 10,       ///< the tick did not finish within its period
   kSaturationTooLong = 11, ///< the law's output held at saturation longer than the limit
+  kSensorTimeout = 12,     ///< the ball sample was not converted in time for this tick (hal::Peripherals::ball_sample_fresh())
+  kMainLoopStalled = 13,   ///< the board's thread-mode loop (telemetry, commands) has not run for longer than the bound
 };
 
 /// What became of the latest arm() request (telemetry and the status line).
@@ -64,9 +68,18 @@ enum class ArmResult : std::uint8_t {
   kRefusedRate = 4,    ///< |theta1_dot| outside the arming window
 };
 
+/// Where the wheel's origin theta2 = 0 comes from (telemetry and the status line).
+enum class WheelOrigin : std::uint8_t {
+  kCounter = 0,    ///< the encoder counter's own zero: the first count taken as a signed 16-bit value (on the board: where the wheel was at power-up)
+  kZeroed = 1,     ///< zero_wheel(): where the wheel was at that tick
+  kReference = 2,  ///< set_wheel_reference(): a count recorded at a known angle (e.g. the rig zeroed before a run)
+  kIndex = 3,      ///< the encoder's index pulse, at LoopConfig::encoder_index_theta2_rad
+};
+
 [[nodiscard]] const char* to_string(Mode m);
 [[nodiscard]] const char* to_string(FaultReason r);
 [[nodiscard]] const char* to_string(ArmResult a);
+[[nodiscard]] const char* to_string(WheelOrigin o);
 
 /// Everything the loop runs with. Its defaults are not here: the user's
 /// settings are firmware::LoopSettings (parameters.hpp: each with its default,
@@ -129,10 +142,24 @@ struct LoopConfig {
   /// tick, with 25 % for the uncertainty of K_m: 481.
   std::int32_t max_encoder_step_counts = 0;
 
+  // ---- Wheel origin ----
+  /// The wheel's angle theta2 at the encoder's index pulse [rad]: at every
+  /// index capture the HAL reports (hal::Peripherals::encoder_index()) while
+  /// the loop is not balancing, the captured count becomes this angle (so
+  /// theta2 counts from the latest index pass, and missed counts are undone
+  /// there), unless zero_wheel() or set_wheel_reference() set the origin since
+  /// boot. Captures while balancing are dropped: a jump of theta2 there would
+  /// be a step in xi1 of (33). (LoopSettings::encoder_index_theta2_rad.)
+  float encoder_index_theta2_rad = 0.0F;
+
   // ---- Timing ----
   /// Skipped-tick and overrun checks (hal::Peripherals::tick_period_count()).
   /// Only the emulator image turns them off (QEMU's timers do not keep the period).
   bool supervise_tick_timing = true;
+  /// Fault (main_loop_stalled) when hal::Peripherals::main_loop_ran() has
+  /// answered false in more than this many consecutive ticks while balancing
+  /// [ticks]; 0: off. (LoopSettings::max_main_loop_silence_ticks.)
+  std::uint32_t max_main_loop_silence_ticks = 0;
 };
 
 /// Recomputes the bounds that follow from physics (max_adc_step_codes,
@@ -182,6 +209,8 @@ struct Telemetry {
   std::uint16_t skipped_periods = 0;  ///< periods without a tick before this one (0 normally)
   std::uint32_t saturated_ticks = 0;  ///< consecutive balancing ticks with the law saturated
   std::uint32_t adc_unchanged_ticks = 0;  ///< consecutive ticks with the same ball reading (ADC code)
+  WheelOrigin wheel_origin = WheelOrigin::kCounter;  ///< where theta2 = 0 comes from
+  std::uint32_t main_loop_silent_ticks = 0;  ///< consecutive ticks without a pass of the thread-mode loop
   /// With a reference (LoopConfig::reference), while balancing: the state the
   /// law tracks this tick (the flat parametrisation of y_ref at the time since
   /// arming); 0 otherwise.
@@ -202,10 +231,10 @@ class ControlLoop {
   /// counter, the wheel's origin, the mode and a latched fault stay; each
   /// velocity estimator keeps its last sample and its current estimate, its
   /// new filter settled at that estimate, so the rates continue without a
-  /// step. A changed calibration (sensor zero, gain, signs) moves the next
-  /// sample: the estimators see a short rate pulse, during which the arming
-  /// window refuses (it never makes a moving ball look still). Calling
-  /// context: as arm(); copies a few hundred bytes, no maths.
+  /// step. A changed calibration (sensor zero, gain, signs) converts the last
+  /// samples and the estimates anew, so the next tick's difference sees no
+  /// jump (which could make a moving ball look still to the arming window).
+  /// Calling context: as arm(); copies a few hundred bytes and a few flops.
   bool reconfigure(const PreparedConfig& prepared);
 
   /// Asks for idle -> balancing. Evaluated by the next tick(): granted inside
@@ -226,6 +255,15 @@ class ControlLoop {
   /// while balancing: a jump of theta2 there is a step in xi1 of (33), and the
   /// law would answer it with a transient. Same calling context as arm().
   bool zero_wheel();
+  /// Asks for the wheel's origin to be set from a reference reading: the
+  /// wheel was at theta2_rad [rad] when the encoder counted `count` (the same
+  /// 16-bit counter, within 4 revolutions of where the wheel is at the next
+  /// tick). The next tick applies it as zero_wheel() does: before a pending
+  /// arm() request, the rate estimate unaffected, refused (false, nothing
+  /// pending) while balancing. The simulator uses it for a rig that was
+  /// zeroed before the run; zero_wheel() is the reference (next reading, 0).
+  /// Same calling context as arm(); a few flops.
+  bool set_wheel_reference(std::uint16_t count, float theta2_rad);
 
   /// The 1 kHz step. Calling context: the timer interrupt on the board, the
   /// simulator's loop on the host. Budget: well under 1 % of the period
@@ -243,6 +281,9 @@ class ControlLoop {
                                           bool frozen) const;
   [[nodiscard]] FaultReason check_state(const model::State<float>& x) const;
   [[nodiscard]] bool frozen_reading(float theta1, float theta2_dot);
+  [[nodiscard]] std::int32_t counts_for_angle(float theta2_rad) const;
+  void move_wheel_origin(std::uint16_t enc, std::uint16_t ref_count, std::int32_t ref_counts,
+                         bool exact, float exact_theta2, float& theta2);
 
   hal::Peripherals& hw_;
   LoopConfig cfg_;
@@ -255,8 +296,13 @@ class ControlLoop {
   float last_theta1_ = 0.0F;            ///< the previous tick's ball reading (frozen-sensor check)
   std::uint16_t last_period_ = 0;       ///< tick_period_count() at the previous tick's start
   bool primed_ = false;                 ///< first sample taken
+  bool last_exact_ = false;             ///< the last sample came through the exact-angle seam
   bool arm_requested_ = false;
   bool zero_requested_ = false;
+  bool reference_requested_ = false;
+  std::uint16_t reference_count_ = 0;    ///< set_wheel_reference(): the count ...
+  std::int32_t reference_counts_ = 0;    ///< ... and its angle in counts (encoder sign applied)
+  std::int32_t index_counts_ = 0;        ///< encoder_index_theta2_rad in counts (encoder sign applied)
   float last_theta1_dot_ = 0.0F;        ///< for the N check's lag compensation
   float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
   float frozen_bound_0_rad_s_ = 0.0F;   ///< PreparedConfig::frozen_bound_0_rad_s

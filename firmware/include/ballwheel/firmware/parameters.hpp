@@ -110,6 +110,16 @@ struct LoopSettings {
   /// grows e-fold every 0.11 s.
   T max_frozen_ticks{T(500)};
 
+  // ---- Timing ----
+  /// Fault (main_loop_stalled) when the board's thread-mode loop has not run
+  /// for more than this many consecutive ticks while balancing (0: off).
+  /// Default 100 (100 ms): the main loop sleeps in WFI and wakes at every tick
+  /// interrupt, and a pass takes well under one period, so a healthy loop is
+  /// silent for at most 1-2 ticks; 100 ticks is 50x that, and one status
+  /// period: the board never balances for more than 0.1 s without a working
+  /// disarm command.
+  T max_main_loop_silence_ticks{T(100)};
+
   // ---- The loop's calibration of the rig (docs/hardware.md, bring-up) ----
   /// Defaults: the rig of hal::kBoard. In the simulator these are the loop's
   /// view; the simulated sensors stay hal::kBoard's, so a changed value is a
@@ -118,6 +128,11 @@ struct LoopSettings {
   T ball_sensor_v_per_rad{T(hal::kBallSensorVPerRad)};
   T ball_sign{T(hal::kBoard.ball_sign)};
   T encoder_sign{T(hal::kBoard.encoder_sign)};
+  /// The wheel's angle at the encoder's index pulse [rad] (LoopConfig has the
+  /// rule). Default 0: the index marks theta2 = 0; a rig whose home is
+  /// elsewhere puts the index's angle from home here. In the simulator the
+  /// loop is calibrated to the rig's index, sensors.encoder_index_rad.
+  T encoder_index_theta2_rad{T(0)};
 
   // ---- The controller's model of the plant: Table 1 (model/parameters.hpp) ----
   model::PlantParameters<T> model{};
@@ -200,7 +215,8 @@ struct ParamRow {
   const char* lives_in = "";  ///< where make_loop_config() puts it (LoopConfig's field)
   const char* meaning = "";
   /// false: not a scenario key of its own (K1..K4: the scenario's
-  /// controller.gains or controller.poles give them).
+  /// controller.gains or controller.poles give them; the index's angle: the
+  /// rig's sensors.encoder_index_rad, to which the loop is calibrated).
   bool scenario_key = true;
   const char* const* choices = nullptr;  ///< kEnum: the names of 0..maximum
 
@@ -213,9 +229,9 @@ struct ParamRow {
   .set = [](LoopSettings<T>& s, T v) { s.member = v; }
 
 // Rows are appended; an id is never reused or renumbered (docs/link.md:
-// "Adding a parameter"). The next free id is 44.
+// "Adding a parameter"). The next free id is 46.
 template <typename T>
-inline constexpr std::array<ParamRow<T>, 43> kParameterTable{{
+inline constexpr std::array<ParamRow<T>, 45> kParameterTable{{
     {.id = 1, .name = "controller.k1", .unit = "1/s^4", .type = ParamType::kFloat,
      .minimum = T(1e-3), .maximum = T(1e8), BALLWHEEL_PARAM_FIELD(gains[0]),
      .lives_in = "law.gains[0]",
@@ -332,58 +348,69 @@ inline constexpr std::array<ParamRow<T>, 43> kParameterTable{{
      .minimum = T(9.7), .maximum = T(9.9), BALLWHEEL_PARAM_FIELD(model.gravity_m_s2),
      .lives_in = "plant.gravity_m_s2",
      .meaning = "g, gravitational acceleration (Earth's surface: 9.78..9.83)"},
-    {.id = 30, .name = "controller.law", .unit = "-", .type = ParamType::kEnum,
+    {.id = 30, .name = "controller.max_main_loop_silence_ticks", .unit = "ticks", .type = ParamType::kInteger,
+     .minimum = T(0), .maximum = T(10000), BALLWHEEL_PARAM_FIELD(max_main_loop_silence_ticks),
+     .lives_in = "max_main_loop_silence_ticks",
+     .meaning = "firmware mode: the loop faults (main_loop_stalled) when the board's thread-mode loop has not "
+                "run for more than this many balancing ticks (0: off)"},
+    {.id = 31, .name = "controller.encoder_index_theta2_rad", .unit = "rad", .type = ParamType::kFloat,
+     .minimum = T(-3.1416), .maximum = T(3.1416), BALLWHEEL_PARAM_FIELD(encoder_index_theta2_rad),
+     .lives_in = "encoder_index_theta2_rad",
+     .meaning = "the wheel's angle theta2 at the encoder's index pulse, -pi..pi (scenario: the loop is "
+                "calibrated to the rig's sensors.encoder_index_rad)",
+     .scenario_key = false},
+    {.id = 32, .name = "controller.law", .unit = "-", .type = ParamType::kEnum,
      .minimum = T(0), .maximum = T(2), BALLWHEEL_PARAM_FIELD(law),
      .lives_in = "law.kind, law.state_gains",
      .meaning = "the control law: linearizing ((37), (42), the paper's), pole_placement (u = -K_x x placing the "
                 "poles of K1..K4 on the Jacobian at the top) or lqr (u = -K_x x with controller.lqr.k_*)",
      .choices = kLawNames},
-    {.id = 31, .name = "controller.lqr.k_theta1", .unit = "V/rad", .type = ParamType::kFloat,
+    {.id = 33, .name = "controller.lqr.k_theta1", .unit = "V/rad", .type = ParamType::kFloat,
      .minimum = T(-1e4), .maximum = T(1e4), BALLWHEEL_PARAM_FIELD(lqr_gains[0]),
      .lives_in = "law.state_gains[0] (law lqr)",
      .meaning = "K_x of the LQR law u = -K_x x, theta1's entry (scenario: from controller.lqr.q and .r)",
      .scenario_key = false},
-    {.id = 32, .name = "controller.lqr.k_theta1_dot", .unit = "V s/rad", .type = ParamType::kFloat,
+    {.id = 34, .name = "controller.lqr.k_theta1_dot", .unit = "V s/rad", .type = ParamType::kFloat,
      .minimum = T(-1e3), .maximum = T(1e3), BALLWHEEL_PARAM_FIELD(lqr_gains[1]),
      .lives_in = "law.state_gains[1] (law lqr)", .meaning = "... theta1_dot's entry", .scenario_key = false},
-    {.id = 33, .name = "controller.lqr.k_theta2", .unit = "V/rad", .type = ParamType::kFloat,
+    {.id = 35, .name = "controller.lqr.k_theta2", .unit = "V/rad", .type = ParamType::kFloat,
      .minimum = T(-1e4), .maximum = T(1e4), BALLWHEEL_PARAM_FIELD(lqr_gains[2]),
      .lives_in = "law.state_gains[2] (law lqr)", .meaning = "... theta2's entry", .scenario_key = false},
-    {.id = 34, .name = "controller.lqr.k_theta2_dot", .unit = "V s/rad", .type = ParamType::kFloat,
+    {.id = 36, .name = "controller.lqr.k_theta2_dot", .unit = "V s/rad", .type = ParamType::kFloat,
      .minimum = T(-1e3), .maximum = T(1e3), BALLWHEEL_PARAM_FIELD(lqr_gains[3]),
      .lives_in = "law.state_gains[3] (law lqr)",
      .meaning = "... theta2_dot's entry; with law lqr, A - B K_x on the controller's model must be stable",
      .scenario_key = false},
-    {.id = 35, .name = "reference.kind", .unit = "-", .type = ParamType::kEnum,
+    {.id = 37, .name = "reference.kind", .unit = "-", .type = ParamType::kEnum,
      .minimum = T(0), .maximum = T(2), BALLWHEEL_PARAM_FIELD(reference_kind),
      .lives_in = "reference.kind",
      .meaning = "the wheel's reference, tracked through the flat output xi1 of (33): none (regulation to 0), "
                 "point_to_point or sinusoid; refused before the run if it would exceed a limit",
      .choices = kReferenceKindNames},
-    {.id = 36, .name = "reference.start_s", .unit = "s", .type = ParamType::kFloat,
+    {.id = 38, .name = "reference.start_s", .unit = "s", .type = ParamType::kFloat,
      .minimum = T(0), .maximum = T(3600), BALLWHEEL_PARAM_FIELD(reference_start_s),
      .lives_in = "reference.start_s", .meaning = "when the move or the sinusoid begins, after the arming tick"},
-    {.id = 37, .name = "reference.theta2_start_rad", .unit = "rad", .type = ParamType::kFloat,
+    {.id = 39, .name = "reference.theta2_start_rad", .unit = "rad", .type = ParamType::kFloat,
      .minimum = T(-100), .maximum = T(100), BALLWHEEL_PARAM_FIELD(reference_theta2_start_rad),
      .lives_in = "reference.theta2_start_rad",
      .meaning = "the wheel angle the reference holds before the start: the move's start, the sinusoid's centre"},
-    {.id = 38, .name = "reference.theta2_end_rad", .unit = "rad", .type = ParamType::kFloat,
+    {.id = 40, .name = "reference.theta2_end_rad", .unit = "rad", .type = ParamType::kFloat,
      .minimum = T(-100), .maximum = T(100), BALLWHEEL_PARAM_FIELD(reference_theta2_end_rad),
      .lives_in = "reference.theta2_end_rad", .meaning = "point_to_point: where the move ends"},
-    {.id = 39, .name = "reference.duration_s", .unit = "s", .type = ParamType::kFloat,
+    {.id = 41, .name = "reference.duration_s", .unit = "s", .type = ParamType::kFloat,
      .minimum = T(0.05), .maximum = T(600), BALLWHEEL_PARAM_FIELD(reference_duration_s),
      .lives_in = "reference.duration_s",
      .meaning = "point_to_point: the move's duration (a 9th-order polynomial, at rest at both ends)"},
-    {.id = 40, .name = "reference.amplitude_rad", .unit = "rad", .type = ParamType::kFloat,
+    {.id = 42, .name = "reference.amplitude_rad", .unit = "rad", .type = ParamType::kFloat,
      .minimum = T(0), .maximum = T(100), BALLWHEEL_PARAM_FIELD(reference_amplitude_rad),
      .lives_in = "reference.amplitude_rad", .meaning = "sinusoid: its amplitude"},
-    {.id = 41, .name = "reference.frequency_hz", .unit = "Hz", .type = ParamType::kFloat,
+    {.id = 43, .name = "reference.frequency_hz", .unit = "Hz", .type = ParamType::kFloat,
      .minimum = T(0.001), .maximum = T(50), BALLWHEEL_PARAM_FIELD(reference_frequency_hz),
      .lives_in = "reference.frequency_hz", .meaning = "sinusoid: its frequency"},
-    {.id = 42, .name = "reference.ramp_s", .unit = "s", .type = ParamType::kFloat,
+    {.id = 44, .name = "reference.ramp_s", .unit = "s", .type = ParamType::kFloat,
      .minimum = T(0.05), .maximum = T(600), BALLWHEEL_PARAM_FIELD(reference_ramp_s),
      .lives_in = "reference.ramp_s", .meaning = "sinusoid: its amplitude fades in over this time (from rest)"},
-    {.id = 43, .name = "reference.headroom", .unit = "-", .type = ParamType::kFloat,
+    {.id = 45, .name = "reference.headroom", .unit = "-", .type = ParamType::kFloat,
      .minimum = T(0), .maximum = T(0.9), BALLWHEEL_PARAM_FIELD(reference_headroom),
      .lives_in = "(the feasibility check)",
      .meaning = "the fraction of each limit (voltage, current, theta1; N: h m_b g) the reference leaves to the "
@@ -580,7 +607,8 @@ template <typename T>
     const ParamCheck<T> c = check_value(row, row.get(s));
     if (!c.ok()) return c;
   }
-  if (!gains_stable(s.gains)) return {ParamError::kUnstableGains, kParameterTable<T>[0].id, T(0)};
+  const auto& table = kParameterTable<T>;
+  if (!gains_stable(s.gains)) return {ParamError::kUnstableGains, table.front().id, T(0)};
   if (s.law == T(2) &&
       !gains_stable(control::state_feedback_polynomial(model::coefficients(s.model), s.lqr_gains))) {
     return {ParamError::kUnstableStateFeedback, parameter_id<T>("controller.lqr.k_theta1"), T(0)};
@@ -598,10 +626,10 @@ template <typename T>
 /// The same settings in another scalar type, row by row (double -> float for the loop).
 template <typename U, typename T>
 [[nodiscard]] constexpr LoopSettings<U> settings_cast(const LoopSettings<T>& s) {
+  const auto& to = kParameterTable<U>;
+  const auto& from = kParameterTable<T>;
   LoopSettings<U> out{};
-  for (std::size_t i = 0; i < kParamCount; ++i) {
-    kParameterTable<U>[i].set(out, static_cast<U>(kParameterTable<T>[i].get(s)));
-  }
+  for (std::size_t i = 0; i < kParamCount; ++i) to[i].set(out, static_cast<U>(from[i].get(s)));
   return out;
 }
 

@@ -19,7 +19,9 @@
 //
 // BALLWHEEL_EMULATOR_RUN (the emulator image only): arms the loop at the first
 // tick and re-arms it after every fault, so that the law's branch runs on
-// QEMU's synthetic sensor values; after BALLWHEEL_EMULATOR_STATUS_LINES status
+// QEMU's synthetic sensor values; runs each control law in turn (kVariants,
+// BALLWHEEL_EMULATOR_LINES_PER_VARIANT status lines each, so that tests/target
+// measures each one's tick); after BALLWHEEL_EMULATOR_STATUS_LINES status
 // lines it prints an end line and exits QEMU through semihosting.
 
 #include <atomic>
@@ -27,6 +29,7 @@
 #include <type_traits>
 
 #include "ballwheel/firmware/control_loop.hpp"
+#include "ballwheel/firmware/parameters.hpp"
 #include "stm32f4/board_peripherals.hpp"
 #include "stm32f4/board_stm32f4.hpp"
 #include "stm32f4/clock.hpp"
@@ -46,6 +49,9 @@
 #ifndef BALLWHEEL_EMULATOR_STATUS_LINES
 #define BALLWHEEL_EMULATOR_STATUS_LINES 20
 #endif
+#ifndef BALLWHEEL_EMULATOR_LINES_PER_VARIANT
+#define BALLWHEEL_EMULATOR_LINES_PER_VARIANT 4
+#endif
 #ifndef BALLWHEEL_IMAGE_NAME
 #define BALLWHEEL_IMAGE_NAME "ballwheel_stm32f4"
 #endif
@@ -58,10 +64,14 @@ using fw::target::TextLine;
 
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 
-/// Table 1, the paper's gains and filter (default_loop_config), with this
-/// rig's conversions and sensor zero, and the supervisor's defaults.
-fw::LoopConfig make_loop_config() {
-  fw::LoopConfig cfg = fw::default_loop_config();
+/// The settings' configuration (by default Table 1, the paper's law, gains
+/// and filter, the supervisor's defaults: default_loop_config) with this rig's
+/// conversions and sensor zero.
+/// (Out of line: a configuration and its derivation are 1 to 2 kB of frame,
+/// which only thread mode before the tick starts may spend, never inlined into
+/// the static initialisers' one frame.)
+[[gnu::noinline]] fw::LoopConfig board_loop_config(const fw::LoopConfig& base) {
+  fw::LoopConfig cfg = base;
   cfg.board = kBoard.description();
   fw::derive_physical_limits(cfg);
 #if BALLWHEEL_EMULATOR_RUN
@@ -79,10 +89,47 @@ fw::LoopConfig make_loop_config() {
   return cfg;
 }
 
+#if BALLWHEEL_EMULATOR_RUN
+/// The configurations the emulator image runs in turn: each law of
+/// controller.law, then the paper's law and LQR tracking a sinusoid in its
+/// fade-in (0.5 rad, 0.5 Hz, a 600 s ramp: the reference's most expensive
+/// path, sin, cos, the fade's polynomial and the product rule, every tick).
+constexpr std::uint32_t kVariants = 5;
+fw::LoopSettings<float> variant_settings(std::uint32_t v) {
+  fw::LoopSettings<float> s{};
+  s.law = static_cast<float>(v < 3U ? v : (v == 3U ? 0U : 2U));
+  if (v >= 3U) {
+    s.reference_kind = 2.0F;
+    s.reference_start_s = 0.0F;
+    s.reference_amplitude_rad = 0.5F;
+    s.reference_frequency_hz = 0.5F;
+    s.reference_ramp_s = 600.0F;
+  }
+  return s;
+}
+/// Filled by prepare_variants() in thread mode before the tick starts; read
+/// by the tick only after that.
+fw::PreparedConfig g_variants[kVariants];
+std::uint32_t g_variant = 0;
+
+fw::LoopConfig g_variant_config;  // prepare_variants()' scratch (kept off the stack)
+
+[[gnu::noinline]] void derive_variant(std::uint32_t v) {
+  g_variant_config = board_loop_config(fw::make_loop_config(variant_settings(v)));
+}
+[[gnu::noinline]] void prepare_variant(std::uint32_t v) { g_variants[v] = fw::prepare(g_variant_config); }
+void prepare_variants() {
+  for (std::uint32_t v = 0; v < kVariants; ++v) {
+    derive_variant(v);
+    prepare_variant(v);
+  }
+}
+#endif
+
 // Static objects: constructed before main() by the start-up code's
 // .init_array loop; none needs a destructor (there is no exit).
 bw::BoardPeripherals g_board;
-fw::ControlLoop g_loop{g_board, make_loop_config()};
+fw::ControlLoop g_loop{g_board, board_loop_config(fw::default_loop_config())};
 bw::Uart g_uart;
 static_assert(std::is_trivially_destructible_v<fw::ControlLoop>);
 static_assert(std::is_trivially_destructible_v<bw::BoardPeripherals>);
@@ -103,6 +150,8 @@ struct TickWindow {
 
 struct Snapshot {
   fw::Telemetry telemetry;
+  ballwheel::control::LawKind law = ballwheel::control::LawKind::kLinearizing;
+  ballwheel::control::ReferenceKind reference = ballwheel::control::ReferenceKind::kNone;
   TickWindow window;
   std::uint32_t overruns = 0;
   std::uint32_t stale_samples = 0;
@@ -164,6 +213,15 @@ extern "C" void TIM2_IRQHandler() {
   bw::acknowledge_tick();
   apply_command(g_command.exchange(0, std::memory_order_acquire));
 #if BALLWHEEL_EMULATOR_RUN
+  // The next variant from the first tick of its status window on (the law is
+  // changed only while not balancing: disarm, reconfigure, arm again).
+  const std::uint32_t window = g_loop.telemetry().tick / kBoard.status_period_ticks;
+  const std::uint32_t variant = window / BALLWHEEL_EMULATOR_LINES_PER_VARIANT % kVariants;
+  if (variant != g_variant) {
+    g_loop.disarm();
+    (void)g_loop.reconfigure(g_variants[variant]);
+    g_variant = variant;
+  }
   if (g_loop.mode() == fw::Mode::kFault) g_loop.reset_fault();
   g_loop.arm();
 #endif
@@ -177,6 +235,8 @@ extern "C" void TIM2_IRQHandler() {
   if (t.tick % kBoard.status_period_ticks == 0U) {
     if (!g_mailbox_full.load(std::memory_order_acquire)) {
       g_mailbox.telemetry = t;
+      g_mailbox.law = g_loop.config().law.kind;
+      g_mailbox.reference = g_loop.config().reference.kind;
       g_mailbox.window = g_window;
       g_mailbox.overruns = g_overruns;
       g_mailbox.stale_samples = g_board.stale_samples();
@@ -224,6 +284,8 @@ void print_status(const Snapshot& s) {
   l.text(" mode=").text(fw::to_string(t.mode));
   l.text(" fault=").text(fw::to_string(t.fault));
   l.text(" arm=").text(fw::to_string(t.arm));
+  l.text(" law=").text(ballwheel::control::to_string(s.law));
+  l.text(" ref=").text(ballwheel::control::to_string(s.reference));
   l.text(" skip=").u32(t.skipped_periods);
   l.text(" th1_rad=").fixed(t.theta1_rad, 4);
   l.text(" th2_rad=").fixed(t.theta2_rad, 3);
@@ -269,6 +331,9 @@ int main() {
   print_boot(clocks, tick, reset_cause);
   if (!tick.ok) halt_with_message("BW error: timer clock is not a multiple of 1 MHz; loop not started\r\n");
 
+#if BALLWHEEL_EMULATOR_RUN
+  prepare_variants();
+#endif
   bw::watchdog::start(kBoard);
   bw::enable_tick_timer();
   __asm volatile("cpsie i" ::: "memory");

@@ -20,8 +20,9 @@ ballwheel_add_test(firmware_parameter_store_test
   SOURCES parameter_store_test.cpp
   LIBS ballwheel::firmware ballwheel::hal_host)
 
+# law_over_link_test.cpp: the law and the reference over the link (issue 13).
 ballwheel_add_test(firmware_application_test
-  SOURCES application_test.cpp
+  SOURCES application_test.cpp law_over_link_test.cpp
   LIBS ballwheel::app ballwheel::hal_host)
 
 ballwheel_add_test(firmware_reconfigure_test

@@ -231,6 +231,23 @@ def cmd_cost(a):
     # instructions + wait states and multi-cycle instructions, docs/performance.md).
     check(law_max < budget, f"a balancing tick executes fewer than {budget:.0f} instructions ({law_max:.0f})")
     check(all_max < budget, f"every tick executes fewer than {budget:.0f} instructions ({all_max:.0f})")
+    # The emulator image runs each law in turn (main.cpp's variants): the cost of
+    # each, so that no law is hidden behind another's average.
+    groups = {}
+    for s in st:
+        groups.setdefault((s.get("law", "?"), s.get("ref", "?")), []).append(s)
+    want = {("linearizing", "none"), ("pole_placement", "none"), ("lqr", "none"),
+            ("linearizing", "sinusoid"), ("lqr", "sinusoid")}
+    check(want <= set(groups), f"every law ran ({sorted(groups)})")
+    print("| law | reference | balancing ticks | instructions: average | at most |")
+    print("|---|---|---|---|---|")
+    for (law, ref), g in sorted(groups.items()):
+        n = sum(int(s["law_ticks"]) for s in g)
+        avg = sum(int(s["law_avg"]) * int(s["law_ticks"]) for s in g) / n / counts_per_insn
+        mx = max(int(s["law_max"]) for s in g) / counts_per_insn
+        print(f"| {law} | {ref} | {n} | {avg:.0f} | {mx:.0f} |")
+        check(mx < budget, f"{law}, reference {ref}: a balancing tick executes fewer than {budget:.0f} "
+                           f"instructions ({mx:.0f})")
     return done()
 
 

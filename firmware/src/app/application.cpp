@@ -48,6 +48,8 @@ NackReason reason_for(fw::ParamError e) {
     case fw::ParamError::kNotInteger: return NackReason::kNotInteger;
     case fw::ParamError::kNotASign: return NackReason::kNotASign;
     case fw::ParamError::kUnstableGains: return NackReason::kUnstableGains;
+    case fw::ParamError::kUnstableStateFeedback: return NackReason::kUnstableStateFeedback;
+    case fw::ParamError::kInfeasibleReference: return NackReason::kInfeasibleReference;
   }
   return NackReason::kBadValue;
 }

@@ -86,6 +86,8 @@ enum class NackReason : std::uint8_t {
   kRefusedBalancing = 13,  ///< parameters change and are saved only while the loop is not balancing
   kFlashError = 14,        ///< the flash did not take the write (the previous slot is intact)
   kBadValue = 15,          ///< out of range for another reason (e.g. decimation 0 or above 1000)
+  kUnstableStateFeedback = 16,  ///< controller.law lqr: A - B K_x on the board's model would be unstable
+  kInfeasibleReference = 17,    ///< the reference would exceed a limit; Nack::bound is that limit (V, A, N or rad)
 };
 
 /// Nack::bound_kind.

@@ -643,10 +643,6 @@ void assemble(Scenario& s, const Pending& p) {
   s.gains_given = p.gains_given;
   // The host's design convenience: the loop gets the gains that place the poles.
   if (!s.gains_given) s.loop.gains = control::place_chain_of_integrators(s.poles).gains;
-  // ... and the LQR gains for Q and R on the controller's model (every law: they are parameters of the loop).
-  const control::LqrDesign lqr = lqr_design(s);
-  if (!lqr.ok()) throw ScenarioError("controller.lqr.q", control::to_string(lqr.error));
-  s.loop.lqr_gains = lqr.K;
   const std::size_t n = p.tap_time_s.size();
   if (p.tap_theta1_dot_rad_s.size() != n) {
     throw ScenarioError("disturbance.tap_theta1_dot_rad_s",
@@ -825,6 +821,27 @@ const std::vector<KeyInfo>& scenario_keys() {
   return keys;
 }
 
+namespace {
+
+/// Every row of the loop's table that is a key of its own, in range (the
+/// controller's model among them: before the Riccati equation is solved on it).
+void check_loop_rows(const Scenario& s) {
+  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+    if (row.scenario_key) check_row(row, row.get(s.loop), row.name);
+  }
+}
+
+/// The LQR gains for Q and R on the controller's model (every law: they are
+/// parameters of the loop), once that model's rows are known to be in range.
+void design_lqr(Scenario& s) {
+  check_loop_rows(s);
+  const control::LqrDesign lqr = lqr_design(s);
+  if (!lqr.ok()) throw ScenarioError("controller.lqr.q", control::to_string(lqr.error));
+  s.loop.lqr_gains = lqr.K;
+}
+
+}  // namespace
+
 void validate(const Scenario& s) {
   if (!(s.duration_s > 0.0)) {
     throw ScenarioError("run.duration_s", "must be positive (got " + num(s.duration_s) + " s)");
@@ -867,9 +884,7 @@ void validate(const Scenario& s) {
   if (!firmware::gains_stable(s.loop.gains)) {
     throw ScenarioError(gains_key, firmware::to_string(firmware::ParamError::kUnstableGains));
   }
-  for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
-    if (row.scenario_key) check_row(row, row.get(s.loop), row.name);
-  }
+  check_loop_rows(s);
   for (std::size_t i = 0; i < 4; ++i) {
     const firmware::ParamRow<double>& row = *firmware::find_parameter<double>(
         firmware::parameter_id<double>("controller.lqr.k_theta1") + static_cast<std::uint16_t>(i));
@@ -971,6 +986,7 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
     apply(s, p, key, *holder.get("v"));
   }
   assemble(s, p);
+  design_lqr(s);
   validate(s);
   return s;
 }

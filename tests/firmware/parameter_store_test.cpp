@@ -55,6 +55,12 @@ LoopSettings<float> everything_changed() {
     row.set(s, row.default_value() == row.maximum ? row.minimum : row.maximum);
   }
   s.gains = {2000.0F, 800.0F, 220.0F, 7.0F};  // stable, and each unlike the default
+  // Issue 13's rows: pole placement (the LQR gains at their bounds are stored
+  // but not in use, so not checked for stability), and a sinusoid the
+  // feasibility check accepts at 0.1 V with 90 % headroom on this model.
+  s.law = 1.0F;
+  s.reference_amplitude_rad = 0.001F;
+  s.reference_frequency_hz = 0.001F;
   EXPECT_TRUE(fw::validate(s).ok());
   for (const auto& row : fw::kParameterTable<float>) EXPECT_NE(row.get(s), row.default_value()) << row.name;
   return s;

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -81,10 +82,17 @@ TEST(Laws, PolePlacementFollowsTheLinearizingLawNearTheTop) {
   }
 }
 
+/// v with the digits that read back to the same double (std::to_string keeps 6).
+std::string exact(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
 std::vector<std::string> one_turn(const char* law, const char* mode) {
   return {std::string("run.mode=") + mode, std::string("controller.law=") + law, "run.duration_s=4",
           "reference.kind=\"point_to_point\"", "reference.start_s=0.3",
-          "reference.theta2_end_rad=" + std::to_string(2.0 * std::numbers::pi), "reference.duration_s=2"};
+          "reference.theta2_end_rad=" + exact(2.0 * std::numbers::pi), "reference.duration_s=2"};
 }
 
 // Ideal mode: the reference is an exact trajectory of the model (tests/control),

@@ -82,7 +82,10 @@ TEST(ScenarioLoop, EveryLoopKeyReachesTheLoopAsTheImagesParameterWould) {
     // A bound other than the default (valid for every row that is a key of its own).
     const double v = row.default_value() == row.maximum ? row.minimum : row.maximum;
     SCOPED_TRACE(std::string(row.name) + " = " + std::to_string(v));
-    const std::string text = row.type == fw::ParamType::kFloat ? std::to_string(v) : std::to_string(static_cast<long>(v));
+    // An enumeration (controller.law, reference.kind) is written by its value's name.
+    const std::string text = row.type == fw::ParamType::kFloat  ? std::to_string(v)
+                             : row.type == fw::ParamType::kEnum ? std::string(row.choices[static_cast<int>(v)])
+                                                                : std::to_string(static_cast<long>(v));
     const Scenario s = load_scenario("", {std::string(row.name) + "=" + text});
     fw::LoopSettings<float> board{};
     fw::kParameterTable<float>[i].set(board, static_cast<float>(row.get(s.loop)));
@@ -90,8 +93,9 @@ TEST(ScenarioLoop, EveryLoopKeyReachesTheLoopAsTheImagesParameterWould) {
     ballwheel::test::expect_same_config(ballwheel::sim::loop_config(s), fw::make_loop_config(board));
     EXPECT_NE(fw::parameter_set_hash(fw::settings_cast<float>(s.loop)), fw::parameter_set_hash(fw::LoopSettings<float>{}));
   }
-  // All but K1..K4 (controller.gains) and the index's angle (the rig's sensors.encoder_index_rad).
-  EXPECT_EQ(keys, static_cast<int>(fw::kParamCount) - 5);
+  // All but K1..K4 (controller.gains), the index's angle (the rig's
+  // sensors.encoder_index_rad) and the LQR gains (from controller.lqr.q and .r).
+  EXPECT_EQ(keys, static_cast<int>(fw::kParamCount) - 9);
 }
 
 TEST(ScenarioKeys, EveryKeyHasAUnitAndAMeaning) {

@@ -53,7 +53,8 @@
 
 namespace ballwheel::app {
 
-/// What Hello says about the image (the build fills it in).
+/// What Hello says about the image (the build fills it in). The views, and
+/// BootInfo's reset_cause, must outlive the Application (static strings).
 struct ImageInfo {
   std::string_view image_name;
   std::string_view git_hash;

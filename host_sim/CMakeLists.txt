@@ -15,6 +15,7 @@ add_library(ballwheel_sim STATIC
   src/montecarlo.cpp
   src/output.cpp
   src/plant_integrator.cpp
+  src/plant_model.cpp
   src/progress.cpp
   src/result_dir.cpp
   src/scenario.cpp

@@ -33,7 +33,6 @@
 
 namespace {
 
-using ballwheel::sim::StateVector;
 namespace model = ballwheel::model;
 namespace control = ballwheel::control;
 
@@ -68,6 +67,7 @@ void ok(int flag, const char* what) {
   if (flag < 0) throw std::runtime_error(what);
 }
 
+using StateVector = model::State<double>;
 using Trajectory = std::vector<StateVector>;
 
 StateVector initial() { return {-0.08, 0.0, 0.08, 0.0}; }
@@ -154,10 +154,11 @@ Trajectory run_cvode(Problem& pb, int lmm, double rtol, double atol) {
 class SampledPlant final : public ballwheel::sim::OdeSystem {
  public:
   explicit SampledPlant(Problem& pb) : pb_(pb) {}
-  void derivative(double, const StateVector& x, StateVector& dx) override {
+  [[nodiscard]] std::size_t dimension() const override { return 4; }
+  void derivative(double, const ballwheel::sim::StateVector& x, ballwheel::sim::StateVector& dx) override {
     pb_.derivative(x.data(), dx.data());
   }
-  double root(double, const StateVector& x) override {
+  double root(double, const ballwheel::sim::StateVector& x) override {
     return model::normal_force_n(pb_.P, x[0], x[1]);
   }
 
@@ -168,17 +169,19 @@ class SampledPlant final : public ballwheel::sim::OdeSystem {
 Trajectory run_plant_integrator(Problem& pb, double rtol, double atol) {
   SampledPlant plant(pb);
   StateVector x = initial();
-  ballwheel::sim::PlantIntegrator integ(plant, 0.0, x, {rtol, atol, 100000});
+  ballwheel::sim::StateVector xs{x[0], x[1], x[2], x[3]};
+  ballwheel::sim::PlantIntegrator integ(plant, 0.0, xs, {rtol, atol, 100000});
   Trajectory out;
   out.reserve(kTicks + 1);
   for (int k = 0; k <= kTicks; ++k) {
+    x = {xs[0], xs[1], xs[2], xs[3]};
     out.push_back(x);
     if (k == kTicks) break;
     pb.u_v = control::evaluate(pb.law, x).voltage_v;
     const double t = static_cast<double>(k) * kPeriod_s;
-    integ.restart(t, x);
+    integ.restart(t, xs);
     double reached = 0.0;
-    (void)integ.advance(static_cast<double>(k + 1) * kPeriod_s, reached, x);
+    (void)integ.advance(static_cast<double>(k + 1) * kPeriod_s, reached, xs);
   }
   return out;
 }

@@ -69,7 +69,7 @@ RunOutcome classify(const RunResult& r, const Summary& sm) {
 
 RunOutcome run_and_classify(const Scenario& s) {
   const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1], s.initial[model::kTheta1Dot]);
-  if (!(n0 > 0.0)) {
+  if (s.ball_on_wheel && !(n0 > 0.0)) {
     RunOutcome o{};
     o.outcome = Outcome::kBallLeft;
     o.time_s = 0.0;

@@ -83,6 +83,8 @@ const std::vector<Column>& columns() {
       {"law_flags", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.law_flags)); }},
       {"tick", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.tick)); }},
       {"event", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.event)); }},
+      {"i_demand_A", [](std::string& o, const Row& r) { put(o, r.current_demand_a); }},
+      {"i_limited", [](std::string& o, const Row& r) { put(o, r.current_limited ? 1UL : 0UL); }},
   };
   return cols;
 }
@@ -156,6 +158,34 @@ int run_gnuplot(const std::string& gnuplot, const fs::path& dir) {
 
 }  // namespace
 
+/// The scenario's plant.* rig keys, sensors.*, actuator.* and openloop.*: the
+/// sections issue 12's keys belong to, in one place.
+void rig_json(const Scenario& s, nlohmann::ordered_json& j) {
+  const model::RigParameters<double>& rig = s.rig;
+  nlohmann::ordered_json& p = j["plant"];
+  p["armature_inductance_h"] = rig.armature_inductance_h;
+  p["wheel_coulomb_friction_n_m"] = rig.wheel_coulomb_friction_n_m;
+  p["wheel_viscous_friction_n_m_s"] = rig.wheel_viscous_friction_n_m_s;
+  p["ball_rolling_resistance_m"] = rig.ball_rolling_resistance_m;
+  p["friction_smoothing_rad_s"] = rig.friction_smoothing_rad_s;
+  p["ball_on_wheel"] = s.ball_on_wheel;
+  const hal::host::BallSensorModel& b = s.sensors.ball_sensor;
+  std::size_t n = b.polynomial.size();
+  while (n > 2 && b.polynomial[n - 1] == 0.0) --n;  // as given, without trailing zeros
+  j["sensors"] = {{"quantize", s.sensors.quantize},
+                  {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
+                  {"seed", s.sensors.seed},
+                  {"encoder_offset_counts", s.sensors.encoder_offset_counts},
+                  {"ball_polynomial", std::vector<double>(b.polynomial.begin(), b.polynomial.begin() +
+                                                                                    static_cast<std::ptrdiff_t>(n))},
+                  {"ball_filter_cutoff_hz", b.filter_cutoff_hz},
+                  {"ball_glitch_rate_hz", b.glitch_rate_hz},
+                  {"ball_glitch_duration_s", b.glitch_duration_s}};
+  j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks},
+                   {"current_limit_a", s.sensors.power_stage.current_limit_a}};
+  j["openloop"] = {{"time_s", s.open_loop.time_s}, {"voltage_v", s.open_loop.voltage_v}};
+}
+
 nlohmann::ordered_json scenario_json(const Scenario& s) {
   nlohmann::ordered_json j;
   j["run"] = {{"mode", to_string(s.mode)}, {"duration_s", s.duration_s}};
@@ -186,11 +216,7 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   c["model"] = parameters_json(s.controller_model);
   j["controller"] = c;
   j["plant"] = parameters_json(s.plant);
-  j["sensors"] = {{"quantize", s.sensors.quantize},
-                  {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
-                  {"seed", s.sensors.seed},
-                  {"encoder_offset_counts", s.sensors.encoder_offset_counts}};
-  j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks}};
+  rig_json(s, j);
   j["timing"] = {{"tick_jitter_s", s.tick_jitter_s}};
   nlohmann::ordered_json taps = nlohmann::ordered_json::array();
   nlohmann::ordered_json t1 = nlohmann::ordered_json::array();
@@ -267,6 +293,17 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["saturated_ticks"] = sm.saturated_ticks;
   j["saturation_v"] = s.saturation_v;
   j["peak_abs_current_a"] = sm.peak_abs_current_a;
+  j["current"] = {{"limit_a", s.sensors.power_stage.limits_current()
+                                  ? nlohmann::ordered_json(s.sensors.power_stage.current_limit_a)
+                                  : nlohmann::ordered_json(nullptr)},
+                  {"time_limited_s", sm.time_current_limited_s},
+                  {"limited_rows", sm.current_limited_rows},
+                  {"peak_demanded_a", sm.peak_abs_current_demand_a},
+                  {"peak_demanded_time_s", sm.peak_abs_current_demand_time_s},
+                  {"peak_delivered_a", sm.peak_abs_current_a}};
+  j["friction_work_j"] = {{"wheel", r.friction_work.wheel_j},
+                          {"ball", r.friction_work.ball_j},
+                          {"total", r.friction_work.wheel_j + r.friction_work.ball_j}};
   j["min_normal_force_n"] = finite_or_null(sm.min_normal_force_n);
   j["min_normal_force_time_s"] = sm.min_normal_force_time_s;
   j["ball_left_wheel"] = r.separation.has_value();

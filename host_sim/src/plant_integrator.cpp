@@ -22,8 +22,9 @@ struct PlantIntegrator::Impl {
 
 namespace {
 
-// The vectors are state_nvector.hpp's (four doubles, operations compiled here,
-// not in Debian's -O0 libsundials): read and written without a library call.
+// The vectors are state_nvector.hpp's (the system's states, operations compiled
+// here, not in Debian's -O0 libsundials): read and written without a library call.
+static_assert(detail::kMaxStates == kMaxOdeStates);
 StateVector to_state(N_Vector v) { return detail::state_data(v); }
 
 void from_state(const StateVector& x, N_Vector v) { detail::state_data(v) = x; }
@@ -36,7 +37,7 @@ int rhs(double t, N_Vector y, N_Vector ydot, void* user) {
 
 int after_step(double t, N_Vector y, void* user) {
   auto* impl = static_cast<PlantIntegrator::Impl*>(user);
-  impl->system->accepted_step(t, to_state(y));
+  impl->system->accepted_step(t, detail::state_data(y));
   return 0;
 }
 
@@ -54,8 +55,11 @@ PlantIntegrator::PlantIntegrator(OdeSystem& system, double t0_s, const StateVect
   impl_->t_s = t0_s;
   try {
     check(SUNContext_Create(nullptr, &impl_->context), "SUNContext_Create");
-    impl_->y = detail::new_state_nvector(impl_->context);
-    if (impl_->y == nullptr) throw std::runtime_error("new_state_nvector failed");
+    impl_->y = detail::new_state_nvector(impl_->context, system.dimension());
+    if (impl_->y == nullptr) {
+      throw std::runtime_error("new_state_nvector failed (" + std::to_string(system.dimension()) +
+                               " states; 4.." + std::to_string(kMaxOdeStates) + " possible)");
+    }
     from_state(x0, impl_->y);
     impl_->arkode = ERKStepCreate(rhs, t0_s, impl_->y, impl_->context);
     if (impl_->arkode == nullptr) throw std::runtime_error("ERKStepCreate failed");

@@ -18,6 +18,7 @@ const char* to_string(Mode m) {
     case Mode::kFirmware: return "firmware";
     case Mode::kIdeal: return "ideal";
     case Mode::kSampled: return "sampled";
+    case Mode::kOpenLoop: return "open_loop";
   }
   return "unknown";
 }
@@ -30,6 +31,16 @@ model::PlantParameters<double> Mismatch::apply(const model::PlantParameters<doub
   p.ball_mass_kg *= 1.0 + ball_mass_fraction;
   p.ball_radius_m *= 1.0 + ball_radius_fraction;
   return p;
+}
+
+double OpenLoopProfile::voltage_at(double t_s) const {
+  if (!enabled_at(t_s)) return 0.0;
+  // The last point at or before t (the last of equal times: a step has happened).
+  std::size_t i = 0;
+  while (i + 1 < time_s.size() && time_s[i + 1] <= t_s) ++i;
+  if (i + 1 == time_s.size()) return voltage_v[i];
+  const double w = (t_s - time_s[i]) / (time_s[i + 1] - time_s[i]);  // time_s[i+1] > t >= time_s[i]
+  return voltage_v[i] + w * (voltage_v[i + 1] - voltage_v[i]);
 }
 
 control::Gains<double> Scenario::feedback_gains() const {
@@ -286,12 +297,97 @@ void add_parameter_keys(std::vector<Entry>& keys, std::string_view prefix,
   }
 }
 
+/// The rig's effects beyond the paper's model (issue 12): the plant's inductance,
+/// friction and rolling resistance (model/rig.hpp), the amplifier's current limit
+/// (hal/host/power_stage.hpp), the ball sensor's polynomial, filter and glitches
+/// (hal/host/ball_sensor.hpp), and the open-loop drive. Every default is the
+/// paper's model; the ranges are checked in validate_rig().
+void add_rig_keys(std::vector<Entry>& k) {
+  using R = model::RigParameters<double>;
+  auto rig = [](double R::*member) -> Setter {
+    return [member](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+      s.rig.*member = number(key, n);
+    };
+  };
+  k.push_back({{"plant.armature_inductance_h", "H", "0.0",
+                "armature inductance L_a: the current becomes a state, L_a di/dt = u - R_a i - K_m theta2_dot; "
+                "0 (off) or 1e-5..0.1"},
+               rig(&R::armature_inductance_h)});
+  k.push_back({{"plant.wheel_coulomb_friction_n_m", "N m", "0.0",
+                "dry friction torque T_c on the wheel (bearings, brushes), T_c tanh(theta2_dot / v_s); 0..0.5"},
+               rig(&R::wheel_coulomb_friction_n_m)});
+  k.push_back({{"plant.wheel_viscous_friction_n_m_s", "N m s/rad", "0.0",
+                "viscous friction b on the wheel, torque b theta2_dot; 0..0.1 (the motor's own damping K_m^2/R_a "
+                "is 6.7e-3)"},
+               rig(&R::wheel_viscous_friction_n_m_s)});
+  k.push_back({{"plant.ball_rolling_resistance_m", "m", "0.0",
+                "rolling resistance of the ball: a moment delta N against its spin relative to the wheel; 0..1e-3"},
+               rig(&R::ball_rolling_resistance_m)});
+  k.push_back({{"plant.friction_smoothing_rad_s", "rad/s", "0.01",
+                "v_s of tanh(v / v_s) that smooths the dry friction's sign (and the rolling resistance's) near "
+                "zero speed; 1e-4..1"},
+               rig(&R::friction_smoothing_rad_s)});
+  k.push_back({{"plant.ball_on_wheel", "-", "true",
+                "false: the ball removed, the wheel alone (I_w theta2'' = torque; the ball sensor reads the top "
+                "rail): coast-down and motor tests"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.ball_on_wheel = boolean(key, n);
+               }});
+  k.push_back({{"actuator.current_limit_a", "A", "0.0 (off)",
+                "the amplifier's output current limit (a voltage-mode stage that lowers its voltage at the "
+                "limit); the paper's amplifier: 2.75 A; 0 (off) or 0.1..100"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.power_stage.current_limit_a = number(key, n);
+               }});
+  k.push_back({{"sensors.ball_polynomial", "rad, 1, 1/rad, ...", "[0.0, 1.0]",
+                "firmware mode: the ball sensor's reading as an angle, a0 + a1 theta1 + ... + a5 theta1^5 (1..6 "
+                "coefficients; |a0| <= 0.2 rad, a1 in 0.5..2, |a2..a5| <= 10; increasing over the ADC's +-1.08 rad)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::vector<double> v = numbers(key, n);
+                 if (v.empty() || v.size() > 6) {
+                   throw ScenarioError(key, "expected 1 to 6 coefficients a0..a5, got " + std::to_string(v.size()) +
+                                                where(n));
+                 }
+                 s.sensors.ball_sensor.polynomial = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+                 std::copy(v.begin(), v.end(), s.sensors.ball_sensor.polynomial.begin());
+               }});
+  k.push_back({{"sensors.ball_filter_cutoff_hz", "Hz", "0.0 (off)",
+                "firmware mode: cutoff of the conditioning stage's first-order anti-aliasing filter (integrated "
+                "with the plant); 0 (off) or 1..10000"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_sensor.filter_cutoff_hz = number(key, n);
+               }});
+  k.push_back({{"sensors.ball_glitch_rate_hz", "1/s", "0.0 (off)",
+                "firmware mode: mean rate of the slip ring's dropouts (Poisson), each pulling the sensor to the "
+                "top rail for sensors.ball_glitch_duration_s; 0..1000"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_sensor.glitch_rate_hz = number(key, n);
+               }});
+  k.push_back({{"sensors.ball_glitch_duration_s", "s", "1e-4", "...each dropout's length, 1e-7..1e-3"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_sensor.glitch_duration_s = number(key, n);
+               }});
+  k.push_back({{"openloop.time_s", "s", "[]",
+                "open_loop mode: the times of the voltage profile's points, nondecreasing, >= 0 (the amplifier is "
+                "off before the first)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.open_loop.time_s = numbers(key, n);
+               }});
+  k.push_back({{"openloop.voltage_v", "V", "[]",
+                "...the setpoint at each, within +-20 V; linear in between, held after the last (equal times: a "
+                "step)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.open_loop.voltage_v = numbers(key, n);
+               }});
+}
+
 std::vector<Entry> make_entries() {
   std::vector<Entry> k;
   k.push_back({{"run.mode", "-", "\"firmware\"",
                 "\"firmware\": the real loop at 1 kHz through the simulated sensors and DAC; "
                 "\"ideal\": the continuous-time law in double on the exact state, no sampling; "
-                "\"sampled\": that law on the exact state at each 1 ms tick, held until the next"},
+                "\"sampled\": that law on the exact state at each 1 ms tick, held until the next; "
+                "\"open_loop\": no controller, the amplifier follows openloop.* (system identification)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  const std::string v = string(key, n);
                  if (v == "firmware") {
@@ -300,8 +396,10 @@ std::vector<Entry> make_entries() {
                    s.mode = Mode::kIdeal;
                  } else if (v == "sampled") {
                    s.mode = Mode::kSampled;
+                 } else if (v == "open_loop") {
+                   s.mode = Mode::kOpenLoop;
                  } else {
-                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\", got \"" +
+                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\" or \"open_loop\", got \"" +
                                                 v + "\"" + where(n));
                  }
                }});
@@ -412,6 +510,7 @@ std::vector<Entry> make_entries() {
                  if (v != 0 && v != 1) throw ScenarioError(key, "must be 0 or 1" + where(n));
                  s.sensors.output_delay_ticks = static_cast<unsigned>(v);
                }});
+  add_rig_keys(k);
   k.push_back({{"timing.tick_jitter_s", "s", "0.0",
                 "firmware mode: every tick instant after the first moves by a uniform draw in "
                 "[-j, j); j < half the 1 ms period"},
@@ -663,6 +762,71 @@ void validate_mismatch(const Mismatch& m, const model::PlantParameters<double>& 
   check_parameters(m.apply(plant), "plant.");
 }
 
+void check_range(double v, double lo, double hi, const char* key, const char* unit, bool zero_is_off) {
+  const bool ok = std::isfinite(v) && ((zero_is_off && v == 0.0) || (v >= lo && v <= hi));
+  if (ok) return;
+  throw ScenarioError(key, std::string("must be ") + (zero_is_off ? "0 (off) or " : "") + "in " + num(lo) + ".." +
+                               num(hi) + " " + unit + " (got " + num(v) + " " + unit + ")");
+}
+
+void validate_rig(const Scenario& s) {
+  const model::RigParameters<double>& r = s.rig;
+  check_range(r.armature_inductance_h, 1e-5, 0.1, "plant.armature_inductance_h", "H", true);
+  check_range(r.wheel_coulomb_friction_n_m, 0.0, 0.5, "plant.wheel_coulomb_friction_n_m", "N m", false);
+  check_range(r.wheel_viscous_friction_n_m_s, 0.0, 0.1, "plant.wheel_viscous_friction_n_m_s", "N m s/rad", false);
+  check_range(r.ball_rolling_resistance_m, 0.0, 1e-3, "plant.ball_rolling_resistance_m", "m", false);
+  check_range(r.friction_smoothing_rad_s, 1e-4, 1.0, "plant.friction_smoothing_rad_s", "rad/s", false);
+  check_range(s.sensors.power_stage.current_limit_a, 0.1, 100.0, "actuator.current_limit_a", "A", true);
+  const hal::host::BallSensorModel& b = s.sensors.ball_sensor;
+  const auto& a = b.polynomial;
+  for (const double c : a) {
+    if (!std::isfinite(c)) throw ScenarioError("sensors.ball_polynomial", "every coefficient must be finite");
+  }
+  if (!(std::fabs(a[0]) <= 0.2)) {
+    throw ScenarioError("sensors.ball_polynomial", "a0 (the zero offset) must be within +-0.2 rad (got " + num(a[0]) + ")");
+  }
+  if (!(a[1] >= 0.5 && a[1] <= 2.0)) {
+    throw ScenarioError("sensors.ball_polynomial", "a1 (the gain, 1 = 9.2 V/rad) must be in 0.5..2 (got " + num(a[1]) + ")");
+  }
+  for (std::size_t i = 2; i < a.size(); ++i) {
+    if (!(std::fabs(a[i]) <= 10.0)) {
+      throw ScenarioError("sensors.ball_polynomial", "a" + std::to_string(i) + " must be within +-10 (got " +
+                                                         num(a[i]) + ")");
+    }
+  }
+  const double span = hal::host::SimulatedPeripherals::ball_rail_rad(hal::kBoard);
+  for (int i = -200; i <= 200; ++i) {
+    const double theta = span * static_cast<double>(i) / 200.0;
+    if (!(b.slope(theta) > 0.0)) {
+      throw ScenarioError("sensors.ball_polynomial", "the reading must increase with theta1 over the ADC's +-" +
+                                                         num(span) + " rad; its slope is " + num(b.slope(theta)) +
+                                                         " at " + num(theta) + " rad");
+    }
+  }
+  check_range(b.filter_cutoff_hz, 1.0, 10000.0, "sensors.ball_filter_cutoff_hz", "Hz", true);
+  check_range(b.glitch_rate_hz, 0.0, 1000.0, "sensors.ball_glitch_rate_hz", "1/s", false);
+  check_range(b.glitch_duration_s, 1e-7, 1e-3, "sensors.ball_glitch_duration_s", "s", false);
+  const OpenLoopProfile& o = s.open_loop;
+  if (o.time_s.size() != o.voltage_v.size()) {
+    throw ScenarioError("openloop.voltage_v", "needs one value per time: " + std::to_string(o.time_s.size()) +
+                                                  " times, " + std::to_string(o.voltage_v.size()) + " values");
+  }
+  for (std::size_t i = 0; i < o.time_s.size(); ++i) {
+    if (!(o.time_s[i] >= 0.0 && o.time_s[i] <= 3600.0) || (i > 0 && o.time_s[i] < o.time_s[i - 1])) {
+      throw ScenarioError("openloop.time_s", "the times must be nondecreasing, in 0..3600 s (got " +
+                                                 num(o.time_s[i]) + " s at position " + std::to_string(i) + ")");
+    }
+    if (!(std::fabs(o.voltage_v[i]) <= 20.0)) {
+      throw ScenarioError("openloop.voltage_v", "must be within the amplifier's +-20 V (got " + num(o.voltage_v[i]) +
+                                                    " V at position " + std::to_string(i) + ")");
+    }
+  }
+  if (s.mode == Mode::kOpenLoop && o.time_s.empty()) {
+    throw ScenarioError("openloop.time_s", "open_loop mode needs a voltage profile (openloop.time_s and "
+                                           "openloop.voltage_v)");
+  }
+}
+
 }  // namespace
 
 const std::vector<KeyInfo>& scenario_keys() {
@@ -730,7 +894,7 @@ void validate(const Scenario& s) {
   check_parameters(s.plant, "plant.");
   const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1],
                                           s.initial[model::kTheta1Dot]);
-  if (!(n0 > 0.0)) {
+  if (s.ball_on_wheel && !(n0 > 0.0)) {
     throw ScenarioError("initial.theta1_dot_rad_s",
                         "the normal force (16) at t = 0 is " + num(n0) +
                             " N: the ball would not be on the wheel");
@@ -763,6 +927,7 @@ void validate(const Scenario& s) {
                         "must be at most 0.1 s (negative: the default) (got " + num(s.normal_force_lead_s) + " s)");
   }
   validate_faults(s.faults);
+  validate_rig(s);
   validate_mismatch(s.mismatch, s.plant);
   for (const Tap& t : s.taps) {
     // A tap after the end simply does not happen (a shortened run of a scenario).

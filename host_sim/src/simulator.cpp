@@ -16,46 +16,6 @@ constexpr double kSnap_s = 1e-9;
 /// Stream tag that separates the jitter stream from the sensor-noise stream.
 constexpr std::uint64_t kJitterStream = 0x6A17E5ULL;
 
-/// The plant (14)-(15) with (17) and the parameters of the simulated plant;
-/// the input is either the held amplifier drive or, in ideal mode, the law.
-class Plant final : public OdeSystem {
- public:
-  Plant(const model::PlantParameters<double>& P, const control::LawConfig<double>* ideal_law)
-      : P_(P), law_(ideal_law) {}
-
-  void set_drive(const hal::host::MotorDrive& d) { drive_ = d; }
-  void set_parameters(const model::PlantParameters<double>& P) { P_ = P; }
-
-  void derivative(double /*t_s*/, const StateVector& x, StateVector& dx) override {
-    double tau = 0.0;  // amplifier off: no current, no torque
-    if (law_ != nullptr) {
-      tau = model::motor_torque_n_m(P_, control::evaluate(*law_, x).voltage_v, x[model::kTheta2Dot]);
-    } else if (drive_.enabled) {
-      tau = model::motor_torque_n_m(P_, drive_.voltage_v, x[model::kTheta2Dot]);
-    }
-    const auto acc = model::euler_lagrange_accelerations(P_, x[model::kTheta1], tau);
-    dx = {x[model::kTheta1Dot], acc[0], x[model::kTheta2Dot], acc[1]};
-  }
-
-  double root(double /*t_s*/, const StateVector& x) override {
-    return model::normal_force_n(P_, x[model::kTheta1], x[model::kTheta1Dot]);
-  }
-
-  void accepted_step(double /*t_s*/, const StateVector& x) override {
-    if (law_ == nullptr) return;
-    const control::LawOutput<double> out = control::evaluate(*law_, x);
-    peak_abs_law_v_ = std::max(peak_abs_law_v_, std::fabs(out.unsaturated_v));
-  }
-
-  [[nodiscard]] double peak_abs_law_v() const { return peak_abs_law_v_; }
-
- private:
-  model::PlantParameters<double> P_;
-  const control::LawConfig<double>* law_;
-  hal::host::MotorDrive drive_{};
-  double peak_abs_law_v_ = 0.0;
-};
-
 /// Whether a fault scheduled at time_s (< 0: never) is on at the tick at t_s.
 bool fault_on(double time_s, double t_s) { return time_s >= 0.0 && t_s >= time_s - kSnap_s; }
 
@@ -76,10 +36,24 @@ hal::host::InjectedFaults faults_at(const FaultSchedule& f, double t_s) {
   return a;
 }
 
-/// The reduced motor model (17): i = (u - K_m theta2_dot) / R_a; no current when off.
-double armature_current_a(const model::PlantParameters<double>& P, const Row& row) {
-  if (!row.amplifier_on) return 0.0;
-  return (row.u_v - P.motor_constant_n_m_per_a * row.x[model::kTheta2Dot]) / P.armature_resistance_ohm;
+/// The plant's configuration for a scenario.
+PlantConfig plant_config(const Scenario& s) {
+  PlantConfig c{};
+  c.parameters = s.plant;
+  c.rig = s.rig;
+  c.ball_on_wheel = s.ball_on_wheel;
+  c.power_stage = s.sensors.power_stage;
+  c.ball_sensor = s.sensors.ball_sensor;
+  c.integrate_ball_filter = s.mode == Mode::kFirmware;  // the other modes have no sensors
+  return c;
+}
+
+void record_armature(const Plant& plant, const StateVector& xs, Row& row) {
+  if (!row.amplifier_on) return;  // open circuit: no current
+  const ArmatureState a = plant.armature(xs);
+  row.current_a = a.delivered_a;
+  row.current_demand_a = a.demanded_a;
+  row.current_limited = a.limited;
 }
 
 }  // namespace
@@ -129,11 +103,16 @@ RunResult simulate(const Scenario& s) {
 
   const bool ideal = s.mode == Mode::kIdeal;
   const bool sampled = s.mode == Mode::kSampled;  // the same law, held from tick to tick
+  const bool open_loop = s.mode == Mode::kOpenLoop;
   const control::LawConfig<double> law = ideal_law_config(s);
-  Plant plant(s.plant, ideal ? &law : nullptr);
-  model::State<double> x = s.initial;
-  PlantIntegrator integrator(plant, 0.0, x,
+  Plant plant(plant_config(s), ideal ? &law : nullptr);
+  r.layout = plant.layout();
+  StateVector xs = plant.initial_state(s.initial);  // (18), then the rig's states
+  model::State<double> x = Plant::mechanical(xs);
+  PlantIntegrator integrator(plant, 0.0, xs,
                              IntegratorOptions{s.relative_tolerance, s.absolute_tolerance, 100000});
+  const bool glitches_into_filter = s.mode == Mode::kFirmware && s.sensors.ball_sensor.filtered() &&
+                                    s.sensors.ball_sensor.glitches();
 
   hal::host::SimulatedPeripherals hw(board, s.sensors);
   std::optional<firmware::ControlLoop> loop;  // optional: a watchdog reset boots a new one
@@ -163,11 +142,30 @@ RunResult simulate(const Scenario& s) {
     row.tick = k;
     row.t_s = t_k;
     row.x = x;
-    row.normal_force_n = model::normal_force_n(plant_now, x[model::kTheta1], x[model::kTheta1Dot]);
-    if (ideal || sampled) {
+    if (open_loop) {
+      row.normal_force_n = plant.normal_force_n(x);
+      // No controller: the profile's setpoint at the tick, held for the period.
+      const hal::host::MotorDrive drive{s.open_loop.voltage_at(t_k), s.open_loop.enabled_at(t_k)};
+      plant.set_drive(drive, xs);
+      restart = true;
+      row.u_v = drive.enabled ? drive.voltage_v : 0.0;
+      row.amplifier_on = drive.enabled;
+      row.meas_theta1_rad = static_cast<float>(x[model::kTheta1]);
+      row.meas_theta2_rad = static_cast<float>(x[model::kTheta2]);
+      row.est_theta1_dot_rad_s = static_cast<float>(x[model::kTheta1Dot]);
+      row.est_theta2_dot_rad_s = static_cast<float>(x[model::kTheta2Dot]);
+      row.est_normal_force_n = static_cast<float>(row.normal_force_n);
+      row.commanded_v = static_cast<float>(row.u_v);
+      row.dac_code = board.dac_code_for_voltage(row.commanded_v);
+      row.mode = static_cast<std::uint8_t>(firmware::Mode::kIdle);
+    } else if (ideal || sampled) {
+      // N again, unconditionally (cleared without the ball): GCC then computes its cos with the
+      // law's sin in one sincos.
+      const double n = model::normal_force_n(plant_now, x[model::kTheta1], x[model::kTheta1Dot]);
+      row.normal_force_n = s.ball_on_wheel ? n : 0.0;
       const control::LawOutput<double> out = control::evaluate(law, x);
       if (sampled) {
-        plant.set_drive(hal::host::MotorDrive{out.voltage_v, true});
+        plant.set_drive(hal::host::MotorDrive{out.voltage_v, true}, xs);
         restart = true;  // the held voltage changes here
       }
       row.u_v = out.voltage_v;
@@ -183,6 +181,7 @@ RunResult simulate(const Scenario& s) {
       row.mode = static_cast<std::uint8_t>(firmware::Mode::kBalancing);
       row.law_flags = out.flags;
     } else {
+      row.normal_force_n = plant.normal_force_n(x);
       // Faults: the schedule's sensor and actuator faults, skipped ticks, an overrun.
       const hal::host::InjectedFaults now = faults_at(s.faults, t_k);
       if (!(now == faults)) {
@@ -207,7 +206,7 @@ RunResult simulate(const Scenario& s) {
           skip_left = 0;  // the reset ends whatever stopped the ticks
         }
       } else {
-        hw.begin_tick(x[model::kTheta1], x[model::kTheta2]);
+        hw.begin_tick(plant.ball_signal_rad(xs), x[model::kTheta2]);
         if (!overrun_done && fault_on(s.faults.overrun_time_s, t_k)) {
           hal::host::InjectedFaults late = faults;
           late.overrun = true;  // this tick only (the next begin_tick clears it)
@@ -219,7 +218,7 @@ RunResult simulate(const Scenario& s) {
       const firmware::Telemetry& tel = loop->telemetry();
       if (!skipped) hw.use_exact_command(tel.commanded_v);
       const hal::host::MotorDrive drive = hw.motor_drive();
-      plant.set_drive(drive);
+      plant.set_drive(drive, xs);
       row.u_v = drive.enabled ? drive.voltage_v : 0.0;
       row.amplifier_on = drive.enabled;
       row.ball_noise_rad = hw.latched_ball_noise_rad();
@@ -240,22 +239,29 @@ RunResult simulate(const Scenario& s) {
       if (k == 0) r.arm = tel.arm;
       restart = true;  // the held voltage changes here
     }
-    row.current_a = armature_current_a(plant_now, row);
+    record_armature(plant, xs, row);
     r.rows.push_back(row);
     if (k == last_tick) break;
 
     double t_next = static_cast<double>(k + 1U) * T;
     if (s.mode == Mode::kFirmware && s.tick_jitter_s > 0.0) t_next += jitter.uniform(-s.tick_jitter_s, s.tick_jitter_s);
+    if (glitches_into_filter) {
+      // The slip ring's dropouts of the coming period, as one jump of the filter's
+      // state after the sample (ball_sensor.hpp); restart is set: the drive was just written.
+      plant.add_to_ball_filter(xs, hw.filter_glitch_input_rad(plant.ball_reading_rad(xs), t_next - t_k));
+    }
 
     // Integrate [t_k, t_next], split at taps. Returns false when N reached 0.
     auto integrate_to = [&](double t_end) {
       if (t_end <= t_now) return true;
       if (restart) {
-        integrator.restart(t_now, x);
+        integrator.restart(t_now, xs);
         restart = false;
       }
       double t_reached = t_end;
-      if (integrator.advance(t_end, t_reached, x) == AdvanceStatus::kRoot) {
+      const AdvanceStatus status = integrator.advance(t_end, t_reached, xs);
+      x = Plant::mechanical(xs);
+      if (status == AdvanceStatus::kRoot) {
         r.separation = Separation{t_reached, x};
         t_now = t_reached;
         return false;
@@ -270,10 +276,11 @@ RunResult simulate(const Scenario& s) {
       const double t_tap = std::max(tap.time_s, t_now);
       if (t_tap > t_now + kSnap_s) on_wheel = integrate_to(t_tap);
       if (!on_wheel) break;
-      x[model::kTheta1Dot] += tap.theta1_dot_jump_rad_s;
-      x[model::kTheta2Dot] += tap.theta2_dot_jump_rad_s;
+      xs[model::kTheta1Dot] += tap.theta1_dot_jump_rad_s;
+      xs[model::kTheta2Dot] += tap.theta2_dot_jump_rad_s;
+      x = Plant::mechanical(xs);
       restart = true;  // the state jumped
-      if (!(model::normal_force_n(plant_now, x[model::kTheta1], x[model::kTheta1Dot]) > 0.0)) {
+      if (s.ball_on_wheel && !(plant.normal_force_n(xs) > 0.0)) {
         r.separation = Separation{t_now, x};  // the tap itself threw the ball off
         on_wheel = false;
       }
@@ -285,21 +292,24 @@ RunResult simulate(const Scenario& s) {
       end.event = RowEvent::kSeparation;
       end.t_s = r.separation->time_s;
       end.x = r.separation->x;
-      end.normal_force_n =
-          model::normal_force_n(plant_now, end.x[model::kTheta1], end.x[model::kTheta1Dot]);
+      end.normal_force_n = plant.normal_force_n(xs);
       if (ideal) {
         const control::LawOutput<double> out = control::evaluate(law, end.x);
         end.u_v = out.voltage_v;
         end.law_v = static_cast<float>(out.unsaturated_v);
         end.commanded_v = static_cast<float>(out.voltage_v);
       }
-      end.current_a = armature_current_a(plant_now, end);
+      end.current_a = 0.0;
+      end.current_demand_a = 0.0;
+      end.current_limited = false;
+      record_armature(plant, xs, end);
       r.rows.push_back(end);
       break;
     }
     t_k = t_next;
   }
   r.peak_abs_law_between_rows_v = plant.peak_abs_law_v();
+  r.friction_work = plant.friction_work(xs);
   r.completed_ticks = hw.completed_ticks();
   r.integrator = integrator.stats();
   return r;

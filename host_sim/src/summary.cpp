@@ -65,12 +65,18 @@ Summary summarize(const RunResult& r) {
       }
     }
     sm.peak_abs_current_a = std::max(sm.peak_abs_current_a, std::fabs(row.current_a));
+    if (std::fabs(row.current_demand_a) > sm.peak_abs_current_demand_a) {
+      sm.peak_abs_current_demand_a = std::fabs(row.current_demand_a);
+      sm.peak_abs_current_demand_time_s = row.t_s;
+    }
+    if (row.current_limited && row.event != RowEvent::kSeparation) ++sm.current_limited_rows;
     if (row.normal_force_n < sm.min_normal_force_n) {
       sm.min_normal_force_n = row.normal_force_n;
       sm.min_normal_force_time_s = row.t_s;
     }
     sm.end_time_s = row.t_s;
   }
+  sm.time_current_limited_s = static_cast<double>(sm.current_limited_rows) * r.tick_period_s;
   // Ideal mode: the law is continuous in time; peaks between the rows count too.
   if (s.mode == Mode::kIdeal) {
     sm.peak_abs_law_v = std::max(sm.peak_abs_law_v, r.peak_abs_law_between_rows_v);

@@ -6,3 +6,4 @@ ballwheel_add_test(model_plant_forms_test SOURCES plant_forms_test.cpp LIBS ball
 # Eigen (host only) for det G and the span check.
 ballwheel_add_test(model_linearizability_test SOURCES linearizability_test.cpp
   LIBS ballwheel::model Eigen3::Eigen)
+ballwheel_add_test(model_rig_test SOURCES rig_test.cpp LIBS ballwheel::model)

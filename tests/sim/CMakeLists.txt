@@ -13,7 +13,7 @@ target_compile_definitions(sim_scenario_test PRIVATE
 
 ballwheel_add_test(sim_closed_loop_test
   SOURCES paper_experiment_test.cpp separation_test.cpp saturation_test.cpp accuracy_test.cpp
-          coasting_test.cpp determinism_test.cpp
+          coasting_test.cpp determinism_test.cpp rig_effects_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_closed_loop_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")

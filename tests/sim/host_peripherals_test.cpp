@@ -190,6 +190,104 @@ TEST(HostBallAdc, NoiseIsAddedBeforeQuantizationWithTheGivenDeviation) {
 }
 
 // ---------------------------------------------------------------------------
+// The ball sensor's slip-ring glitches and polynomial (hal/host/ball_sensor.hpp)
+// and the amplifier's current limit (hal/host/power_stage.hpp).
+
+// Unfiltered, a sample falls into one of the dropouts (rate lambda, length d)
+// with probability 1 - e^{-lambda d} and then reads the top code.
+TEST(HostBallSensor, UnfilteredGlitchesReadTheTopRailAtTheirRate) {
+  SensorOptions opt;
+  opt.ball_sensor.glitch_rate_hz = 50.0;
+  opt.ball_sensor.glitch_duration_s = 2e-4;  // p = 0.995 %
+  opt.seed = 11;
+  SimulatedPeripherals hw(kBoard, opt);
+  const int count = 100000;
+  int rail = 0;
+  for (int i = 0; i < count; ++i) {
+    hw.begin_tick(0.1, 0.0);
+    if (hw.latched_glitch()) {
+      ++rail;
+      EXPECT_EQ(hw.ball_adc_code(), 4095);
+    } else {
+      EXPECT_EQ(hw.ball_adc_code(), SimulatedPeripherals::adc_code_for(kBoard, 0.1));
+    }
+  }
+  const double p = 1.0 - std::exp(-50.0 * 2e-4);
+  const double sd = std::sqrt(count * p * (1.0 - p));
+  EXPECT_NEAR(rail, count * p, 5.0 * sd);
+  EXPECT_NEAR(SimulatedPeripherals::ball_rail_rad(kBoard), kAdcFullRangeRad - kAdcLsbRad, 1e-6);  // code 4095
+}
+
+// Filtered, each dropout of the period at offset s in [0, T) adds (rail - p)(e^{w d} - 1) e^{w s}
+// to the filter's state at the sample: between 1 and e^{w T} times the pulse, and as often as a
+// Poisson process of rate lambda has arrivals in T.
+TEST(HostBallSensor, FilteredGlitchesAreSpikesOfTheDropoutThroughTheFilter) {
+  SensorOptions opt;
+  opt.ball_sensor.glitch_rate_hz = 100.0;
+  opt.ball_sensor.glitch_duration_s = 1e-4;
+  opt.ball_sensor.filter_cutoff_hz = 200.0;
+  opt.seed = 12;
+  SimulatedPeripherals hw(kBoard, opt);
+  const double w = 2.0 * std::numbers::pi * 200.0;
+  const double reading = 0.05;
+  const double rail = kAdcFullRangeRad - kAdcLsbRad;  // the top code, 4095
+  const double pulse = (rail - reading) * std::expm1(w * 1e-4);
+  const int count = 50000;
+  int with_glitch = 0;
+  for (int i = 0; i < count; ++i) {
+    hw.begin_tick(reading, 0.0);
+    EXPECT_FALSE(hw.latched_glitch());  // the filter's output is sampled, never the rail itself
+    const double jump = hw.filter_glitch_input_rad(reading, 1e-3);
+    if (jump == 0.0) continue;
+    ++with_glitch;
+    EXPECT_GE(jump, pulse * (1.0 - 1e-3));
+    if (jump > pulse * std::exp(w * 1e-3) * 1.001) {
+      EXPECT_GE(jump, 2.0 * pulse);  // more than one dropout in the period
+    }
+  }
+  const double p = 1.0 - std::exp(-100.0 * 1e-3);
+  const double sd = std::sqrt(count * p * (1.0 - p));
+  EXPECT_NEAR(with_glitch, count * p, 5.0 * sd);
+}
+
+TEST(HostBallSensor, ThePolynomialIsTheReadingAndItsSlope) {
+  ballwheel::hal::host::BallSensorModel m;
+  EXPECT_TRUE(m.linear());
+  EXPECT_EQ(m.reading_rad(0.3), 0.3);
+  m.polynomial = {0.01, 1.1, -0.2, 0.05, 0.0, 0.02};
+  for (const double th : {-0.9, -0.2, 0.0, 0.4, 1.0}) {
+    const double p = 0.01 + 1.1 * th - 0.2 * th * th + 0.05 * th * th * th + 0.02 * std::pow(th, 5);
+    const double dp = 1.1 - 0.4 * th + 0.15 * th * th + 0.1 * std::pow(th, 4);
+    EXPECT_NEAR(m.reading_rad(th), p, 1e-15);
+    EXPECT_NEAR(m.slope(th), dp, 1e-15);
+  }
+}
+
+TEST(HostPowerStage, TheCurrentLimitClampsTheDemandOrTheRate) {
+  using ballwheel::hal::host::PowerStage;
+  const PowerStage off{};
+  const PowerStage on{2.75};
+  // Resistive armature: (u - e) / R, clamped.
+  const auto free = resistive_armature_current(off, 20.0, 2.0, 0.6558);
+  EXPECT_NEAR(free.delivered_a, 18.0 / 0.6558, 1e-12);
+  EXPECT_FALSE(free.limited);
+  const auto held = resistive_armature_current(on, 20.0, 2.0, 0.6558);
+  EXPECT_EQ(held.delivered_a, 2.75);
+  EXPECT_NEAR(held.demanded_a, 18.0 / 0.6558, 1e-12);
+  EXPECT_TRUE(held.limited);
+  EXPECT_EQ(resistive_armature_current(on, -20.0, 2.0, 0.6558).delivered_a, -2.75);
+  EXPECT_FALSE(resistive_armature_current(on, 2.0, 1.0, 0.6558).limited);
+  // Inductive armature: the free rate (u - R i - e) / L far from the limit, at most (I - i) / 20 us near it.
+  const auto r0 = inductive_armature_current_rate(on, 20.0, 0.0, 0.0, 0.6558, 5e-4);
+  EXPECT_NEAR(r0.rate_a_s, 20.0 / 5e-4, 1e-6);
+  EXPECT_FALSE(r0.limited);
+  const auto r1 = inductive_armature_current_rate(on, 20.0, 0.0, 2.7, 0.6558, 5e-4);
+  EXPECT_NEAR(r1.rate_a_s, 0.05 / 20e-6, 1e-6);
+  EXPECT_TRUE(r1.limited);
+  EXPECT_LE(inductive_armature_current_rate(on, 20.0, 0.0, 2.75, 0.6558, 5e-4).rate_a_s, 0.0);
+}
+
+// ---------------------------------------------------------------------------
 // The simulated timer, watchdog and injected faults (hal/host's side of
 // docs/safety.md's fault injection).
 

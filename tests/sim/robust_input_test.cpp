@@ -160,6 +160,26 @@ std::map<std::string, KeySpec> make_expected_keys() {
   number("settling.min_band_rad", {"-1"});
   number("settling.hold_s", {"-1"});
   m["output.plots"] = {Kind::kBoolean, {}};
+  // The rig's effects (issue 12): 0 is "off" where the range starts above it.
+  number("plant.armature_inductance_h", {"-1e-3", "1e-6", "0.2"});
+  number("plant.wheel_coulomb_friction_n_m", {"-0.01", "0.6"});
+  number("plant.wheel_viscous_friction_n_m_s", {"-1e-4", "0.2"});
+  number("plant.ball_rolling_resistance_m", {"-1e-5", "2e-3"});
+  number("plant.friction_smoothing_rad_s", {"0", "5e-5", "2"});
+  m["plant.ball_on_wheel"] = {Kind::kBoolean, {}};
+  number("actuator.current_limit_a", {"-2.75", "0.05", "101"});
+  m["sensors.ball_polynomial"] = {
+      Kind::kNumbers,
+      each("sensors.ball_polynomial", {"[]", "[0, 1, 0, 0, 0, 0, 0]", "[0.3, 1]", "[0, 3]", "[0, 1, 11]", "[0, 1, 0, -2]"})};
+  number("sensors.ball_filter_cutoff_hz", {"-1", "0.5", "20000"});
+  number("sensors.ball_glitch_rate_hz", {"-1", "1001"});
+  number("sensors.ball_glitch_duration_s", {"0", "2e-3"});
+  m["openloop.time_s"] = {Kind::kNumbers,
+                          {{"openloop.time_s=[1, 0]", "openloop.voltage_v=[1, 1]"},
+                           {"openloop.time_s=[-1]", "openloop.voltage_v=[1]"},
+                           {"run.mode=open_loop"}}};
+  m["openloop.voltage_v"] = {Kind::kNumbers,
+                             {{"openloop.time_s=[0]", "openloop.voltage_v=[21]"}, {"openloop.voltage_v=[1, 2]"}}};
   return m;
 }
 

@@ -11,7 +11,8 @@ SimulatedPeripherals::SimulatedPeripherals(const BoardDescription& board,
     : board_(board),
       options_(options),
       noise_(options.seed),
-      burst_noise_(splitmix64(options.seed ^ 0xB0A5ULL)) {
+      burst_noise_(splitmix64(options.seed ^ 0xB0A5ULL)),
+      glitch_noise_(splitmix64(options.seed ^ 0x611C4ULL)) {
   // Before the first write the DAC sits at the code for 0 V, amplifier off.
   written_.code = board_.dac_code_for_voltage(0.0F);
   held_ = written_;
@@ -66,15 +67,44 @@ void SimulatedPeripherals::start_period() {
 
 void SimulatedPeripherals::skip_tick() { start_period(); }
 
-void SimulatedPeripherals::begin_tick(double theta1_rad, double theta2_rad) {
+double SimulatedPeripherals::ball_rail_rad(const BoardDescription& board) {
+  const double top_v = static_cast<double>(board.adc_codes - 1U) * static_cast<double>(board.adc_volts_per_code());
+  return static_cast<double>(board.ball_sign) * (top_v - static_cast<double>(board.conditioning_offset_v)) /
+         (static_cast<double>(board.conditioning_gain) * static_cast<double>(board.ball_sensor_v_per_rad));
+}
+
+double SimulatedPeripherals::filter_glitch_input_rad(double reading_rad, double period_s) {
+  const BallSensorModel& m = options_.ball_sensor;
+  if (!m.filtered() || !m.glitches()) return 0.0;
+  // Poisson arrivals in [0, period): exponential gaps. Each dropout's response
+  // (rail - p)(e^{w d} - 1) e^{-w (t - t_g)} equals, from t_g on, a jump of
+  // (rail - p)(e^{w d} - 1) e^{w s} at the sample (s = t_g - t_sample).
+  const double w = m.filter_rate_per_s();
+  const double pulse = (ball_rail_rad(board_) - reading_rad) * std::expm1(w * m.glitch_duration_s);
+  double jump = 0.0;
+  double s = -std::log(glitch_noise_.uniform_open0()) / m.glitch_rate_hz;
+  while (s < period_s) {
+    jump += pulse * std::exp(w * s);
+    s += -std::log(glitch_noise_.uniform_open0()) / m.glitch_rate_hz;
+  }
+  return jump;
+}
+
+void SimulatedPeripherals::begin_tick(double ball_signal_rad, double theta2_rad) {
   start_period();
+  glitch_ = false;
+  if (options_.ball_sensor.glitch_rate_hz > 0.0 && !options_.ball_sensor.filtered()) {
+    // The sample falls into a dropout with probability 1 - e^{-lambda d}.
+    const double p = -std::expm1(-options_.ball_sensor.glitch_rate_hz * options_.ball_sensor.glitch_duration_s);
+    glitch_ = glitch_noise_.uniform_open0() <= p;
+  }
   noise_rad_ = options_.ball_noise_std_rad > 0.0
                    ? options_.ball_noise_std_rad * noise_.standard_normal()
                    : 0.0;
   if (faults_.ball_noise_burst_std_rad > 0.0) {
     noise_rad_ += faults_.ball_noise_burst_std_rad * burst_noise_.standard_normal();
   }
-  const double measured_theta1 = theta1_rad + noise_rad_ + faults_.ball_offset_rad;
+  const double measured_theta1 = ball_signal_rad + noise_rad_ + faults_.ball_offset_rad;
   // Encoder: the true count, then the counter's faults (jumps, missed counts).
   const std::uint16_t true_count = encoder_count_for(board_, theta2_rad, options_.encoder_offset_counts);
   const auto moved = static_cast<std::int16_t>(static_cast<std::uint16_t>(true_count - last_true_encoder_));
@@ -92,6 +122,8 @@ void SimulatedPeripherals::begin_tick(double theta1_rad, double theta2_rad) {
         std::min<std::int32_t>(faults_.adc_forced_code, static_cast<std::int32_t>(board_.adc_codes - 1U)));
   } else if (faults_.adc_stuck) {
     adc_ = stuck_adc_;
+  } else if (glitch_) {
+    adc_ = static_cast<std::uint16_t>(board_.adc_codes - 1U);
   } else {
     adc_ = adc_code_for(board_, measured_theta1);
   }
@@ -102,7 +134,9 @@ void SimulatedPeripherals::begin_tick(double theta1_rad, double theta2_rad) {
   const auto origin = static_cast<std::int16_t>(static_cast<std::uint16_t>(
       static_cast<std::uint32_t>(options_.encoder_offset_counts) & 0xFFFFU));
   exact_theta1_rad_ = faults_.adc_stuck ? stuck_exact_theta1_rad_ : static_cast<float>(measured_theta1);
-  if (faults_.adc_forced_code >= 0) exact_theta1_rad_ = board_.ball_angle_rad(adc_) + board_.ball_zero_offset_rad;
+  if (faults_.adc_forced_code >= 0 || (glitch_ && !faults_.adc_stuck)) {
+    exact_theta1_rad_ = board_.ball_angle_rad(adc_) + board_.ball_zero_offset_rad;
+  }
   exact_theta2_rad_ = static_cast<float>(
       theta2_rad + static_cast<double>(board_.encoder_sign) *
                        (static_cast<double>(origin) + static_cast<double>(encoder_fault_counts_)) * step_rad);

@@ -1,8 +1,9 @@
 #pragma once
 // The integrator between ticks: SUNDIALS ARKODE's explicit Runge-Kutta stepper
-// (ERKStep) with the Dormand-Prince 5(4) table, an N_Vector of the four states
-// (18) whose operations are compiled with the project (state_nvector.hpp), and
-// a watch on one root function (the normal force (16)).
+// (ERKStep) with the Dormand-Prince 5(4) table, an N_Vector of the plant's
+// states (the four of (18), and the rig's extra states when they are on) whose
+// operations are compiled with the project (state_nvector.hpp), and a watch on
+// one root function (the normal force (16)).
 //
 // Every instance owns its SUNContext, vector and integrator memory: no global
 // state, so simulators may run on several threads at once (one per thread).
@@ -16,16 +17,25 @@
 // Host only. Errors (an integrator failure) are thrown as std::runtime_error.
 
 #include <array>
+#include <cstddef>
 #include <string>
 
 namespace ballwheel::sim {
 
-using StateVector = std::array<double, 4>;
+/// The most states a system may have.
+inline constexpr std::size_t kMaxOdeStates = 8;
+
+/// A state; only the first OdeSystem::dimension() entries are used (the four
+/// of (18) first).
+using StateVector = std::array<double, kMaxOdeStates>;
 
 /// What is integrated: x' = f(t, x), one root function, and an optional hook
 /// after every accepted internal step.
 class OdeSystem {
  public:
+  /// The number of states, 4..kMaxOdeStates; fixed for the system's lifetime.
+  [[nodiscard]] virtual std::size_t dimension() const = 0;
+  /// dx[0..dimension()) from x[0..dimension()); the rest of dx is not read.
   virtual void derivative(double t_s, const StateVector& x, StateVector& dx) = 0;
   /// The root function; the integrator stops where it decreases through zero.
   virtual double root(double t_s, const StateVector& x) = 0;
@@ -41,7 +51,7 @@ class OdeSystem {
 
 struct IntegratorOptions {
   double relative_tolerance = 1e-8;
-  double absolute_tolerance = 1e-10;  ///< on every state [rad, rad/s]
+  double absolute_tolerance = 1e-10;  ///< on every state [rad, rad/s; A, J for the rig's states]
   long max_steps_per_advance = 100000;
 };
 

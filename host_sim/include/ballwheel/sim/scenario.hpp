@@ -22,6 +22,7 @@
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
+#include "ballwheel/model/rig.hpp"
 
 namespace ballwheel::sim {
 
@@ -34,7 +35,10 @@ namespace ballwheel::sim {
 /// with saturation, held until the next tick; no sensors, no estimator, no
 /// checks (a sampled-data loop as a textbook simulation writes it: the peer
 /// comparison with SciPy, tests/peer/).
-enum class Mode { kFirmware, kIdeal, kSampled };
+/// open_loop: no controller; the amplifier follows a voltage profile (the
+/// [openloop] keys), sampled at each tick and held: the excitation of a system-
+/// identification experiment (ballwheel-sim identify, docs/identification.md).
+enum class Mode { kFirmware, kIdeal, kSampled, kOpenLoop };
 
 [[nodiscard]] const char* to_string(Mode m);
 
@@ -87,6 +91,17 @@ struct Mismatch {
   [[nodiscard]] model::PlantParameters<double> apply(const model::PlantParameters<double>& plant) const;
 };
 
+/// The open-loop drive ([openloop] keys): the voltage setpoint, linear between
+/// the points (time_s[i], voltage_v[i]) and held after the last (two points at
+/// one time make a step). The amplifier is off before the first point.
+struct OpenLoopProfile {
+  std::vector<double> time_s;     ///< nondecreasing, >= 0
+  std::vector<double> voltage_v;  ///< one per time, within the amplifier's +-20 V
+  /// The setpoint at t [V] and whether the amplifier is on.
+  [[nodiscard]] double voltage_at(double t_s) const;
+  [[nodiscard]] bool enabled_at(double t_s) const { return !time_s.empty() && t_s >= time_s.front(); }
+};
+
 struct Scenario {
   // [run]
   Mode mode = Mode::kFirmware;
@@ -112,6 +127,11 @@ struct Scenario {
 
   // [plant]  the simulated plant (differs from controller_model: model mismatch)
   model::PlantParameters<double> plant = model::table1<double>();
+  /// The rig's effects beyond (14)-(17) (model/rig.hpp): inductance, friction,
+  /// rolling resistance; all off by default. The amplifier's current limit and the
+  /// ball sensor's effects are in sensors (hal/host: power_stage, ball_sensor).
+  model::RigParameters<double> rig{};
+  bool ball_on_wheel = true;  ///< false: the wheel alone (the ball removed)
 
   // [sensors], [actuator], [timing]
   hal::host::SensorOptions sensors{};
@@ -135,6 +155,9 @@ struct Scenario {
 
   // [output]
   bool plots = true;
+
+  // [openloop]  (run.mode = "open_loop")
+  OpenLoopProfile open_loop{};
 
   /// K of (42): the given gains, or those that place the poles.
   [[nodiscard]] control::Gains<double> feedback_gains() const;

@@ -1,9 +1,14 @@
 #pragma once
 // The simulator: the plant integrated between ticks, and at every tick either
 // the real firmware loop (Mode::kFirmware), a row of the exact law
-// (Mode::kIdeal), or the exact law evaluated and held for the coming period
-// (Mode::kSampled). One call, one run, no global state: runs on separate threads
+// (Mode::kIdeal), the exact law evaluated and held for the coming period
+// (Mode::kSampled), or the open-loop profile's voltage held (Mode::kOpenLoop).
+// One call, one run, no global state: runs on separate threads
 // are independent (each owns its SUNDIALS context and integrator).
+//
+// The plant between the ticks, its right-hand side and what is read off its
+// state, is plant_model.hpp's Plant (with the rig's effects); this file only
+// runs it from tick to tick.
 //
 // Time line of a firmware-mode tick k at t_k = k T (+ jitter), T = 1 ms:
 //   1. the simulated sensors latch the true x(t_k) (hal/host);
@@ -26,6 +31,7 @@
 
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/sim/plant_integrator.hpp"
+#include "ballwheel/sim/plant_model.hpp"
 #include "ballwheel/sim/scenario.hpp"
 
 namespace ballwheel::sim {
@@ -47,7 +53,10 @@ struct Row {
   double u_v = 0.0;           ///< voltage applied from t_s to the next row [V]
   bool amplifier_on = false;  ///< false: open circuit, zero torque
   double normal_force_n = 0.0;  ///< true N of (16) [N]
-  double current_a = 0.0;       ///< armature current (u - K_m theta2_dot) / R_a at t_s [A]; 0 when off
+  double current_a = 0.0;       ///< armature current delivered at t_s [A] ((u - K_m theta2_dot) / R_a
+                                ///< of (17) unless the current limit or inductance is on); 0 when off
+  double current_demand_a = 0.0;  ///< (u - K_m theta2_dot) / R_a: what the setpoint asks at t_s [A]
+  bool current_limited = false;   ///< the amplifier's current limit acts at t_s
   double ball_noise_rad = 0.0;  ///< the noise drawn for this sample [rad]
   // What the loop measured, estimated and commanded (ideal mode: the exact law's values).
   float meas_theta1_rad = 0.0F;
@@ -97,6 +106,10 @@ struct RunResult {
   /// Ideal mode: the largest |(37)| at any accepted internal step (between
   /// rows); firmware mode: 0.
   double peak_abs_law_between_rows_v = 0.0;
+  /// The work of friction and rolling resistance over the run [J] (0 when they are off).
+  FrictionWork friction_work{};
+  /// The plant's states (PlantLayout: which rig states were integrated).
+  PlantLayout layout{};
   IntegratorStats integrator{};
 };
 

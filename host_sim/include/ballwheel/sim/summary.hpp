@@ -38,7 +38,11 @@ struct Summary {
   double peak_abs_law_v = 0.0;   ///< largest |(37) before saturation| (ticks and, ideal, internal steps)
   bool saturated = false;        ///< the law asked for more than controller.saturation_v
   std::size_t saturated_ticks = 0;
-  double peak_abs_current_a = 0.0;  ///< largest |armature current| at the rows [A] (not limited: the rig's amplifier stops at 2.75 A)
+  double peak_abs_current_a = 0.0;  ///< largest |armature current| delivered at the rows [A]
+  double peak_abs_current_demand_a = 0.0;  ///< largest |(u - K_m theta2_dot) / R_a| at the rows [A]
+  double peak_abs_current_demand_time_s = 0.0;
+  std::size_t current_limited_rows = 0;    ///< rows (ticks) at which the current limit acts
+  double time_current_limited_s = 0.0;     ///< those rows times the tick period [s] (1 ms resolution)
   double min_normal_force_n = 0.0;  ///< smallest true N over the rows (the separation row included)
   double min_normal_force_time_s = 0.0;
   double end_time_s = 0.0;

@@ -21,7 +21,15 @@
 //    u = (20 / 1.65) (v_dac - 1.65 V) limited to +-20 V (code 0: -20 V, code
 //    4095: +19.99 V); amplifier disabled: no current, zero motor torque;
 //  - optional one-period output delay: what the loop writes in tick k drives
-//    the motor from tick k+1 on.
+//    the motor from tick k+1 on;
+//  - the ball sensor's nonlinearity, anti-aliasing filter and slip-ring glitches
+//    (ball_sensor.hpp): the simulator passes begin_tick() the conditioning stage's
+//    output as an angle (the filter's state, integrated with the plant, or the
+//    sensor's reading p(theta1)); a glitch makes an unfiltered sample read the top
+//    rail, or adds its spike to the filter's state (filter_glitch_input_rad());
+//  - the amplifier's current limit (power_stage.hpp, SensorOptions::power_stage):
+//    continuous in time, so the plant's right-hand side (host_sim) applies it to
+//    the armature's current with the voltage setpoint motor_drive() gives.
 //
 // Quantization-free test seam (SensorOptions::quantize = false): the raw-code
 // interface cannot carry an exact angle, so this backend overrides
@@ -50,6 +58,8 @@
 #include <cstdint>
 
 #include "ballwheel/hal/board.hpp"
+#include "ballwheel/hal/host/ball_sensor.hpp"
+#include "ballwheel/hal/host/power_stage.hpp"
 #include "ballwheel/hal/host/seeded_noise.hpp"
 #include "ballwheel/hal/peripherals.hpp"
 
@@ -72,6 +82,10 @@ struct SensorOptions {
   /// timer periods start without a tick_completed() in between. 13: the
   /// board's IWDG (20 ms nominal) can expire from 13.6 ms on (board_stm32f4.hpp).
   unsigned watchdog_periods = 13;
+  /// The ball sensor's polynomial, anti-aliasing filter and glitches (off by default).
+  BallSensorModel ball_sensor{};
+  /// The power amplifier's current limit (off by default).
+  PowerStage power_stage{};
 };
 
 /// Sensor, actuator and timing faults active from the tick at which the
@@ -95,7 +109,8 @@ struct InjectedFaults {
 
 /// What the power amplifier does over the coming period.
 struct MotorDrive {
-  double voltage_v = 0.0;  ///< at the motor terminals, |u| <= amplifier_limit_v
+  double voltage_v = 0.0;  ///< the stage's voltage setpoint, |u| <= amplifier_limit_v (at the
+                           ///< terminals unless the current limit acts)
   bool enabled = false;    ///< false: open circuit, no current, zero torque
 };
 
@@ -108,9 +123,24 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   // ---- simulator side, between ticks ----
 
   /// The sample instant of a tick: latches the encoder count and the ball ADC
-  /// code from the true plant angles [rad] (drawing one noise value when noise
-  /// is on) and, with the output delay, moves last tick's command to the motor.
-  void begin_tick(double theta1_rad, double theta2_rad);
+  /// code from the angles [rad] (drawing one noise value when noise is on) and,
+  /// with the output delay, moves last tick's command to the motor.
+  /// ball_signal_rad is the conditioning stage's output as an angle: the true
+  /// theta1 when options.ball_sensor is linear and unfiltered, else p(theta1) or
+  /// the anti-aliasing filter's state (ball_sensor.hpp); theta2_rad the true angle.
+  void begin_tick(double ball_signal_rad, double theta2_rad);
+
+  /// With the anti-aliasing filter and glitches on: the slip-ring dropouts of the
+  /// period of period_s that starts at this sample, drawn now, as the jump [rad]
+  /// to add to the filter's state right after the sample (each dropout's spike,
+  /// extrapolated back to the sample instant, so that the filter's later samples
+  /// are exact: the filter is linear). reading_rad is p(theta1) at the sample.
+  /// 0 when there is no dropout (or no filter or no glitches).
+  [[nodiscard]] double filter_glitch_input_rad(double reading_rad, double period_s);
+  /// The latest sample fell into a dropout (unfiltered glitches).
+  [[nodiscard]] bool latched_glitch() const { return glitch_; }
+  /// The angle [rad] of the ADC's top code, where an open wiper pulls the signal.
+  [[nodiscard]] static double ball_rail_rad(const BoardDescription& board);
 
   /// A timer period whose tick does not run (the simulator does not call
   /// ControlLoop::tick()): the period count advances, the DAC holds its code,
@@ -196,6 +226,8 @@ class SimulatedPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreg
   // Faults.
   InjectedFaults faults_{};
   SeededNoise burst_noise_;
+  SeededNoise glitch_noise_;               ///< slip-ring dropouts (their own stream)
+  bool glitch_ = false;
   std::uint16_t stuck_adc_ = 0;
   float stuck_exact_theta1_rad_ = 0.0F;
   std::uint16_t stuck_dac_ = 0;

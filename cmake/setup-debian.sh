@@ -9,6 +9,8 @@ packages=(
   # libraries (Debian's versions: Eigen 3.4, SUNDIALS 6.4.1, ...)
   libeigen3-dev libsundials-dev libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
+  # Boost.Math (header-only): Student's t quantiles of ballwheel-sim identify
+  libboost-dev
   # plots
   gnuplot-nox
   # STM32F4 image (cross build, tests/target/): compiler, newlib, libstdc++,

@@ -8,10 +8,15 @@ find_package(CLI11 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Boost 1.74 REQUIRED)  # header-only Boost.Math: Student's t for the confidence intervals
 
 add_library(ballwheel_sim STATIC
   src/batch.cpp
+  src/compare.cpp
+  src/csv_table.cpp
   src/design.cpp
+  src/identify.cpp
+  src/identify_log.cpp
   src/montecarlo.cpp
   src/output.cpp
   src/plant_integrator.cpp
@@ -28,7 +33,7 @@ target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
   PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
-  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads
+  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads Boost::headers
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
 # GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for
@@ -36,7 +41,8 @@ ballwheel_warnings(ballwheel_sim)
 # messages and CSV rows so.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   set_source_files_properties(src/batch.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
-                              src/sweep.cpp src/main.cpp
+                              src/sweep.cpp src/main.cpp src/compare.cpp src/csv_table.cpp src/identify.cpp
+                              src/identify_log.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)
 endif()
 

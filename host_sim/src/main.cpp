@@ -9,7 +9,10 @@
 //   ballwheel-sim montecarlo [SCENARIO.toml] [--set KEY=VALUE ...] --runs N --spread NAME=S ...
 //                       [--distribution normal|uniform] [--seed S] [--threads T] [--bins B]
 //                       --out DIR [--no-plots] [--quiet]
-// (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo.)
+//   ballwheel-sim identify sensor|motor|friction LOG.csv [column and model options] [--out FILE.toml]
+//   ballwheel-sim compare DIR_A DIR_B --out DIR [--signals LIST] [--no-plots] [--quiet]
+// (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo,
+// docs/identification.md for identify, docs/compare.md for compare.)
 //
 // Each subcommand is an options struct, a function that declares its options,
 // and a function that runs it; guarded() maps what a run throws to the exit
@@ -21,6 +24,7 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <stdexcept>
 #include <string>
@@ -28,7 +32,10 @@
 #include <vector>
 
 #include "ballwheel/sim/batch.hpp"
+#include "ballwheel/sim/compare.hpp"
+#include "ballwheel/sim/csv_table.hpp"
 #include "ballwheel/sim/design.hpp"
+#include "ballwheel/sim/identify_log.hpp"
 #include "ballwheel/sim/montecarlo.hpp"
 #include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/progress.hpp"
@@ -67,6 +74,12 @@ int guarded(Body&& body) {
   } catch (const OutputDirError& e) {
     return bad_input(e.what());
   } catch (const BadInput& e) {
+    return bad_input(e.what());
+  } catch (const CsvError& e) {  // a log or another run's file: untrusted input
+    return bad_input(e.what());
+  } catch (const identify::IdentifyError& e) {
+    return bad_input(e.what());
+  } catch (const CompareError& e) {
     return bad_input(e.what());
   } catch (const std::exception& e) {
     std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
@@ -354,24 +367,157 @@ int run_montecarlo_command(const MonteCarloOptions& opts) {
   return 0;
 }
 
+// ---------------------------------------------------------------- identify
+struct IdentifyOptions {
+  identify::LogRequest request;
+  std::string out_file;
+  bool quiet = false;
+};
+
+/// identify sensor|motor|friction: one subcommand of `identify` each, sharing the options struct.
+CLI::App* add_identify(CLI::App& app, IdentifyOptions& o, std::vector<CLI::App*>& kinds) {
+  CLI::App* cmd = app.add_subcommand(
+      "identify", "estimate the ball sensor's, the motor's or the friction's parameters from a log "
+                  "(docs/identification.md)");
+  cmd->require_subcommand(1);
+  identify::LogRequest& q = o.request;
+  const auto common = [&](CLI::App* sub) {
+    sub->add_option("log", q.log_path, "the log: a trajectory.csv (simulator or ballwheel-link record) or any CSV "
+                                       "with named columns")
+        ->required();
+    sub->add_option("--out", o.out_file, "write the TOML block for `ballwheel-sim run` to this file (replaced only "
+                                         "if identify wrote it)");
+    sub->add_option("--confidence", q.confidence, "confidence of the intervals, default 0.95");
+    sub->add_option("--time", q.time_column, "time column [s] (default t_s)");
+    sub->add_flag("--quiet", o.quiet, "print only the TOML block");
+  };
+  CLI::App* sensor = cmd->add_subcommand("sensor", "sensitivity and zero of the ball sensor from (angle, voltage) "
+                                                   "pairs, as Fig. 3");
+  common(sensor);
+  sensor->add_option("--angle", q.angle_column, "angle column [rad] (default theta1_rad)");
+  sensor->add_option("--voltage", q.voltage_column, "the sensor's output column [V]");
+  sensor->add_option("--adc", q.adc_column, "or an ADC-code column, converted through the board's conditioning "
+                                            "stage (default adc_code)");
+  sensor->add_option("--degree", q.degree, "degree of the polynomial, 1..5 (default 1: sensitivity and zero)");
+  CLI::App* motor = cmd->add_subcommand("motor", "R_a and K_m from voltage, speed and current (least squares, "
+                                                 "Table 1), or from voltage and speed alone (the wheel's response)");
+  common(motor);
+  motor->add_option("--voltage", q.voltage_column, "voltage column [V] (default u_V, else cmd_V)");
+  motor->add_option("--speed", q.speed_column, "wheel speed column [rad/s] (default theta2dot_rad_s, else "
+                                               "est_theta2dot_rad_s)");
+  motor->add_option("--angle", q.angle_column, "or fit the wheel's angle column [rad] (no current)");
+  motor->add_option("--current", q.current_column, "armature current column [A] (default i_A when present)");
+  motor->add_flag("--no-current", q.no_current, "fit the wheel's response even if the log has a current");
+  motor->add_option("--inertia", q.knowns.inertia_kg_m2, "the wheel's inertia I_w the response fit needs [kg m^2] "
+                                                          "(default Table 1's 1.71e-3; with the ball removed)");
+  motor->add_option("--coulomb", q.knowns.coulomb_n_m, "known Coulomb friction T_c [N m] for the response fit");
+  motor->add_option("--viscous", q.knowns.viscous_n_m_s, "known viscous friction b [N m s/rad]");
+  CLI::App* friction = cmd->add_subcommand("friction", "Coulomb and viscous friction of the wheel from a coast-down "
+                                                       "or a slow-ramp log");
+  common(friction);
+  friction->add_option("--method", q.method, "coastdown (default: amplifier off, the wheel slowing) or ramp (a "
+                                             "slow voltage ramp, the torque balance)");
+  friction->add_option("--speed", q.speed_column, "wheel speed column [rad/s]");
+  friction->add_option("--angle", q.angle_column, "or the wheel's angle column [rad] (coastdown)");
+  friction->add_option("--current", q.current_column, "ramp: current column [A] (default i_A when present)");
+  friction->add_option("--voltage", q.voltage_column, "ramp without current: voltage column [V]");
+  friction->add_option("--inertia", q.knowns.inertia_kg_m2, "the wheel's inertia I_w [kg m^2] (default 1.71e-3)");
+  friction->add_option("--min-speed", q.min_speed_rad_s, "leave out the samples at or below this |speed| [rad/s] "
+                                                         "(default 0.5)");
+  friction->add_option("--motor-constant", q.motor_constant_n_m_per_a, "ramp: K_m [N m/A] (default 0.0662)");
+  friction->add_option("--resistance", q.resistance_ohm, "ramp from voltage: R_a [ohm] (default 0.6558)");
+  kinds = {sensor, motor, friction};
+  return cmd;
+}
+
+int run_identify(IdentifyOptions o, const std::string& kind) {
+  o.request.kind = kind;
+  if (!o.out_file.empty()) {
+    // Refuse an unusable destination before the work (write_identify_file checks again).
+    std::error_code ec;
+    if (std::filesystem::is_directory(o.out_file, ec)) {
+      throw OutputDirError("--out: '" + printable(o.out_file, 200) + "' is a directory; give a file name");
+    }
+  }
+  const identify::LogResult r = identify::identify_log(o.request);
+  if (!o.out_file.empty()) identify::write_identify_file(o.out_file, r.toml);
+  if (!o.quiet) std::cout << "ballwheel-sim identify " << kind << ": " << r.source << "\n" << identify::report(r.fit) << "\n";
+  std::cout << r.toml;
+  if (!o.quiet && !o.out_file.empty()) std::cout << "  (written to " << printable(o.out_file, 200) << ")\n";
+  return 0;
+}
+
+// ---------------------------------------------------------------- compare
+struct CompareCliOptions {
+  std::vector<std::string> dirs;
+  std::string out_dir;
+  std::string signals;
+  bool no_plots = false;
+  bool quiet = false;
+};
+
+CLI::App* add_compare(CLI::App& app, CompareCliOptions& o) {
+  CLI::App* cmd = app.add_subcommand(
+      "compare", "two runs' trajectory.csv side by side: differences per signal, plots, compare.json "
+                 "(docs/compare.md)");
+  cmd->add_option("dirs", o.dirs, "DIR_A DIR_B: result directories (ballwheel-sim run, ballwheel-link record)")
+      ->required()
+      ->expected(2);
+  cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous comparison)")->required();
+  cmd->add_option("--signals", o.signals, "comma-separated signals (default: every one both runs have)");
+  cmd->add_flag("--no-plots", o.no_plots, "skip the PNGs");
+  cmd->add_flag("--quiet", o.quiet, "print nothing on success");
+  return cmd;
+}
+
+int run_compare(const CompareCliOptions& o) {
+  CompareOptions opts;
+  std::string item;
+  for (const char c : o.signals + ",") {
+    if (c == ',') {
+      if (!item.empty()) opts.signals.push_back(item);
+      item.clear();
+    } else if (c != ' ') {
+      item.push_back(c);
+    }
+  }
+  check_compare_directory(o.out_dir);
+  const Comparison c = compare_runs(o.dirs.at(0), o.dirs.at(1), opts);
+  write_compare_directory(o.out_dir, c, !o.no_plots, &std::cerr);
+  if (o.quiet) return 0;
+  std::cout << comparison_report(c) << "  " << printable(o.out_dir, 200) << "/compare.json, compare.dat"
+            << (o.no_plots ? "" : ", compare.gp, compare_*.png") << "\n";
+  return 0;
+}
+
 // ---------------------------------------------------------------- parsing
 /// CLI11 reports an unknown first word as "A subcommand is required": name it
-/// instead, with the subcommands there are.
+/// instead, with the subcommands there are (also under a subcommand that has its
+/// own, like identify's sensor, motor and friction).
 void check_subcommand_word(const CLI::App& app, int argc, char** argv) {
-  if (argc < 2) return;
-  const std::string_view word = argv[1];
-  if (word.empty() || word.front() == '-') return;
-  std::string known;
-  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
-    if (sub->get_name() == word) return;
-    known += (known.empty() ? "" : ", ") + sub->get_name();
+  const CLI::App* level = &app;
+  for (int i = 1; i < argc; ++i) {
+    const auto subs = level->get_subcommands([](const CLI::App*) { return true; });
+    if (subs.empty()) return;
+    const std::string_view word = argv[i];
+    if (word.empty() || word.front() == '-') return;
+    std::string known;
+    const CLI::App* next = nullptr;
+    for (const CLI::App* sub : subs) {
+      if (sub->get_name() == word) next = sub;
+      known += (known.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (next == nullptr) {
+      std::string shown(word.substr(0, 40));
+      for (char& c : shown) {
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) c = '?';
+      }
+      const std::string where = level == &app ? "" : " of " + level->get_name();
+      throw BadInput("unknown subcommand '" + shown + (word.size() > 40 ? "...'" : "'") + where + " (one of: " + known +
+                     "; ballwheel-sim --help)");
+    }
+    level = next;
   }
-  std::string shown(word.substr(0, 40));
-  for (char& c : shown) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) c = '?';
-  }
-  throw BadInput("unknown subcommand '" + shown + (word.size() > 40 ? "...'" : "'") + " (one of: " + known +
-                 "; ballwheel-sim --help)");
 }
 
 }  // namespace
@@ -391,6 +537,11 @@ int main(int argc, char** argv) {
   const CLI::App* sweep = add_sweep(app, sweep_opts);
   const CLI::App* merge = add_merge(app, merge_opts);
   const CLI::App* mc = add_montecarlo(app, mc_opts);
+  IdentifyOptions identify_opts;
+  std::vector<CLI::App*> identify_kinds;
+  const CLI::App* identify_cmd = add_identify(app, identify_opts, identify_kinds);
+  CompareCliOptions compare_opts;
+  const CLI::App* compare = add_compare(app, compare_opts);
 
   const int parsed = guarded([&] {
     check_subcommand_word(app, argc, argv);
@@ -418,5 +569,11 @@ int main(int argc, char** argv) {
   if (sweep->parsed()) return guarded([&] { return run_sweep_command(sweep_opts); });
   if (merge->parsed()) return guarded([&] { return run_merge_command(merge_opts); });
   if (mc->parsed()) return guarded([&] { return run_montecarlo_command(mc_opts); });
+  if (identify_cmd->parsed()) {
+    for (const CLI::App* kind : identify_kinds) {
+      if (kind->parsed()) return guarded([&] { return run_identify(identify_opts, kind->get_name()); });
+    }
+  }
+  if (compare->parsed()) return guarded([&] { return run_compare(compare_opts); });
   return bad_input("a subcommand is required (ballwheel-sim --help)");
 }

@@ -57,6 +57,28 @@ target_compile_definitions(ballwheel_mismatch_tolerance PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 ballwheel_warnings(ballwheel_mismatch_tolerance)
 
+# identify and compare (the library): coverage of the reported intervals over many
+# noise draws, logs of the simulator, the bad-input cases.
+ballwheel_add_test(sim_identify_test
+  SOURCES identify_test.cpp compare_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_identify_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_identify_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+
+ballwheel_add_test(sim_identify_cli_test
+  SOURCES identify_cli_test.cpp
+  LIBS ballwheel::sim)  # for nlohmann_json only
+target_compile_definitions(sim_identify_cli_test PRIVATE
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(sim_identify_cli_test ballwheel-sim)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_identify_cli_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+
 ballwheel_add_test(sim_batch_cli_test
   SOURCES batch_cli_test.cpp
   LIBS ballwheel::sim)  # for nlohmann_json only

@@ -171,11 +171,13 @@ TEST(RigEffects, TheEnergyLostWhileCoastingIsTheFrictionWork) {
   EXPECT_NEAR(lost, work, 1e-7 * work);
 }
 
-// Paper experiment with the rig's 2.75 A: the limit is never passed, and the rows counted as
-// limited are exactly those whose demand (u - K_m theta2_dot) / R_a, from the CSV's own columns,
-// exceeds it.
-TEST(RigEffects, ThePaperExperimentIsCurrentLimitedWhereTheDemandExceedsTheLimit) {
-  const sim::RunResult r = simtest::run_file("paper_experiment.toml", {"actuator.current_limit_a=2.75"});
+// paper_rig.toml: the paper's experiment with the rig's 2.75 A. The limit is never passed, and the
+// rows counted as limited are exactly those whose demand (u - K_m theta2_dot) / R_a, from the
+// CSV's own columns, exceeds it.
+TEST(RigEffects, ThePaperRigIsCurrentLimitedWhereTheDemandExceedsTheLimit) {
+  const sim::RunResult r = simtest::run_file("paper_rig.toml");
+  EXPECT_EQ(r.scenario.sensors.power_stage.current_limit_a, 2.75);
+  EXPECT_EQ(r.scenario.initial, (model::State<double>{-0.08, 0.0, 0.08, 0.0}));  // the paper's experiment
   std::size_t over = 0;
   for (const sim::Row& row : r.rows) {
     EXPECT_LE(std::fabs(row.current_a), 2.75);

@@ -19,6 +19,12 @@ namespace fs = std::filesystem;
 
 namespace {
 
+std::string num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
 std::string pick(const CsvTable& t, const std::string& given, const std::vector<std::string>& defaults,
                  const std::string& what, const std::string& option) {
   if (!given.empty()) {
@@ -79,7 +85,7 @@ std::vector<double> flags(const CsvTable& t, const std::string& column, double f
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (v[i] != 0.0 && v[i] != 1.0) {
       throw CsvError(printable(t.name(), 200) + ": column '" + column + "' must be 0 or 1 (row " +
-                     std::to_string(i + 1) + ": " + std::to_string(v[i]) + ")");
+                     std::to_string(i + 1) + ": " + num(v[i]) + ")");
     }
   }
   return v;
@@ -216,7 +222,7 @@ LogResult identify_log(const LogRequest& q) {
       restrict(w.signal, head);
       r.fit = fit_friction_coastdown(w.signal, q.knowns.inertia_kg_m2, q.confidence);
       r.fit.notes.push_back("the coast-down: " + std::to_string(end) + " rows with the amplifier off and |speed| > " +
-                            std::to_string(q.min_speed_rad_s) + " rad/s (--min-speed)");
+                            num(q.min_speed_rad_s) + " rad/s (--min-speed)");
       r.source = file + " (" + (w.signal.is_angle ? "angle " : "speed ") + w.column + ")";
     } else if (q.method == "ramp") {
       const std::string speed = pick(t, q.speed_column, {"theta2dot_rad_s", "est_theta2dot_rad_s"}, "speed", "--speed");
@@ -237,8 +243,8 @@ LogResult identify_log(const LogRequest& q) {
         from = "(K_m / R_a)(u - K_m w), voltage " + volt;
       }
       r.fit = fit_friction_ramp(t.number(time), w, torque, q.knowns.inertia_kg_m2, q.min_speed_rad_s, q.confidence);
-      r.fit.notes.push_back("the motor's torque is " + from + " with K_m = " + std::to_string(q.motor_constant_n_m_per_a) +
-                            " N m/A" + (current.empty() ? ", R_a = " + std::to_string(q.resistance_ohm) + " ohm" : ""));
+      r.fit.notes.push_back("the motor's torque is " + from + " with K_m = " + num(q.motor_constant_n_m_per_a) +
+                            " N m/A" + (current.empty() ? ", R_a = " + num(q.resistance_ohm) + " ohm" : ""));
       r.source = file + " (speed " + speed + ", torque " + from + ")";
     } else {
       throw IdentifyError("identify friction: --method must be coastdown or ramp, got '" + printable(q.method, 40) + "'");

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -57,13 +58,23 @@ const id::Estimate& named(const id::Fit& f, const std::string& name) {
 void expect_coverage(int trials, const std::function<id::Fit(SeededNoise&)>& trial,
                      const std::vector<std::pair<std::string, double>>& truths) {
   std::vector<int> hits(truths.size(), 0);
+  std::vector<double> se(truths.size(), 0.0);
+  std::vector<double> err2(truths.size(), 0.0);
   SeededNoise noise(2024);
   for (int i = 0; i < trials; ++i) {
     const id::Fit f = trial(noise);
-    for (std::size_t k = 0; k < truths.size(); ++k) hits[k] += covers(named(f, truths[k].first), truths[k].second) ? 1 : 0;
+    for (std::size_t k = 0; k < truths.size(); ++k) {
+      const id::Estimate& e = named(f, truths[k].first);
+      hits[k] += covers(e, truths[k].second) ? 1 : 0;
+      se[k] += e.std_error / trials;
+      err2[k] += (e.value - truths[k].second) * (e.value - truths[k].second) / trials;
+    }
   }
   for (std::size_t k = 0; k < truths.size(); ++k) {
     const double rate = static_cast<double>(hits[k]) / trials;
+    // For docs/identification.md: the reported standard error against the actual scatter.
+    std::printf("  %-22s true %-10.6g mean reported s.e. %-10.3g rms error %-10.3g 95 %% intervals cover: %.1f %%\n",
+                truths[k].first.c_str(), truths[k].second, se[k], std::sqrt(err2[k]), 100.0 * rate);
     EXPECT_GE(rate, 0.88) << truths[k].first;
     EXPECT_LE(rate, 0.995) << truths[k].first;
   }

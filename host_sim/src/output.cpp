@@ -158,8 +158,8 @@ int run_gnuplot(const std::string& gnuplot, const fs::path& dir) {
 
 }  // namespace
 
-/// The scenario's plant.* rig keys, sensors.*, actuator.* and openloop.*: the
-/// sections issue 12's keys belong to, in one place.
+/// The scenario's rig keys (plant.*, sensors.ball_*, actuator.current_limit_a,
+/// openloop.*), added to the sections they belong to, in one place.
 void rig_json(const Scenario& s, nlohmann::ordered_json& j) {
   const model::RigParameters<double>& rig = s.rig;
   nlohmann::ordered_json& p = j["plant"];
@@ -172,17 +172,13 @@ void rig_json(const Scenario& s, nlohmann::ordered_json& j) {
   const hal::host::BallSensorModel& b = s.sensors.ball_sensor;
   std::size_t n = b.polynomial.size();
   while (n > 2 && b.polynomial[n - 1] == 0.0) --n;  // as given, without trailing zeros
-  j["sensors"] = {{"quantize", s.sensors.quantize},
-                  {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
-                  {"seed", s.sensors.seed},
-                  {"encoder_offset_counts", s.sensors.encoder_offset_counts},
-                  {"ball_polynomial", std::vector<double>(b.polynomial.begin(), b.polynomial.begin() +
-                                                                                    static_cast<std::ptrdiff_t>(n))},
-                  {"ball_filter_cutoff_hz", b.filter_cutoff_hz},
-                  {"ball_glitch_rate_hz", b.glitch_rate_hz},
-                  {"ball_glitch_duration_s", b.glitch_duration_s}};
-  j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks},
-                   {"current_limit_a", s.sensors.power_stage.current_limit_a}};
+  nlohmann::ordered_json& sensors = j["sensors"];
+  sensors["ball_polynomial"] =
+      std::vector<double>(b.polynomial.begin(), b.polynomial.begin() + static_cast<std::ptrdiff_t>(n));
+  sensors["ball_filter_cutoff_hz"] = b.filter_cutoff_hz;
+  sensors["ball_glitch_rate_hz"] = b.glitch_rate_hz;
+  sensors["ball_glitch_duration_s"] = b.glitch_duration_s;
+  j["actuator"]["current_limit_a"] = s.sensors.power_stage.current_limit_a;
   j["openloop"] = {{"time_s", s.open_loop.time_s}, {"voltage_v", s.open_loop.voltage_v}};
 }
 
@@ -216,6 +212,15 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   c["model"] = parameters_json(s.controller_model);
   j["controller"] = c;
   j["plant"] = parameters_json(s.plant);
+  j["sensors"] = {{"quantize", s.sensors.quantize},
+                  {"ball_noise_std_rad", s.sensors.ball_noise_std_rad},
+                  {"seed", s.sensors.seed},
+                  {"encoder_offset_counts", s.sensors.encoder_offset_counts},
+                  {"wheel_origin", s.sensors.wheel_origin == hal::host::WheelOrigin::kZeroed  ? "zeroed"
+                                   : s.sensors.wheel_origin == hal::host::WheelOrigin::kIndex ? "index"
+                                                                                              : "counter"},
+                  {"encoder_index_rad", s.sensors.encoder_index_rad}};
+  j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks}};
   rig_json(s, j);
   j["timing"] = {{"tick_jitter_s", s.tick_jitter_s}};
   nlohmann::ordered_json taps = nlohmann::ordered_json::array();
@@ -231,6 +236,7 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
   j["faults"] = {{"adc_rail_time_s", f.adc_rail_time_s},
                  {"adc_rail_code", f.adc_rail_code},
                  {"adc_stuck_time_s", f.adc_stuck_time_s},
+                 {"adc_timeout_time_s", f.adc_timeout_time_s},
                  {"ball_jump_time_s", f.ball_jump_time_s},
                  {"ball_jump_rad", f.ball_jump_rad},
                  {"noise_burst_time_s", f.noise_burst_time_s},

@@ -139,7 +139,24 @@ std::vector<double> speed_of(const WheelSignal& s) {
 
 }  // namespace
 
+/// The values a fit takes as known, from the command line: finite and in range.
+void check_knowns(const LogRequest& q) {
+  const auto check = [&q](double v, bool positive, const char* option) {
+    if (!std::isfinite(v) || (positive ? !(v > 0.0) : !(v >= 0.0))) {
+      throw IdentifyError("identify " + q.kind + ": " + option + " must be " + (positive ? "positive" : ">= 0") +
+                          " (got " + num(v) + ")");
+    }
+  };
+  check(q.knowns.inertia_kg_m2, true, "--inertia");
+  check(q.knowns.coulomb_n_m, false, "--coulomb");
+  check(q.knowns.viscous_n_m_s, false, "--viscous");
+  check(q.min_speed_rad_s, false, "--min-speed");
+  check(q.motor_constant_n_m_per_a, true, "--motor-constant");
+  check(q.resistance_ohm, true, "--resistance");
+}
+
 LogResult identify_log(const LogRequest& q) {
+  check_knowns(q);
   const CsvTable t = CsvTable::read(q.log_path);
   LogResult r;
   const std::string file = printable(q.log_path, 200);
@@ -203,7 +220,6 @@ LogResult identify_log(const LogRequest& q) {
     }
   } else if (q.kind == "friction") {
     const std::string time = pick(t, q.time_column, {"t_s"}, "time", "--time");
-    if (!(q.min_speed_rad_s >= 0.0)) throw IdentifyError("identify friction: --min-speed must be >= 0");
     if (q.method == "coastdown") {
       Wheel w = wheel_signal(t, q, time);
       const std::vector<double> amp = flags(t, "amp_on", 0.0);

@@ -87,6 +87,9 @@ TEST(IdentifyCli, LogsThatCannotGiveAnEstimateAreRefused) {
              "badnum.csv:3: column 'v': 'oops' is not a finite number");
   expect_bad(run("identify sensor " + q(fig3()) + " --voltage v_b"), "no angle column (theta1_rad)");
   expect_bad(run("identify friction " + q(fig3()) + " --method spin --speed v_b --time angle_rad"), "coastdown or ramp");
+  expect_bad(run("identify motor " + q(fig3()) + " --no-current --coulomb nan"), "--coulomb must be >= 0");
+  expect_bad(run("identify friction " + q(fig3()) + " --inertia -1"), "--inertia must be positive");
+  expect_bad(run("identify sensor " + q(fig3()) + " --angle angle_rad --voltage v_b --confidence 1.5"), "--confidence");
   expect_bad(run("identify guess " + q(fig3())), "unknown subcommand 'guess' of identify (one of: sensor, motor, friction");
   // A destination identify did not write is left alone.
   const fs::path mine = file("mine.toml", "[run]\nduration_s = 2\n");

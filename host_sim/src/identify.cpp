@@ -157,15 +157,17 @@ void simulate_wheel(const std::vector<double>& t, double lambda, double w0, doub
   double th = th0;
   double h_last = -1.0;
   Step s{};
+  double* o = out.data();  // plain loops: this runs ~100 times per fit, also in Debug builds
+  const double* force = f.empty() ? nullptr : f.data();
   for (std::size_t k = 0; k < n; ++k) {
-    out[static_cast<Eigen::Index>(k)] = angle ? th : w;
+    o[k] = angle ? th : w;
     if (k + 1 == n) break;
     const double h = t[k + 1] - t[k];
     if (h != h_last) {  // a log's samples are mostly evenly spaced: one exp per spacing
       s = step(lambda, h);
       h_last = h;
     }
-    const double fk = f.empty() ? 0.0 : f[k];
+    const double fk = force == nullptr ? 0.0 : force[k];
     th += s.phi1 * w + s.phi2 * fk;
     w = s.alpha * w + s.phi1 * fk;
   }
@@ -199,15 +201,45 @@ VarPro variable_projection(const AffineModel& model, Eigen::Index columns, const
   VectorXd target(n);
   auto cost = [&](double p, VectorXd* theta) {
     model(p, a);
-    target = y - a.known;
-    // The normal equations of the column-scaled basis (a handful of columns).
-    const MatrixXd G = a.basis.transpose() * a.basis;
+    // The normal equations of the column-scaled basis (a handful of columns), in plain loops
+    // over the samples (the bulk of a fit's work).
+    const auto m = static_cast<std::size_t>(columns);
+    const auto rows = static_cast<std::size_t>(n);
+    double* r = target.data();
+    const double* yy = y.data();
+    const double* kn = a.known.data();
+    for (std::size_t k = 0; k < rows; ++k) r[k] = yy[k] - kn[k];
+    MatrixXd G(columns, columns);
+    VectorXd h(columns);
+    for (std::size_t i = 0; i < m; ++i) {
+      const double* bi = a.basis.col(static_cast<Eigen::Index>(i)).data();
+      double hi = 0.0;
+      for (std::size_t k = 0; k < rows; ++k) hi += bi[k] * r[k];
+      h[static_cast<Eigen::Index>(i)] = hi;
+      for (std::size_t j = 0; j <= i; ++j) {
+        const double* bj = a.basis.col(static_cast<Eigen::Index>(j)).data();
+        double g = 0.0;
+        for (std::size_t k = 0; k < rows; ++k) g += bi[k] * bj[k];
+        G(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = g;
+        G(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)) = g;
+      }
+    }
     const VectorXd d = G.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
-    const VectorXd th = d.asDiagonal() * (d.asDiagonal() * G * d.asDiagonal()).ldlt().solve(
-                                             d.asDiagonal() * (a.basis.transpose() * target));
+    const VectorXd th = d.asDiagonal() * (d.asDiagonal() * G * d.asDiagonal()).ldlt().solve(d.asDiagonal() * h);
     if (theta != nullptr) *theta = th;
-    target.noalias() -= a.basis * th;
-    const double c = target.squaredNorm();
+    std::vector<const double*> col(m);
+    std::vector<double> coef(m);
+    for (std::size_t i = 0; i < m; ++i) {
+      col[i] = a.basis.col(static_cast<Eigen::Index>(i)).data();
+      coef[i] = th[static_cast<Eigen::Index>(i)];
+    }
+    double c = 0.0;
+    for (std::size_t k = 0; k < rows; ++k) {
+      double fit = 0.0;
+      for (std::size_t i = 0; i < m; ++i) fit += col[i][k] * coef[i];
+      r[k] -= fit;
+      c += r[k] * r[k];
+    }
     return std::isfinite(c) ? c : std::numeric_limits<double>::infinity();
   };
   std::size_t best = 0;

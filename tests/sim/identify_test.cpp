@@ -52,11 +52,23 @@ const id::Estimate& named(const id::Fit& f, const std::string& name) {
   return f.estimates.front();
 }
 
-/// Runs trials and checks that the 95 % intervals of each named estimate cover the truth
-/// in between 88 % and 99.5 % of them (for 200 trials: the binomial's 3-sigma band is
-/// 95 +- 4.6 %); a biased estimator or a wrong standard error fails it.
-void expect_coverage(int trials, const std::function<id::Fit(SeededNoise&)>& trial,
+/// Debug builds (the asan preset) run a third of the trials: the calibration is checked in
+/// Release, memory safety in both.
+#ifdef NDEBUG
+constexpr int kTrialShare = 3;
+#else
+constexpr int kTrialShare = 1;
+#endif
+
+/// Runs trials and checks that the 95 % intervals of each named estimate cover the truth as
+/// often as they claim: at least 95 % less 3.2 binomial standard deviations (88.8 % for 100
+/// trials, 91.0 % for 300), and, with 100 trials or more, at most 99.5 % (every one of 100 95 %
+/// intervals covering happens 6 times in 1000). A biased estimator or a wrong standard error fails.
+void expect_coverage(int full_trials, const std::function<id::Fit(SeededNoise&)>& trial,
                      const std::vector<std::pair<std::string, double>>& truths) {
+  const int trials = std::max(20, full_trials * kTrialShare / 3);
+  const double lower = 0.95 - 3.2 * std::sqrt(0.95 * 0.05 / trials);
+  const double upper = trials >= 100 ? 0.995 : 1.0;
   std::vector<int> hits(truths.size(), 0);
   std::vector<double> se(truths.size(), 0.0);
   std::vector<double> err2(truths.size(), 0.0);
@@ -75,8 +87,8 @@ void expect_coverage(int trials, const std::function<id::Fit(SeededNoise&)>& tri
     // For docs/identification.md: the reported standard error against the actual scatter.
     std::printf("  %-22s true %-10.6g mean reported s.e. %-10.3g rms error %-10.3g 95 %% intervals cover: %.1f %%\n",
                 truths[k].first.c_str(), truths[k].second, se[k], std::sqrt(err2[k]), 100.0 * rate);
-    EXPECT_GE(rate, 0.88) << truths[k].first;
-    EXPECT_LE(rate, 0.995) << truths[k].first;
+    EXPECT_GE(rate, lower) << truths[k].first;
+    EXPECT_LE(rate, upper) << truths[k].first;
   }
 }
 

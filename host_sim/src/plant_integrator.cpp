@@ -3,6 +3,7 @@
 #include <arkode/arkode_erkstep.h>
 #include <sundials/sundials_context.h>
 
+#include <cstdlib>
 #include <stdexcept>
 
 #include "state_nvector.hpp"
@@ -96,7 +97,10 @@ void PlantIntegrator::release() {
 
 void PlantIntegrator::check(int flag, const char* call) const {
   if (flag >= 0) return;
-  std::string what = std::string(call) + " failed: " + ERKStepGetReturnFlagName(flag);
+  // ERKStepGetReturnFlagName returns a string it malloc()ed: the caller frees it.
+  char* name = ERKStepGetReturnFlagName(flag);
+  std::string what = std::string(call) + " failed: " + (name != nullptr ? name : "unknown flag");
+  std::free(name);
   if (!impl_->last_error.empty()) what += " (" + impl_->last_error + ")";
   throw std::runtime_error(what);
 }

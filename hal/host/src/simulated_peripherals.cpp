@@ -23,7 +23,12 @@ std::uint16_t SimulatedPeripherals::encoder_count_for(const BoardDescription& bo
   const double step_rad = 2.0 * std::numbers::pi / static_cast<double>(board.encoder_counts_per_rev);
   const double counts = std::floor(static_cast<double>(board.encoder_sign) * theta2_rad / step_rad);
   if (!std::isfinite(counts)) return static_cast<std::uint16_t>(offset_counts);
-  const auto total = static_cast<std::int64_t>(counts) + offset_counts;
+  // The 16-bit counter keeps counts mod 2^16. fmod is exact, so this is the
+  // integer cast's result wherever that cast is defined, and defined beyond
+  // it (|counts| >= 2^63 was undefined behaviour: theta2 = 1e300 rad).
+  double wrapped = std::fmod(counts, 65536.0);  // in (-65536, 65536), an integer
+  if (wrapped < 0.0) wrapped += 65536.0;
+  const auto total = static_cast<std::int64_t>(wrapped) + offset_counts;
   return static_cast<std::uint16_t>(static_cast<std::uint64_t>(total) & 0xFFFFU);
 }
 

@@ -12,6 +12,7 @@ find_package(Threads REQUIRED)
 add_library(ballwheel_sim STATIC
   src/batch.cpp
   src/design.cpp
+  src/input_checks.cpp
   src/montecarlo.cpp
   src/output.cpp
   src/plant_integrator.cpp
@@ -34,7 +35,8 @@ ballwheel_warnings(ballwheel_sim)
 # "literal" + std::string (GCC bug 105329); the batch commands build their
 # messages and CSV rows so.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  set_source_files_properties(src/batch.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
+  set_source_files_properties(src/batch.cpp src/input_checks.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
+                              src/scenario.cpp src/output.cpp
                               src/sweep.cpp src/main.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)
 endif()

@@ -7,6 +7,9 @@
 #include <condition_variable>
 #include <exception>
 #include <mutex>
+#include <stdexcept>
+#include <string>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -43,9 +46,7 @@ RunOutcome classify(const RunResult& r, const Summary& sm) {
   o.peak_abs_law_v = sm.peak_abs_law_v;
   o.min_normal_force_n = sm.min_normal_force_n;
   o.ticks = static_cast<std::uint32_t>(sm.ticks);
-  for (const Row& row : r.rows) {
-    o.peak_abs_theta1_rad = std::max(o.peak_abs_theta1_rad, std::fabs(row.x[model::kTheta1]));
-  }
+  o.peak_abs_theta1_rad = sm.peak_abs_theta1_rad;
   o.arm = r.arm;
   if (r.scenario.mode == Mode::kFirmware && r.arm != firmware::ArmResult::kArmed) {
     o.outcome = Outcome::kNotArmed;
@@ -77,8 +78,11 @@ RunOutcome run_and_classify(const Scenario& s) {
     o.min_normal_force_n = n0;
     return o;
   }
-  const RunResult r = simulate(s);
-  return classify(r, summarize(r));
+  // Rows are summarised as they come and not kept: a 3600 s run would hold
+  // 3.6 million of them (about 0.4 GB) per worker for a handful of numbers.
+  SummaryBuilder summary(s);
+  const RunResult r = simulate(s, [&](const Row& row) { summary.add(row); });
+  return classify(r, summary.finish(r));
 }
 
 std::uint64_t run_seed(std::uint64_t base_seed, std::uint64_t index) {
@@ -86,13 +90,13 @@ std::uint64_t run_seed(std::uint64_t base_seed, std::uint64_t index) {
 }
 
 unsigned worker_count(unsigned threads) {
-  if (threads > 0U) return threads;
-  return std::max(1U, std::thread::hardware_concurrency());
+  if (threads > 0U) return std::min(threads, kMaxThreads);
+  return std::clamp(std::thread::hardware_concurrency(), 1U, kMaxThreads);
 }
 
-void run_parallel(std::size_t count, unsigned threads, const std::function<void(std::size_t)>& job,
-                  const ProgressFn& progress) {
-  const unsigned workers =
+unsigned run_parallel(std::size_t count, unsigned threads, const std::function<void(std::size_t)>& job,
+                      const ProgressFn& progress) {
+  const unsigned wanted =
       static_cast<unsigned>(std::min<std::size_t>(worker_count(threads), std::max<std::size_t>(count, 1U)));
   std::atomic<std::size_t> next{0};
   std::atomic<std::size_t> done{0};
@@ -120,23 +124,44 @@ void run_parallel(std::size_t count, unsigned threads, const std::function<void(
     cv.notify_all();
   };
 
+  // A thread that cannot start (no memory for its stack, a process limit)
+  // leaves the batch to the workers that did: the indices are shared, so the
+  // results are the same. Only when none starts does the batch fail.
   std::vector<std::thread> pool;
-  pool.reserve(workers);
-  for (unsigned w = 0; w < workers; ++w) pool.emplace_back(work);
+  pool.reserve(wanted);
+  std::string start_failure;
+  for (unsigned w = 0; w < wanted; ++w) {
+    try {
+      pool.emplace_back(work);
+    } catch (const std::system_error& e) {
+      start_failure = e.what();
+      break;
+    }
+  }
+  const auto workers = static_cast<unsigned>(pool.size());
+  if (workers == 0U) throw std::runtime_error("cannot start a worker thread: " + start_failure);
+  std::exception_ptr progress_error;
   {
     std::unique_lock<std::mutex> lock(m);
     while (finished_workers < workers) {
       cv.wait_for(lock, std::chrono::milliseconds(200));
-      if (progress && finished_workers < workers) {
+      if (progress && !progress_error && finished_workers < workers) {
         lock.unlock();
-        progress(std::min(done.load(), count), count);
+        try {
+          progress(std::min(done.load(), count), count);
+        } catch (...) {
+          progress_error = std::current_exception();  // stop the workers, join them, then report
+          stop = true;
+        }
         lock.lock();
       }
     }
   }
   for (std::thread& t : pool) t.join();
   if (error) std::rethrow_exception(error);
+  if (progress_error) std::rethrow_exception(progress_error);
   if (progress) progress(count, count);
+  return workers;
 }
 
 }  // namespace ballwheel::sim

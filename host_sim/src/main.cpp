@@ -13,12 +13,19 @@
 //
 // Each subcommand is an options struct, a function that declares its options,
 // and a function that runs it; guarded() maps what a run throws to the exit
-// code. Exit codes: 0 done (whatever the simulated ball did), 2 bad input (one
+// code and checks, once for all, that stdout took what was printed. Exit
+// codes: 0 done (whatever the simulated ball did), 2 bad input (one printable
 // line on stderr naming the key and the reason; nothing written), 1 a failure
-// of the simulation or of writing the result.
+// of the simulation or of writing the result (or of stdout). --out is
+// prepared (resolved, checked, locked) before anything is simulated
+// (result_directory.hpp).
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <array>
+#include <filesystem>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -32,6 +39,7 @@
 #include "ballwheel/sim/montecarlo.hpp"
 #include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/progress.hpp"
+#include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
@@ -51,27 +59,36 @@ class BadInput : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Every message is one printable line, whatever input it quotes.
 int bad_input(const std::string& message) {
-  std::cerr << "ballwheel-sim: error: " << message << "\n";
+  std::cerr << "ballwheel-sim: error: " << printable_line(message) << "\n";
   return kBadInput;
 }
 
+int failure(const std::string& message) {
+  std::cerr << "ballwheel-sim: failed: " << printable_line(message) << "\n";
+  return kFailure;
+}
+
 /// Runs one subcommand; what it throws becomes the exit code: bad input
-/// (a scenario key, --out, BadInput) 2, anything else 1.
+/// (a scenario key, --out, BadInput) 2, anything else 1. Then stdout must
+/// have taken what the subcommand printed (a full disk, `> /dev/full`): 1.
 template <typename Body>
 int guarded(Body&& body) {
+  int code = kFailure;
   try {
-    return body();
+    code = body();
   } catch (const ScenarioError& e) {
-    return bad_input(e.what());
+    code = bad_input(e.what());
   } catch (const OutputDirError& e) {
-    return bad_input(e.what());
+    code = bad_input(e.what());
   } catch (const BadInput& e) {
-    return bad_input(e.what());
+    code = bad_input(e.what());
   } catch (const std::exception& e) {
-    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
-    return kFailure;
+    code = failure(e.what());
   }
+  if (!flush_stdout()) return failure(std::string("cannot write to standard output: ") + std::strerror(errno));
+  return code;
 }
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
@@ -113,13 +130,13 @@ CLI::App* add_run(CLI::App& app, RunOptions& o) {
 int run_run(const RunOptions& o) {
   Scenario s = load_scenario(o.scenario_path, o.overrides);
   if (o.no_plots) s.plots = false;
-  check_output_directory(o.out_dir);
+  ResultDirectory out(o.out_dir, run_result_kind(), &std::cerr);
 
   const auto start = std::chrono::steady_clock::now();
   const RunResult r = simulate(s);
   const Summary sm = summarize(r);
   const auto simulated = std::chrono::steady_clock::now();
-  write_result_directory(o.out_dir, r, sm, WriteOptions{s.plots, &std::cerr});
+  write_result_directory(out, r, sm, WriteOptions{s.plots, &std::cerr});
   const auto written = std::chrono::steady_clock::now();
   if (o.quiet) return 0;
   const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
@@ -186,17 +203,24 @@ struct BatchOptions {
   std::string scenario_path;
   std::vector<std::string> overrides;
   std::string out_dir;
-  std::uint64_t seed = 1;
-  unsigned threads = 0;
+  std::string seed_text = "1";
+  std::string threads_text;  ///< empty: one per core
   bool no_plots = false;
   bool quiet = false;
+
+  /// The numbers, checked (digits only: "-1" is refused, not wrapped).
+  [[nodiscard]] std::uint64_t seed() const { return parse_integer_option(seed_text, "--seed", 0, UINT64_MAX); }
+  [[nodiscard]] unsigned threads() const {
+    if (threads_text.empty()) return 0;
+    return static_cast<unsigned>(parse_integer_option(threads_text, "--threads", 1, kMaxThreads));
+  }
 };
 
 void add_batch_options(CLI::App* cmd, BatchOptions& o) {
   cmd->add_option("scenario", o.scenario_path, "base scenario file (TOML); without it, the defaults");
   add_overrides(cmd, o.overrides);
-  cmd->add_option("--seed", o.seed, "base seed; run i gets its own seed from it and i (default 1)");
-  cmd->add_option("--threads", o.threads, "worker threads (default: one per core)");
+  cmd->add_option("--seed", o.seed_text, "base seed, 0..2^64-1; run i gets its own seed from it and i (default 1)");
+  cmd->add_option("--threads", o.threads_text, "worker threads, 1..1024 (default: one per core)");
   cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous result)")->required();
   cmd->add_flag("--no-plots", o.no_plots, "skip the PNG");
   cmd->add_flag("--quiet", o.quiet, "print nothing on success (no progress bar either)");
@@ -227,24 +251,27 @@ int run_sweep_command(const SweepOptions& opts) {
   spec.base = load_scenario(o.scenario_path, o.overrides);
   spec.grid.x = parse_axis(opts.x_text, "--x");
   spec.grid.y = parse_axis(opts.y_text, "--y");
-  spec.grid.seed = o.seed;
+  spec.grid.seed = o.seed();
   if (!opts.shard_text.empty()) shard = parse_shard(opts.shard_text, "--shard");
   validate(spec);
-  check_sweep_directory(o.out_dir);
+  validate(shard, spec.grid, "--shard");
+  const unsigned threads = o.threads();
+  ResultDirectory out(o.out_dir, sweep_result_kind(), &std::cerr);
 
-  const unsigned workers = worker_count(o.threads);
+  unsigned workers = 0;
   const auto start = std::chrono::steady_clock::now();
   std::vector<SweepPoint> points;
   {
     ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
-    points = run_sweep(spec, shard, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
+    points = run_sweep(
+        spec, shard, threads, [&](std::size_t done, std::size_t total) { bar.update(done, total); }, &workers);
   }
   const double wall_s = seconds_since(start);
   SweepRunInfo info;
   info.shard = shard;
   info.threads = workers;
   info.wall_s = wall_s;
-  write_sweep_directory(o.out_dir, sweep_spec_json(spec), points, info, !o.no_plots, &std::cerr);
+  write_sweep_directory(out, spec, points, info, !o.no_plots, &std::cerr);
   if (o.quiet) return 0;
   std::printf("ballwheel-sim sweep: %zu of %zu grid points (shard %zu/%zu), %s mode, %g s runs, "
               "%u threads: %.2f s, %.1f runs/s\n",
@@ -272,8 +299,20 @@ CLI::App* add_merge(CLI::App& app, MergeOptions& o) {
   return cmd;
 }
 
+/// Whether two paths name the same existing directory.
+bool same_directory(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::equivalent(a, b, ec) && !ec;
+}
+
 int run_merge_command(const MergeOptions& o) {
-  check_sweep_directory(o.out_dir);
+  for (const std::string& d : o.shard_dirs) {
+    if (same_directory(d, o.out_dir)) {
+      throw BadInput("--out: " + quote_input(o.out_dir, 200) + " is one of the shards to merge; write the merged "
+                     "sweep elsewhere");
+    }
+  }
+  ResultDirectory out(o.out_dir, sweep_result_kind(), &std::cerr);
   MergedSweep merged;
   try {
     merged = merge_sweeps(o.shard_dirs);
@@ -284,7 +323,7 @@ int run_merge_command(const MergeOptions& o) {
   }
   SweepRunInfo info;
   info.merged_from = o.shard_dirs;
-  write_sweep_directory(o.out_dir, merged.spec_json, merged.points, info, !o.no_plots, &std::cerr);
+  write_sweep_directory(out, merged.spec, merged.points, info, !o.no_plots, &std::cerr);
   if (o.quiet) return 0;
   std::printf("ballwheel-sim merge: %zu shards, %zu grid points\n", o.shard_dirs.size(), merged.points.size());
   print_counts(outcome_counts(merged.points), merged.points.size());
@@ -294,24 +333,24 @@ int run_merge_command(const MergeOptions& o) {
 
 struct MonteCarloOptions {
   BatchOptions batch;
-  std::size_t runs = 100;
+  std::string runs_text = "100";
   std::vector<std::string> spreads;
   std::string distribution = "normal";
-  std::size_t bins = 30;
+  std::string bins_text = "30";
 };
 
 CLI::App* add_montecarlo(CLI::App& app, MonteCarloOptions& o) {
   CLI::App* cmd = app.add_subcommand(
       "montecarlo", "runs with the plant's parameters drawn around Table 1, the controller nominal (docs/sweeps.md)");
   add_batch_options(cmd, o.batch);
-  cmd->add_option("--runs", o.runs, "number of runs (default 100)");
+  cmd->add_option("--runs", o.runs_text, "number of runs, 1..10000000 (default 100)");
   cmd->add_option("--spread", o.spreads,
                   "relative standard deviation of a plant parameter, NAME=S (NAME as in plant.*, or all: "
                   "the six rig parameters); repeatable")
       ->expected(1)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   cmd->add_option("--distribution", o.distribution, "normal (truncated at 3 sigma) or uniform (default normal)");
-  cmd->add_option("--bins", o.bins, "bins of the settling-time histogram (default 30)");
+  cmd->add_option("--bins", o.bins_text, "bins of the settling-time histogram, 1..1000 (default 30)");
   return cmd;
 }
 
@@ -319,23 +358,25 @@ int run_montecarlo_command(const MonteCarloOptions& opts) {
   const BatchOptions& o = opts.batch;
   MonteCarloSpec spec;
   spec.base = load_scenario(o.scenario_path, o.overrides);
-  spec.runs = opts.runs;
-  spec.seed = o.seed;
+  spec.runs = static_cast<std::size_t>(parse_integer_option(opts.runs_text, "--runs", 1, 10000000));
+  spec.seed = o.seed();
   spec.distribution = parse_distribution(opts.distribution, "--distribution");
   for (const std::string& sp : opts.spreads) apply_spread(spec, sp, "--spread");
   validate(spec);
-  if (opts.bins < 1 || opts.bins > 1000) throw ScenarioError("--bins", "must be in 1..1000");
-  check_montecarlo_directory(o.out_dir);
+  const auto bins = static_cast<std::size_t>(parse_integer_option(opts.bins_text, "--bins", 1, 1000));
+  const unsigned threads = o.threads();
+  ResultDirectory out(o.out_dir, montecarlo_result_kind(), &std::cerr);
 
-  const unsigned workers = worker_count(o.threads);
+  unsigned workers = 0;
   const auto start = std::chrono::steady_clock::now();
   std::vector<MonteCarloRun> results;
   {
     ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
-    results = run_montecarlo(spec, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
+    results = run_montecarlo(
+        spec, threads, [&](std::size_t done, std::size_t total) { bar.update(done, total); }, &workers);
   }
   const double wall_s = seconds_since(start);
-  write_montecarlo_directory(o.out_dir, spec, results, opts.bins, workers, wall_s, !o.no_plots, &std::cerr);
+  write_montecarlo_directory(out, spec, results, bins, workers, wall_s, !o.no_plots, &std::cerr);
   if (o.quiet) return 0;
   const SettlingStats st = settling_stats(results);
   std::printf("ballwheel-sim montecarlo: %zu runs (%s spread), %s mode, %g s each, %u threads: %.2f s, "
@@ -366,12 +407,7 @@ void check_subcommand_word(const CLI::App& app, int argc, char** argv) {
     if (sub->get_name() == word) return;
     known += (known.empty() ? "" : ", ") + sub->get_name();
   }
-  std::string shown(word.substr(0, 40));
-  for (char& c : shown) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) c = '?';
-  }
-  throw BadInput("unknown subcommand '" + shown + (word.size() > 40 ? "...'" : "'") + " (one of: " + known +
-                 "; ballwheel-sim --help)");
+  throw BadInput("unknown subcommand " + quote_input(word, 40) + " (one of: " + known + "; ballwheel-sim --help)");
 }
 
 }  // namespace
@@ -402,9 +438,7 @@ int main(int argc, char** argv) {
       return app.exit(e) == 0 ? -1 : kBadInput;
     } catch (const CLI::ParseError& e) {
       std::string what = e.what();
-      for (char& c : what) {
-        if (c == '\n') c = ' ';
-      }
+      std::replace(what.begin(), what.end(), '\n', ' ');  // (bad_input() escapes what else the user typed)
       throw BadInput(what + " (ballwheel-sim --help)");
     }
     return 0;

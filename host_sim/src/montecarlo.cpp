@@ -3,17 +3,14 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <fstream>
 #include <ostream>
 #include <sstream>
 
 #include "ballwheel/hal/host/seeded_noise.hpp"
 #include "ballwheel/sim/output.hpp"
-#include "result_dir.hpp"
+#include "ballwheel/sim/result_directory.hpp"
 
 namespace ballwheel::sim {
-
-namespace fs = std::filesystem;
 
 namespace {
 
@@ -23,14 +20,6 @@ using P = model::PlantParameters<double>;
 constexpr std::uint64_t kParameterStream = 0x9A4A3E7E45ULL;
 constexpr std::size_t kMaxRuns = 10000000;
 constexpr double kTruncation = 3.0;  ///< normal draws beyond 3 sigma are redrawn
-
-const detail::ResultKind& montecarlo_kind() {
-  static const detail::ResultKind kind{
-      "montecarlo",
-      "montecarlo.json",
-      {"montecarlo.csv", "montecarlo.json", "histogram.csv", "histogram.gp", "settling_time.png"}};
-  return kind;
-}
 
 std::string num(double v) {
   std::ostringstream os;
@@ -63,8 +52,8 @@ void apply_spread(MonteCarloSpec& spec, std::string_view text, const std::string
   const std::string names = "all, wheel_inertia_kg_m2, wheel_radius_m, ball_mass_kg, ball_radius_m, "
                             "armature_resistance_ohm, motor_constant_n_m_per_a, gravity_m_s2";
   if (eq == std::string_view::npos || eq == 0) {
-    throw ScenarioError(option, "expected NAME=RELATIVE_STD (e.g. ball_mass_kg=0.05 or all=0.05), got '" +
-                                    std::string(text) + "'");
+    throw ScenarioError(option, "expected NAME=RELATIVE_STD (e.g. ball_mass_kg=0.05 or all=0.05), got " +
+                                    quote_input(text));
   }
   const std::string_view name = text.substr(0, eq);
   std::string_view value = text.substr(eq + 1);
@@ -72,8 +61,8 @@ void apply_spread(MonteCarloSpec& spec, std::string_view text, const std::string
   const char* end = value.data() + value.size();
   const auto [ptr, ec] = std::from_chars(value.data(), end, s);
   if (value.empty() || ec != std::errc() || ptr != end || !std::isfinite(s) || s < 0.0) {
-    throw ScenarioError(option, std::string(name) + ": the relative standard deviation '" + std::string(value) +
-                                    "' must be a number >= 0");
+    throw ScenarioError(option, printable_line(name, 64) + ": the relative standard deviation " + quote_input(value) +
+                                    " must be a number >= 0");
   }
   const auto& params = mismatch_parameters();
   if (name == "all") {
@@ -88,13 +77,13 @@ void apply_spread(MonteCarloSpec& spec, std::string_view text, const std::string
       return;
     }
   }
-  throw ScenarioError(option, "unknown parameter '" + std::string(name) + "' (one of " + names + ")");
+  throw ScenarioError(option, "unknown parameter " + quote_input(name) + " (one of " + names + ")");
 }
 
 Distribution parse_distribution(std::string_view text, const std::string& option) {
   if (text == "normal") return Distribution::kNormal;
   if (text == "uniform") return Distribution::kUniform;
-  throw ScenarioError(option, "must be normal or uniform, got '" + std::string(text) + "'");
+  throw ScenarioError(option, "must be normal or uniform, got " + quote_input(text));
 }
 
 void validate(const MonteCarloSpec& spec) {
@@ -115,6 +104,19 @@ void validate(const MonteCarloSpec& spec) {
                                           num(limit(spec.distribution)));
     }
     any = any || s > 0.0;
+    // Every draw must stay a rig the plant.* keys accept (the draws are not
+    // validated one by one: a batch does not fail at run 9137).
+    const MismatchParameter& mp = mismatch_parameters()[i];
+    const double reach = spec.distribution == Distribution::kNormal ? kTruncation * s : std::sqrt(3.0) * s;
+    const double p0 = spec.base.plant.*mp.member;
+    const double lo = p0 * (1.0 - reach);
+    const double hi = p0 * (1.0 + reach);
+    for (const ParameterRange& r : plant_parameter_ranges()) {
+      if (r.member != mp.member || (lo >= r.min && hi <= r.max)) continue;
+      throw ScenarioError("--spread", std::string(mp.name) + "=" + num(s) + ": the draws reach " + num(lo) + ".." +
+                                          num(hi) + " " + r.unit + ", outside plant." + r.name + "'s " + num(r.min) +
+                                          ".." + num(r.max) + " " + r.unit + " (what a rig can have)");
+    }
   }
   if (!any) {
     throw ScenarioError("--spread", "no parameter varies; give e.g. --spread all=0.05 or --spread ball_mass_kg=0.1");
@@ -151,9 +153,9 @@ Scenario run_scenario(const MonteCarloSpec& spec, std::size_t index) {
 }
 
 std::vector<MonteCarloRun> run_montecarlo(const MonteCarloSpec& spec, unsigned threads,
-                                          const ProgressFn& progress) {
+                                          const ProgressFn& progress, unsigned* workers_used) {
   std::vector<MonteCarloRun> runs(spec.runs);
-  run_parallel(
+  const unsigned workers = run_parallel(
       spec.runs, threads,
       [&](std::size_t i) {
         const Scenario s = run_scenario(spec, i);
@@ -168,6 +170,7 @@ std::vector<MonteCarloRun> run_montecarlo(const MonteCarloSpec& spec, unsigned t
         }
       },
       progress);
+  if (workers_used != nullptr) *workers_used = workers;
   return runs;
 }
 
@@ -241,7 +244,6 @@ std::vector<HistogramBin> settling_histogram(const std::vector<MonteCarloRun>& r
 }
 
 void write_montecarlo_csv(std::ostream& os, const std::vector<MonteCarloRun>& runs) {
-  using detail::shortest;
   os << "index,seed";
   for (const MismatchParameter& p : mismatch_parameters()) os << ",plant." << p.name;
   os << ",outcome,outcome_code,time_s,fault,arm,peak_abs_law_V,peak_abs_theta1_rad,min_N_N,ticks\n";
@@ -271,9 +273,7 @@ nlohmann::ordered_json montecarlo_spec_json(const MonteCarloSpec& spec) {
   return j;
 }
 
-void check_montecarlo_directory(const std::string& dir) { detail::check_result_directory(dir, montecarlo_kind()); }
-
-void write_montecarlo_directory(const std::string& dir, const MonteCarloSpec& spec,
+void write_montecarlo_directory(ResultDirectory& out, const MonteCarloSpec& spec,
                                 const std::vector<MonteCarloRun>& runs, std::size_t bins, unsigned threads,
                                 double wall_s, bool plots, std::ostream* log) {
   const SettlingStats st = settling_stats(runs);
@@ -301,7 +301,7 @@ void write_montecarlo_directory(const std::string& dir, const MonteCarloSpec& sp
   std::ostringstream hcsv;
   hcsv << "bin_low_s,bin_high_s,count\n";
   for (const HistogramBin& b : hist) {
-    hcsv << detail::shortest(b.low_s) << ',' << detail::shortest(b.high_s) << ',' << b.count << '\n';
+    hcsv << shortest(b.low_s) << ',' << shortest(b.high_s) << ',' << b.count << '\n';
   }
   std::ostringstream gp;
   gp << "# Written by ballwheel-sim montecarlo; run `gnuplot histogram.gp` in this directory to redraw.\n"
@@ -322,20 +322,21 @@ void write_montecarlo_directory(const std::string& dir, const MonteCarloSpec& sp
   } else {
     gp << "plot 'histogram.csv' using (($1+$2)/2):3:($2-$1) with boxes lc rgb '#1f5fbf' notitle\n";
   }
-  detail::write_result_atomically(dir, montecarlo_kind(), [&](const fs::path& tmp) {
-    {
-      std::ofstream csv(tmp / "montecarlo.csv", std::ios::binary);
-      write_montecarlo_csv(csv, runs);
-      csv.close();
-      if (!csv) throw std::runtime_error("cannot write " + (tmp / "montecarlo.csv").string());
-    }
-    detail::write_text_file(tmp / "montecarlo.json", j.dump(2) + "\n");
-    detail::write_text_file(tmp / "histogram.csv", hcsv.str());
-    if (plots) {
-      detail::write_text_file(tmp / "histogram.gp", gp.str());
-      detail::run_gnuplot_in(tmp, "histogram.gp", log);
-    }
-  });
+  out.write_file("montecarlo.csv", [&](std::ostream& os) { write_montecarlo_csv(os, runs); });
+  out.write_file("montecarlo.json", j.dump(2) + "\n");
+  out.write_file("histogram.csv", hcsv.str());
+  if (plots) {
+    out.write_file("histogram.gp", gp.str());
+    (void)out.plot("histogram.gp", {"settling_time.png"}, log);
+  }
+  out.commit();
+}
+
+void write_montecarlo_directory(const std::string& dir, const MonteCarloSpec& spec,
+                                const std::vector<MonteCarloRun>& runs, std::size_t bins, unsigned threads,
+                                double wall_s, bool plots, std::ostream* log) {
+  ResultDirectory out(dir, montecarlo_result_kind(), log);
+  write_montecarlo_directory(out, spec, runs, bins, threads, wall_s, plots, log);
 }
 
 }  // namespace ballwheel::sim

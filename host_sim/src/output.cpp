@@ -1,38 +1,17 @@
 #include "ballwheel/sim/output.hpp"
 
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <array>
 #include <charconv>
 #include <cmath>
-#include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <functional>
 #include <ostream>
 #include <sstream>
 
-#include "result_dir.hpp"
-
-extern char** environ;
 
 namespace ballwheel::sim {
 
-namespace fs = std::filesystem;
-
 namespace {
-
-/// What a `run` result directory holds (summary.json marks one).
-const detail::ResultKind& run_result_kind() {
-  static const detail::ResultKind kind{
-      "ballwheel-sim",
-      "summary.json",
-      {"trajectory.csv", "summary.json", "plot.gp", "theta1.png", "theta2.png", "voltage.png",
-       "normal_force.png"}};
-  return kind;
-}
 
 void put(std::string& out, double v) {
   std::array<char, 32> buf{};
@@ -125,33 +104,22 @@ nlohmann::ordered_json settling_json(const Settling& st) {
   return j;
 }
 
-
+/// A gnuplot single-quoted string. Only this file's fixed titles pass through
+/// it, never text read from input (a file is untrusted: gnuplot runs what the
+/// script says); still, a quote is doubled and anything that could end the
+/// line is replaced.
 std::string quoted(const std::string& s) {
   std::string out = "'";
   for (const char c : s) {
-    if (c == '\'') out += "''";
-    else out += c;
+    if (c == '\'') {
+      out += "''";
+    } else if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7F) {
+      out += '?';
+    } else {
+      out += c;
+    }
   }
   return out + "'";
-}
-
-
-/// Runs gnuplot on the script in dir (as its working directory). Returns its
-/// exit status, or -1 if it could not be started.
-int run_gnuplot(const std::string& gnuplot, const fs::path& dir) {
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
-  std::string arg0 = gnuplot;
-  std::string arg1 = "plot.gp";
-  char* argv[] = {arg0.data(), arg1.data(), nullptr};
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, gnuplot.c_str(), &actions, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) return -1;
-  int status = 0;
-  if (waitpid(pid, &status, 0) < 0) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 }  // namespace
@@ -389,50 +357,21 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm) {
   return g.str();
 }
 
-std::string find_on_path(const std::string& name) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return "";
-  std::string_view rest(path);
-  while (true) {
-    const std::size_t colon = rest.find(':');
-    const std::string dir(rest.substr(0, colon));
-    if (!dir.empty()) {
-      const std::string candidate = dir + "/" + name;
-      if (::access(candidate.c_str(), X_OK) == 0 && fs::is_regular_file(candidate)) return candidate;
-    }
-    if (colon == std::string_view::npos) break;
-    rest.remove_prefix(colon + 1);
+void write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
+                            const WriteOptions& options) {
+  out.write_file("trajectory.csv", [&](std::ostream& os) { write_csv(os, r); });
+  out.write_file("summary.json", summary_json(r, sm).dump(2) + "\n");
+  if (options.plots) {
+    out.write_file("plot.gp", gnuplot_script(r, sm));
+    (void)out.plot("plot.gp", {"theta1.png", "theta2.png", "voltage.png", "normal_force.png"}, options.log);
   }
-  return "";
-}
-
-void check_output_directory(const std::string& dir) {
-  detail::check_result_directory(dir, run_result_kind());
+  out.commit();
 }
 
 void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
                             const WriteOptions& options) {
-  detail::write_result_atomically(dir, run_result_kind(), [&](const fs::path& tmp) {
-    {
-      std::ofstream csv(tmp / "trajectory.csv", std::ios::binary);
-      write_csv(csv, r);
-      csv.close();
-      if (!csv) throw std::runtime_error("cannot write " + (tmp / "trajectory.csv").string());
-    }
-    detail::write_text_file(tmp / "summary.json", summary_json(r, sm).dump(2) + "\n");
-    if (!options.plots) return;
-    detail::write_text_file(tmp / "plot.gp", gnuplot_script(r, sm));
-    const std::string gnuplot = find_on_path("gnuplot");
-    if (gnuplot.empty()) {
-      if (options.log != nullptr) {
-        *options.log << "ballwheel-sim: gnuplot not found on PATH: no PNG plots written "
-                        "(trajectory.csv, summary.json and plot.gp are)\n";
-      }
-    } else if (const int rc = run_gnuplot(gnuplot, tmp); rc != 0 && options.log != nullptr) {
-      *options.log << "ballwheel-sim: gnuplot failed (exit status " << rc
-                   << "): plots may be missing (trajectory.csv and summary.json are written)\n";
-    }
-  });
+  ResultDirectory out(dir, run_result_kind(), options.log);
+  write_result_directory(out, r, sm, options);
 }
 
 }  // namespace ballwheel::sim

@@ -103,7 +103,7 @@ control::Poles<double> poles_from_strings(const std::vector<std::string>& items,
   for (std::size_t i = 0; i < 4; ++i) {
     const auto z = parse_complex(items[i]);
     if (!z) {
-      throw ScenarioError(key, "'" + items[i] + "' is not a complex number like -1+14j");
+      throw ScenarioError(key, quote_input(items[i]) + " is not a complex number like -1+14j");
     }
     poles[i] = *z;
   }
@@ -256,33 +256,61 @@ Setter set_state(std::size_t index) {
   };
 }
 
+}  // namespace
+
+const std::array<ParameterRange, 7>& plant_parameter_ranges() {
+  // What a ball-and-wheel rig built on a bench can have (Table 1 well inside
+  // each): the loop derives integer limits from these (firmware/
+  // derive_physical_limits), so a value far outside is not a rig but an
+  // overflow. For controller.model.* the firmware's parameter table (issue 14)
+  // will own these ranges; until then this table is shared by both prefixes.
+  using P = model::PlantParameters<double>;
+  static const std::array<ParameterRange, 7> ranges{{
+      {"wheel_inertia_kg_m2", "kg m^2", 1e-6, 1.0, &P::wheel_inertia_kg_m2},
+      {"wheel_radius_m", "m", 0.005, 1.0, &P::wheel_radius_m},
+      {"ball_mass_kg", "kg", 1e-4, 10.0, &P::ball_mass_kg},
+      {"ball_radius_m", "m", 1e-4, 0.5, &P::ball_radius_m},  // (docs/safety.md's mismatch table goes to -99 %)
+      {"armature_resistance_ohm", "ohm", 1e-3, 1000.0, &P::armature_resistance_ohm},
+      {"motor_constant_n_m_per_a", "N m/A", 1e-4, 10.0, &P::motor_constant_n_m_per_a},
+      {"gravity_m_s2", "m/s^2", 0.5, 50.0, &P::gravity_m_s2},
+  }};
+  return ranges;
+}
+
+namespace {
+
+std::string range_text(double lo, double hi) {
+  std::ostringstream os;
+  os.precision(6);
+  os << lo << ".." << hi;
+  return os.str();
+}
+
 void add_parameter_keys(std::vector<Entry>& keys, std::string_view prefix,
                         model::PlantParameters<double> Scenario::*which, std::string_view whose) {
-  using P = model::PlantParameters<double>;
   struct Param {
-    const char* name;
-    const char* unit;
     const char* def;
     const char* meaning;
-    double P::*member;
   };
   static const Param params[] = {
-      {"wheel_inertia_kg_m2", "kg m^2", "1.71e-3", "I_w, moment of inertia of the wheel", &P::wheel_inertia_kg_m2},
-      {"wheel_radius_m", "m", "0.075", "r_w, radius of the wheel", &P::wheel_radius_m},
-      {"ball_mass_kg", "kg", "0.042", "m_b, mass of the ball", &P::ball_mass_kg},
-      {"ball_radius_m", "m", "0.011", "r_b, radius of the ball", &P::ball_radius_m},
-      {"armature_resistance_ohm", "ohm", "0.6558", "R_a, motor armature resistance", &P::armature_resistance_ohm},
-      {"motor_constant_n_m_per_a", "N m/A", "0.0662", "K_m, motor constant (also V s/rad)", &P::motor_constant_n_m_per_a},
-      {"gravity_m_s2", "m/s^2", "9.81", "g, gravitational acceleration", &P::gravity_m_s2},
+      {"1.71e-3", "I_w, moment of inertia of the wheel"},
+      {"0.075", "r_w, radius of the wheel"},
+      {"0.042", "m_b, mass of the ball"},
+      {"0.011", "r_b, radius of the ball"},
+      {"0.6558", "R_a, motor armature resistance"},
+      {"0.0662", "K_m, motor constant (also V s/rad)"},
+      {"9.81", "g, gravitational acceleration"},
   };
   // The key strings must outlive the table: keep them in a static store.
   static std::deque<std::string> store;  // push_back keeps references valid
-  for (const Param& p : params) {
-    store.push_back(std::string(prefix) + p.name);
+  const auto& ranges = plant_parameter_ranges();
+  for (std::size_t i = 0; i < ranges.size(); ++i) {
+    const ParameterRange& r = ranges[i];
+    store.push_back(std::string(prefix) + r.name);
     const std::string& key = store.back();
-    store.push_back(std::string(p.meaning) + std::string(whose));
+    store.push_back(std::string(params[i].meaning) + std::string(whose) + ", " + range_text(r.min, r.max));
     const std::string& meaning = store.back();
-    keys.push_back({{key, p.unit, p.def, meaning}, set_plant(which, p.member)});
+    keys.push_back({{key, r.unit, params[i].def, meaning}, set_plant(which, r.member)});
   }
 }
 
@@ -301,18 +329,18 @@ std::vector<Entry> make_entries() {
                  } else if (v == "sampled") {
                    s.mode = Mode::kSampled;
                  } else {
-                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\", got \"" +
-                                                v + "\"" + where(n));
+                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\", got " +
+                                                quote_input(v) + where(n));
                  }
                }});
   k.push_back({{"run.duration_s", "s", "10.0", "simulated time, > 0 and <= 3600 (one CSV row per 1 ms tick)"},
                set_number(&Scenario::duration_s)});
   k.push_back({{"initial.theta1_rad", "rad", "0.0", "ball angle theta1(0); its magnitude must be below pi/2, the domain (24)"},
                set_state(model::kTheta1)});
-  k.push_back({{"initial.theta1_dot_rad_s", "rad/s", "0.0", "ball angular velocity at t = 0"},
+  k.push_back({{"initial.theta1_dot_rad_s", "rad/s", "0.0", "ball angular velocity at t = 0, -100..100 (and N of (16) > 0)"},
                set_state(model::kTheta1Dot)});
-  k.push_back({{"initial.theta2_rad", "rad", "0.0", "wheel angle theta2(0)"}, set_state(model::kTheta2)});
-  k.push_back({{"initial.theta2_dot_rad_s", "rad/s", "0.0", "wheel angular velocity at t = 0"},
+  k.push_back({{"initial.theta2_rad", "rad", "0.0", "wheel angle theta2(0), -1000..1000"}, set_state(model::kTheta2)});
+  k.push_back({{"initial.theta2_dot_rad_s", "rad/s", "0.0", "wheel angular velocity at t = 0, -1000..1000"},
                set_state(model::kTheta2Dot)});
   k.push_back({{"controller.poles", "1/s", "[\"-1+14j\", \"-1-14j\", \"-2+2.5j\", \"-2-2.5j\"]",
                 "closed-loop poles of (38)-(42) (the paper's); open left half plane, conjugate "
@@ -388,7 +416,7 @@ std::vector<Entry> make_entries() {
                  s.sensors.quantize = boolean(key, n);
                }});
   k.push_back({{"sensors.ball_noise_std_rad", "rad", "0.0",
-                "firmware mode: std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor)"},
+                "firmware mode: std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor), 0..1"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  s.sensors.ball_noise_std_rad = number(key, n);
                }});
@@ -416,17 +444,17 @@ std::vector<Entry> make_entries() {
                 "firmware mode: every tick instant after the first moves by a uniform draw in "
                 "[-j, j); j < half the 1 ms period"},
                set_number(&Scenario::tick_jitter_s)});
-  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps, >= 0 (Fig. 6 taps at 7.6 s); taps after the end do not happen"},
+  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps, 0..3600 (Fig. 6 taps at 7.6 s); taps after the end do not happen"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_time_s = numbers(key, n);
                }});
   k.push_back({{"disturbance.tap_theta1_dot_rad_s", "rad/s", "[]",
-                "jump of the ball's angular velocity at each tap (one per tap time)"},
+                "jump of the ball's angular velocity at each tap (one per tap time), -100..100"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_theta1_dot_rad_s = numbers(key, n);
                }});
   k.push_back({{"disturbance.tap_theta2_dot_rad_s", "rad/s", "[] (zeros)",
-                "jump of the wheel's angular velocity at each tap (empty: none)"},
+                "jump of the wheel's angular velocity at each tap (empty: none), -1000..1000"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_theta2_dot_rad_s = numbers(key, n);
                }});
@@ -495,15 +523,15 @@ std::vector<Entry> make_entries() {
                set_mismatch(&Mismatch::ball_radius_fraction)});
   k.push_back({{"integrator.relative_tolerance", "-", "1e-8", "ERKStep relative tolerance, 1e-14..1e-3"},
                set_number(&Scenario::relative_tolerance)});
-  k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, > 0"},
+  k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, 1e-14..1e-3"},
                set_number(&Scenario::absolute_tolerance)});
   k.push_back({{"settling.fraction", "-", "0.02",
                 "settling band (summary.json): this fraction of the magnitude of theta1(0)..."},
                set_number(&Scenario::settling_fraction)});
-  k.push_back({{"settling.min_band_rad", "rad", "0.001", "...but never narrower than this"},
+  k.push_back({{"settling.min_band_rad", "rad", "0.001", "...but never narrower than this, 0..pi/2"},
                set_number(&Scenario::settling_min_band_rad)});
   k.push_back({{"settling.hold_s", "s", "1.0",
-                "...and the ball must have stayed in it at least this long when the stretch ends"},
+                "...and the ball must have stayed in it at least this long when the stretch ends, 0..3600"},
                set_number(&Scenario::settling_hold_s)});
   k.push_back({{"output.plots", "-", "true", "write the PNG plots (needs gnuplot)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
@@ -527,7 +555,7 @@ const Entry* find_entry(std::string_view key) {
 void apply(Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
   const Entry* e = find_entry(key);
   if (e == nullptr) {
-    throw ScenarioError(key, "unknown key" + where(n) + " ('ballwheel-sim keys' lists the keys)");
+    throw ScenarioError(printable_line(key, 64), "unknown key" + where(n) + " ('ballwheel-sim keys' lists the keys)");
   }
   e->set(s, p, key, n);
 }
@@ -542,7 +570,7 @@ void apply_table(Scenario& s, Pending& p, const std::string& prefix, const toml:
         return e.info.key.substr(0, head.size()) == head;
       });
       if (!known) {
-        throw ScenarioError(key, "unknown table" + where(node) +
+        throw ScenarioError(printable_line(key, 64), "unknown table" + where(node) +
                                      " ('ballwheel-sim keys' lists the keys)");
       }
       apply_table(s, p, key, *sub);
@@ -589,6 +617,15 @@ std::string num(double v) {
   return os.str();
 }
 
+/// Bounds of the state a ball on a rig's wheel can have (initial.*, taps):
+/// N > 0 of (16) keeps |theta1_dot| below sqrt(g / (r_w + r_b)), 67 rad/s at
+/// the extremes of the ranges; the paper's motor runs at most 302 rad/s.
+constexpr double kMaxBallRate_rad_s = 100.0;
+constexpr double kMaxWheelRate_rad_s = 1000.0;
+constexpr double kMaxWheelAngle_rad = 1000.0;
+/// |pole| beyond the Nyquist frequency pi/T of the 1 kHz loop is no design for it.
+constexpr double kMaxPoleMagnitude = 3141.5926535897932;
+
 void check_positive(double v, const char* key, const char* unit) {
   if (!(v > 0.0) || !std::isfinite(v)) {
     throw ScenarioError(key, std::string("must be a positive number (got ") + num(v) + " " + unit + ")");
@@ -596,19 +633,12 @@ void check_positive(double v, const char* key, const char* unit) {
 }
 
 void check_parameters(const model::PlantParameters<double>& P, const std::string& prefix) {
-  const std::pair<const char*, double> values[] = {
-      {"wheel_inertia_kg_m2", P.wheel_inertia_kg_m2},
-      {"wheel_radius_m", P.wheel_radius_m},
-      {"ball_mass_kg", P.ball_mass_kg},
-      {"ball_radius_m", P.ball_radius_m},
-      {"armature_resistance_ohm", P.armature_resistance_ohm},
-      {"motor_constant_n_m_per_a", P.motor_constant_n_m_per_a},
-      {"gravity_m_s2", P.gravity_m_s2},
-  };
-  for (const auto& [name, v] : values) {
+  for (const ParameterRange& r : plant_parameter_ranges()) {
+    const double v = P.*r.member;
     if (!(v > 0.0) || !std::isfinite(v)) {
-      throw ScenarioError(prefix + name, "must be a positive number (got " + num(v) + ")");
+      throw ScenarioError(prefix + r.name, "must be a positive number (got " + num(v) + ")");
     }
+    check_range(prefix + r.name, v, r.min, r.max, r.unit, "what a rig can have");
   }
 }
 
@@ -648,19 +678,36 @@ void validate_mismatch(const Mismatch& m, const model::PlantParameters<double>& 
   if (!(m.time_s >= 0.0 && m.time_s <= 3600.0)) {
     throw ScenarioError("mismatch.time_s", "must be in 0..3600 s (got " + num(m.time_s) + " s)");
   }
-  const std::pair<const char*, double> fractions[] = {
-      {"mismatch.wheel_inertia_fraction", m.wheel_inertia_fraction},
-      {"mismatch.motor_constant_fraction", m.motor_constant_fraction},
-      {"mismatch.armature_resistance_fraction", m.armature_resistance_fraction},
-      {"mismatch.ball_mass_fraction", m.ball_mass_fraction},
-      {"mismatch.ball_radius_fraction", m.ball_radius_fraction},
+  using P = model::PlantParameters<double>;
+  struct Fraction {
+    const char* key;
+    double value;
+    double P::*member;
   };
-  for (const auto& [key, v] : fractions) {
-    if (!(v > -1.0 && v <= 10.0)) {
-      throw ScenarioError(key, "must be above -1 (the parameter stays positive) and at most 10 (got " + num(v) + ")");
+  const Fraction fractions[] = {
+      {"mismatch.wheel_inertia_fraction", m.wheel_inertia_fraction, &P::wheel_inertia_kg_m2},
+      {"mismatch.motor_constant_fraction", m.motor_constant_fraction, &P::motor_constant_n_m_per_a},
+      {"mismatch.armature_resistance_fraction", m.armature_resistance_fraction, &P::armature_resistance_ohm},
+      {"mismatch.ball_mass_fraction", m.ball_mass_fraction, &P::ball_mass_kg},
+      {"mismatch.ball_radius_fraction", m.ball_radius_fraction, &P::ball_radius_m},
+  };
+  for (const Fraction& f : fractions) {
+    if (!(f.value > -1.0 && f.value <= 10.0)) {
+      throw ScenarioError(f.key, "must be above -1 (the parameter stays positive) and at most 10 (got " +
+                                     num(f.value) + ")");
     }
   }
-  check_parameters(m.apply(plant), "plant.");
+  // The plant after the change must still be a rig: name the fraction that moves it out.
+  const P changed = m.apply(plant);
+  for (const Fraction& f : fractions) {
+    for (const ParameterRange& r : plant_parameter_ranges()) {
+      if (r.member != f.member) continue;
+      const double v = changed.*r.member;
+      if (v >= r.min && v <= r.max) continue;
+      throw ScenarioError(f.key, std::string("makes plant.") + r.name + " = " + num(v) + " " + r.unit +
+                                     ", outside " + range_text(r.min, r.max) + " " + r.unit + " (what a rig can have)");
+    }
+  }
 }
 
 }  // namespace
@@ -672,6 +719,22 @@ const std::vector<KeyInfo>& scenario_keys() {
     return out;
   }();
   return keys;
+}
+
+void check_initial_value(std::size_t state_index, double v, const std::string& key) {
+  // A ball on a wheel: faster than these it is not on the wheel, or the wheel is not a rig's.
+  switch (state_index) {
+    case model::kTheta1:
+      if (!(std::fabs(v) < std::numbers::pi / 2.0)) {
+        throw ScenarioError(key, "|theta1(0)| = " + num(std::fabs(v)) +
+                                     " rad must be below pi/2 = 1.5708 rad (the domain (24) of the law)");
+      }
+      return;
+    case model::kTheta1Dot: check_range(key, v, -kMaxBallRate_rad_s, kMaxBallRate_rad_s, "rad/s"); return;
+    case model::kTheta2: check_range(key, v, -kMaxWheelAngle_rad, kMaxWheelAngle_rad, "rad"); return;
+    case model::kTheta2Dot: check_range(key, v, -kMaxWheelRate_rad_s, kMaxWheelRate_rad_s, "rad/s"); return;
+    default: throw std::logic_error("check_initial_value: no such state");
+  }
 }
 
 void validate(const Scenario& s) {
@@ -686,14 +749,25 @@ void validate(const Scenario& s) {
   for (std::size_t i = 0; i < 4; ++i) {
     if (!std::isfinite(s.initial[i])) throw ScenarioError(state_keys[i], "must be a finite number");
   }
-  if (!(std::fabs(s.initial[model::kTheta1]) < std::numbers::pi / 2.0)) {
-    throw ScenarioError("initial.theta1_rad",
-                        "|theta1(0)| = " + num(std::fabs(s.initial[model::kTheta1])) +
-                            " rad must be below pi/2 = 1.5708 rad (the domain (24) of the law)");
-  }
+  // A ball on a wheel: faster than these it is not on the wheel, or the wheel is not a rig's.
+  for (std::size_t i = 0; i < 4; ++i) check_initial_value(i, s.initial[i], state_keys[i]);
   if (s.gains) {
-    // Routh-Hurwitz for s^4 + K4 s^3 + K3 s^2 + K2 s + K1.
+    // Gains that poles within kMaxPoleMagnitude can give: K of s^4 + K4 s^3 +
+    // K3 s^2 + K2 s + K1 are the elementary symmetric functions of the poles,
+    // |K_(5-k)| <= C(4, k) w^k for |poles| <= w. Beyond them the law's voltage
+    // is a product of huge numbers (inf in the loop's float).
     const auto& K = *s.gains;
+    const double w = kMaxPoleMagnitude;
+    const double bound[4] = {w * w * w * w, 4.0 * w * w * w, 6.0 * w * w, 4.0 * w};
+    for (std::size_t i = 0; i < 4; ++i) {
+      if (!(std::fabs(K[i]) <= bound[i])) {
+        throw ScenarioError("controller.gains",
+                            "K" + std::to_string(i + 1) + " = " + num(K[i]) + " is beyond " + num(bound[i]) +
+                                ", what poles up to " + num(w) + " 1/s in magnitude (the 1 kHz loop's Nyquist "
+                                "frequency) give");
+      }
+    }
+    // Routh-Hurwitz for s^4 + K4 s^3 + K3 s^2 + K2 s + K1.
     const bool stable = K[0] > 0.0 && K[1] > 0.0 && K[2] > 0.0 && K[3] > 0.0 &&
                         K[3] * K[2] > K[1] &&
                         K[3] * K[2] * K[1] > K[1] * K[1] + K[3] * K[3] * K[0];
@@ -712,12 +786,28 @@ void validate(const Scenario& s) {
       }
       throw ScenarioError("controller.poles", std::string(control::to_string(e)) + " (got " + listed + ")");
     }
+    for (const auto& p : s.poles) {
+      if (!(std::abs(p) <= kMaxPoleMagnitude)) {
+        throw ScenarioError("controller.poles",
+                            "every pole must be at most " + num(kMaxPoleMagnitude) +
+                                " 1/s in magnitude, the Nyquist frequency of the 1 kHz loop (got " +
+                                format_complex(p) + ")");
+      }
+    }
+    const control::Gains<double> K = s.feedback_gains();
+    for (const double k : K) {
+      if (!std::isfinite(k)) throw ScenarioError("controller.poles", "the gains these poles give are not finite");
+    }
   }
+  // The loop takes these as float (loop_config): ranges keep them meaningful
+  // and far inside float. (The firmware's parameter table, issue 14, will own
+  // the controller.* ranges.)
   check_positive(s.saturation_v, "controller.saturation_v", "V");
-  if (!std::isfinite(s.normal_force_margin_n)) {
-    throw ScenarioError("controller.normal_force_margin_n", "must be a finite number");
-  }
+  check_range("controller.saturation_v", s.saturation_v, 0.0, 1000.0, "V");
+  check_range("controller.normal_force_margin_n", s.normal_force_margin_n, -100.0, 100.0, "N",
+              "negative: the check never trips");
   check_positive(s.max_abs_theta1_rad, "controller.max_abs_theta1_rad", "rad");
+  check_range("controller.max_abs_theta1_rad", s.max_abs_theta1_rad, 0.0, 10.0, "rad");
   if (!(s.velocity_filter_cutoff_hz > 0.0 && s.velocity_filter_cutoff_hz < 500.0)) {
     throw ScenarioError("controller.velocity_filter_cutoff_hz",
                         "must be above 0 and below the 500 Hz Nyquist frequency of the 1 kHz loop "
@@ -739,6 +829,7 @@ void validate(const Scenario& s) {
     throw ScenarioError("sensors.ball_noise_std_rad",
                         "must be >= 0 (got " + num(s.sensors.ball_noise_std_rad) + " rad)");
   }
+  check_range("sensors.ball_noise_std_rad", s.sensors.ball_noise_std_rad, 0.0, 1.0, "rad");
   if (s.sensors.output_delay_ticks > 1U) {
     throw ScenarioError("actuator.output_delay_ticks", "must be 0 or 1");
   }
@@ -754,6 +845,8 @@ void validate(const Scenario& s) {
     throw ScenarioError("controller.arm_max_abs_theta1_dot_rad_s",
                         "must be >= 0 (got " + num(s.arm_max_abs_theta1_dot_rad_s) + " rad/s)");
   }
+  check_range("controller.arm_max_abs_theta1_dot_rad_s", s.arm_max_abs_theta1_dot_rad_s, 0.0, kMaxBallRate_rad_s,
+              "rad/s");
   if (!(s.max_saturation_s >= 0.0 && s.max_saturation_s <= 60.0)) {
     throw ScenarioError("controller.max_saturation_s",
                         "must be in 0..60 s (got " + num(s.max_saturation_s) + " s)");
@@ -762,6 +855,8 @@ void validate(const Scenario& s) {
     throw ScenarioError("controller.normal_force_lead_s",
                         "must be at most 0.1 s (negative: the default) (got " + num(s.normal_force_lead_s) + " s)");
   }
+  check_range("controller.normal_force_lead_s", s.normal_force_lead_s, -1000.0, 0.1, "s",
+              "negative: the estimator's lag");
   validate_faults(s.faults);
   validate_mismatch(s.mismatch, s.plant);
   for (const Tap& t : s.taps) {
@@ -770,37 +865,113 @@ void validate(const Scenario& s) {
       throw ScenarioError("disturbance.tap_time_s",
                           "a tap at " + num(t.time_s) + " s is before the start of the run");
     }
+    check_range("disturbance.tap_time_s", t.time_s, 0.0, 3600.0, "s");
+    check_range("disturbance.tap_theta1_dot_rad_s", t.theta1_dot_jump_rad_s, -kMaxBallRate_rad_s,
+                kMaxBallRate_rad_s, "rad/s");
+    check_range("disturbance.tap_theta2_dot_rad_s", t.theta2_dot_jump_rad_s, -kMaxWheelRate_rad_s,
+                kMaxWheelRate_rad_s, "rad/s");
   }
   if (!(s.relative_tolerance >= 1e-14 && s.relative_tolerance <= 1e-3)) {
     throw ScenarioError("integrator.relative_tolerance",
                         "must be in 1e-14..1e-3 (got " + num(s.relative_tolerance) + ")");
   }
-  if (!(s.absolute_tolerance > 0.0) || !std::isfinite(s.absolute_tolerance)) {
-    throw ScenarioError("integrator.absolute_tolerance",
-                        "must be positive (got " + num(s.absolute_tolerance) + ")");
-  }
+  // Below 1e-14 (as rtol) the step's error estimate cannot meet it near a
+  // zero state: 1e-100 fails in ERKStep's error test at the first step.
+  check_range("integrator.absolute_tolerance", s.absolute_tolerance, 1e-14, 1e-3, "rad, rad/s");
   if (!(s.settling_fraction > 0.0 && s.settling_fraction < 1.0)) {
     throw ScenarioError("settling.fraction", "must be in (0, 1) (got " + num(s.settling_fraction) + ")");
   }
   if (!(s.settling_hold_s >= 0.0) || !std::isfinite(s.settling_hold_s)) {
     throw ScenarioError("settling.hold_s", "must be >= 0 (got " + num(s.settling_hold_s) + " s)");
   }
+  check_range("settling.hold_s", s.settling_hold_s, 0.0, 3600.0, "s");
   if (!(s.settling_min_band_rad >= 0.0) || !std::isfinite(s.settling_min_band_rad)) {
     throw ScenarioError("settling.min_band_rad", "must be >= 0 (got " + num(s.settling_min_band_rad) + ")");
   }
+  check_range("settling.min_band_rad", s.settling_min_band_rad, 0.0, std::numbers::pi / 2.0, "rad",
+              "the domain of theta1");
+}
+
+namespace {
+
+/// A JSON scalar or array of scalars as the TOML value the setters take.
+void insert_json_value(toml::table& t, const std::string& name, const nlohmann::ordered_json& v,
+                       const std::string& key) {
+  if (v.is_boolean()) {
+    t.insert_or_assign(name, v.get<bool>());
+  } else if (v.is_number_float()) {
+    t.insert_or_assign(name, v.get<double>());
+  } else if (v.is_number_unsigned()) {
+    if (v.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)) {
+      throw ScenarioError(key, "an integer beyond 2^63 - 1");
+    }
+    t.insert_or_assign(name, static_cast<std::int64_t>(v.get<std::uint64_t>()));
+  } else if (v.is_number_integer()) {
+    t.insert_or_assign(name, v.get<std::int64_t>());
+  } else if (v.is_string()) {
+    t.insert_or_assign(name, v.get<std::string>());
+  } else if (v.is_array()) {
+    toml::array a;
+    for (const auto& item : v) {
+      if (item.is_number_float()) {
+        a.push_back(item.get<double>());
+      } else if (item.is_number_integer()) {  // (unsigned too)
+        a.push_back(item.get<std::int64_t>());
+      } else if (item.is_string()) {
+        a.push_back(item.get<std::string>());
+      } else if (item.is_boolean()) {
+        a.push_back(item.get<bool>());
+      } else {
+        throw ScenarioError(key, "an array element that is not a number, string or boolean");
+      }
+    }
+    t.insert_or_assign(name, std::move(a));
+  } else {
+    throw ScenarioError(key, std::string("must not be ") + (v.is_null() ? "null" : "of this JSON type"));
+  }
+}
+
+void json_to_toml(const nlohmann::ordered_json& j, toml::table& t, const std::string& prefix) {
+  for (const auto& [name, v] : j.items()) {
+    const std::string key = prefix.empty() ? name : prefix + "." + name;
+    if (key == "controller.gains_used") continue;            // derived from poles or gains
+    if (key == "controller.poles" && v.is_null()) continue;  // gains given instead
+    if (v.is_object()) {
+      toml::table sub;
+      json_to_toml(v, sub, key);
+      t.insert_or_assign(name, std::move(sub));
+    } else {
+      insert_json_value(t, name, v, key);
+    }
+  }
+}
+
+}  // namespace
+
+Scenario scenario_from_json(const nlohmann::ordered_json& j) {
+  if (!j.is_object()) throw ScenarioError("scenario", "is not an object of tables");
+  toml::table t;
+  json_to_toml(j, t, "");
+  Scenario s{};
+  Pending p{};
+  apply_table(s, p, "", t);
+  assemble(s, p);
+  validate(s);
+  return s;
 }
 
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides) {
   Scenario s{};
   Pending p{};
   if (!path.empty()) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) {
-      throw ScenarioError(path, "cannot read the scenario file (no such file)");
-    }
+    // Read and bounded here, not by toml++: a file longer or nested deeper
+    // than any scenario is refused before a parser (whose tables nest by
+    // recursion) sees it.
+    const std::string text = read_input_file(path, kMaxScenarioFileBytes, "scenario file");
+    check_toml_nesting(text, path);
     toml::table file;
     try {
-      file = toml::parse_file(path);
+      file = toml::parse(text, path);
     } catch (const toml::parse_error& e) {
       const auto& b = e.source().begin;
       throw ScenarioError(path + ":" + std::to_string(b.line) + ":" + std::to_string(b.column),
@@ -814,16 +985,22 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
   for (const std::string& o : overrides) {
     const std::size_t eq = o.find('=');
     if (eq == std::string::npos || eq == 0) {
-      throw ScenarioError("--set", "expected KEY=VALUE, got '" + o + "'");
+      throw ScenarioError("--set", "expected KEY=VALUE, got " + quote_input(o));
     }
     const std::string key = o.substr(0, eq);
     const std::string value = o.substr(eq + 1);
     if (find_entry(key) == nullptr) {
-      throw ScenarioError(key, "unknown key ('ballwheel-sim keys' lists the keys)");
+      throw ScenarioError(printable_line(key, 64), "unknown key ('ballwheel-sim keys' lists the keys)");
     }
+    if (value.size() > kMaxSetValueBytes) {
+      throw ScenarioError(key, "the value is " + std::to_string(value.size()) + " bytes; at most " +
+                                   std::to_string(kMaxSetValueBytes) + " (put long values in a scenario file)");
+    }
+    const std::string doc = "v = " + value;
+    check_toml_nesting(doc, key);
     toml::table holder;
     try {
-      holder = toml::parse("v = " + value);
+      holder = toml::parse(doc);
     } catch (const toml::parse_error&) {
       holder = toml::table{{"v", value}};  // a bare word: a string
     }

@@ -117,15 +117,26 @@ control::LawConfig<double> ideal_law_config(const Scenario& s) {
   return law;
 }
 
-RunResult simulate(const Scenario& s) {
+RunResult simulate(const Scenario& s) { return simulate(s, RowSink{}); }
+
+RunResult simulate(const Scenario& s, const RowSink& sink) {
   RunResult r;
   r.scenario = s;
+  Row last_row{};  // the latest row (a separation row repeats its loop columns)
+  const auto emit = [&](const Row& row) {
+    last_row = row;
+    if (sink) {
+      sink(row);
+    } else {
+      r.rows.push_back(row);
+    }
+  };
   const firmware::LoopConfig cfg = loop_config(s);
   const hal::BoardDescription& board = cfg.board;
   const double T = tick_period_s(board);
   r.tick_period_s = T;
   const auto last_tick = static_cast<std::uint32_t>(std::llround(s.duration_s / T));
-  r.rows.reserve(static_cast<std::size_t>(last_tick) + 2U);
+  if (!sink) r.rows.reserve(static_cast<std::size_t>(last_tick) + 2U);
 
   const bool ideal = s.mode == Mode::kIdeal;
   const bool sampled = s.mode == Mode::kSampled;  // the same law, held from tick to tick
@@ -241,7 +252,7 @@ RunResult simulate(const Scenario& s) {
       restart = true;  // the held voltage changes here
     }
     row.current_a = armature_current_a(plant_now, row);
-    r.rows.push_back(row);
+    emit(row);
     if (k == last_tick) break;
 
     double t_next = static_cast<double>(k + 1U) * T;
@@ -281,7 +292,7 @@ RunResult simulate(const Scenario& s) {
     if (on_wheel) on_wheel = integrate_to(t_next);
 
     if (!on_wheel) {
-      Row end = r.rows.back();
+      Row end = last_row;
       end.event = RowEvent::kSeparation;
       end.t_s = r.separation->time_s;
       end.x = r.separation->x;
@@ -294,7 +305,7 @@ RunResult simulate(const Scenario& s) {
         end.commanded_v = static_cast<float>(out.voltage_v);
       }
       end.current_a = armature_current_a(plant_now, end);
-      r.rows.push_back(end);
+      emit(end);
       break;
     }
     t_k = t_next;

@@ -5,72 +5,92 @@
 
 namespace ballwheel::sim {
 
-namespace {
-
-Settling settle(const RunResult& r, double start_s, double end_s, double band_rad, double hold_s,
-                bool measured_from_start) {
-  Settling st{};
-  st.start_s = start_s;
-  st.end_s = end_s;
-  const Row* first_in_band = nullptr;  // of the final in-band run
-  bool any = false;
-  bool last_out = true;
-  for (const Row& row : r.rows) {
-    if (row.event != RowEvent::kTick) continue;
-    if (row.t_s < start_s || row.t_s > end_s) continue;
-    if (!measured_from_start && row.t_s <= start_s) continue;  // a tap acts after its tick
-    any = true;
-    const double a = std::fabs(row.x[model::kTheta1]);
-    st.peak_abs_theta1_rad = std::max(st.peak_abs_theta1_rad, a);
-    if (row.t_s >= end_s - 1.0) st.residual_abs_theta1_rad = std::max(st.residual_abs_theta1_rad, a);
-    if (a > band_rad) {
-      first_in_band = nullptr;
-      last_out = true;
-    } else {
-      if (first_in_band == nullptr) first_in_band = &row;
-      last_out = false;
-    }
-  }
-  const bool interrupted = (r.separation && r.separation->time_s <= end_s) ||
-                           (r.fault && r.fault->time_s <= end_s);
-  // A zero crossing of an oscillation that happens to end the stretch is not
-  // settling: the final in-band run must have lasted hold_s.
-  const bool held = first_in_band != nullptr && end_s - first_in_band->t_s >= hold_s - 1e-9;
-  st.settled = any && !last_out && !interrupted && held;
-  if (st.settled) st.time_s = first_in_band->t_s - start_s;
-  return st;
+SummaryBuilder::SummaryBuilder(const Scenario& s) : scenario_(&s) {
+  for (const Tap& t : s.taps) tap_times_.push_back(t.time_s);  // sorted (load_scenario)
+  std::sort(tap_times_.begin(), tap_times_.end());
+  stretches_.push_back(Stretch{0.0, true});
 }
 
-}  // namespace
-
-Summary summarize(const RunResult& r) {
-  Summary sm{};
-  const Scenario& s = r.scenario;
-  sm.band_rad = std::max(s.settling_fraction * std::fabs(s.initial[model::kTheta1]),
-                         s.settling_min_band_rad);
-  sm.min_normal_force_n = r.rows.empty() ? 0.0 : r.rows.front().normal_force_n;
-  double last_tick_s = 0.0;
-  for (const Row& row : r.rows) {
-    if (row.event == RowEvent::kTick) {
-      ++sm.ticks;
-      last_tick_s = row.t_s;
-      if (std::fabs(row.u_v) > sm.peak_abs_u_v) {
-        sm.peak_abs_u_v = std::fabs(row.u_v);
-        sm.peak_abs_u_time_s = row.t_s;
-      }
-      sm.peak_abs_law_v = std::max(sm.peak_abs_law_v, static_cast<double>(std::fabs(row.law_v)));
-      if ((row.law_flags & control::kLawSaturated) != 0U) {
-        sm.saturated = true;
-        ++sm.saturated_ticks;
-      }
-    }
-    sm.peak_abs_current_a = std::max(sm.peak_abs_current_a, std::fabs(row.current_a));
-    if (row.normal_force_n < sm.min_normal_force_n) {
-      sm.min_normal_force_n = row.normal_force_n;
-      sm.min_normal_force_time_s = row.t_s;
-    }
-    sm.end_time_s = row.t_s;
+void SummaryBuilder::close_stretch(double end_s) {
+  Stretch& st = stretches_.back();
+  st.end_s = end_s;
+  for (const auto& [t, a] : window_) {
+    if (t >= end_s - 1.0) st.residual = std::max(st.residual, a);
   }
+  window_.clear();
+}
+
+void SummaryBuilder::add(const Row& row) {
+  const double abs_theta1 = std::fabs(row.x[model::kTheta1]);
+  peak_abs_theta1_ = std::max(peak_abs_theta1_, abs_theta1);
+  if (rows_ == 0) min_normal_force_n_ = row.normal_force_n;  // its time stays 0: the first row's
+  ++rows_;
+  if (row.event == RowEvent::kTick) {
+    ++ticks_;
+    last_tick_s_ = row.t_s;
+    if (std::fabs(row.u_v) > peak_abs_u_v_) {
+      peak_abs_u_v_ = std::fabs(row.u_v);
+      peak_abs_u_time_s_ = row.t_s;
+    }
+    peak_abs_law_v_ = std::max(peak_abs_law_v_, static_cast<double>(std::fabs(row.law_v)));
+    if ((row.law_flags & control::kLawSaturated) != 0U) {
+      saturated_ = true;
+      ++saturated_ticks_;
+    }
+    // The stretch this tick belongs to: the initial one up to and including
+    // the first tap's time, then (tap, next tap].
+    while (next_tap_ < tap_times_.size() && row.t_s > tap_times_[next_tap_]) {
+      close_stretch(tap_times_[next_tap_]);
+      stretches_.push_back(Stretch{tap_times_[next_tap_], false});
+      ++next_tap_;
+    }
+    Stretch& st = stretches_.back();
+    if (st.measured_from_start || row.t_s > st.start_s) {
+      st.any = true;
+      st.peak = std::max(st.peak, abs_theta1);
+      // The residual is the largest |theta1| in the stretch's last second; its
+      // end is known only when it closes, and lies at or after this row, so
+      // only rows within 1 s of the latest can count.
+      window_.emplace_back(row.t_s, abs_theta1);
+      while (!window_.empty() && window_.front().first < row.t_s - 1.0) window_.pop_front();
+      if (abs_theta1 > band_rad()) {
+        st.in_band = false;
+        st.last_out = true;
+      } else {
+        if (!st.in_band) st.first_in_band_s = row.t_s;
+        st.in_band = true;
+        st.last_out = false;
+      }
+    }
+  }
+  peak_abs_current_a_ = std::max(peak_abs_current_a_, std::fabs(row.current_a));
+  if (row.normal_force_n < min_normal_force_n_) {
+    min_normal_force_n_ = row.normal_force_n;
+    min_normal_force_time_s_ = row.t_s;
+  }
+  end_time_s_ = row.t_s;
+}
+
+double SummaryBuilder::band_rad() const {
+  const Scenario& s = *scenario_;
+  return std::max(s.settling_fraction * std::fabs(s.initial[model::kTheta1]), s.settling_min_band_rad);
+}
+
+Summary SummaryBuilder::finish(const RunResult& r) {
+  const Scenario& s = *scenario_;
+  Summary sm{};
+  sm.band_rad = band_rad();
+  sm.ticks = ticks_;
+  sm.peak_abs_u_v = peak_abs_u_v_;
+  sm.peak_abs_u_time_s = peak_abs_u_time_s_;
+  sm.peak_abs_law_v = peak_abs_law_v_;
+  sm.saturated = saturated_;
+  sm.saturated_ticks = saturated_ticks_;
+  sm.peak_abs_current_a = peak_abs_current_a_;
+  sm.min_normal_force_n = min_normal_force_n_;
+  sm.min_normal_force_time_s = min_normal_force_time_s_;
+  sm.end_time_s = end_time_s_;
+  sm.peak_abs_theta1_rad = peak_abs_theta1_;
   // Ideal mode: the law is continuous in time; peaks between the rows count too.
   if (s.mode == Mode::kIdeal) {
     sm.peak_abs_law_v = std::max(sm.peak_abs_law_v, r.peak_abs_law_between_rows_v);
@@ -81,17 +101,40 @@ Summary summarize(const RunResult& r) {
       sm.peak_abs_u_v = std::max(sm.peak_abs_u_v, r.peak_abs_law_between_rows_v);
     }
   }
-  double segment_end = last_tick_s;
-  std::vector<double> tap_times;
-  for (const Tap& t : s.taps) {
-    if (t.time_s <= last_tick_s) tap_times.push_back(t.time_s);
+  // Taps up to the last tick end a stretch even when no tick came after them.
+  while (next_tap_ < tap_times_.size() && tap_times_[next_tap_] <= last_tick_s_) {
+    close_stretch(tap_times_[next_tap_]);
+    stretches_.push_back(Stretch{tap_times_[next_tap_], false});
+    ++next_tap_;
   }
-  sm.initial = settle(r, 0.0, tap_times.empty() ? segment_end : tap_times.front(), sm.band_rad, s.settling_hold_s, true);
-  for (std::size_t i = 0; i < tap_times.size(); ++i) {
-    const double end = i + 1 < tap_times.size() ? tap_times[i + 1] : segment_end;
-    sm.taps.push_back(settle(r, tap_times[i], end, sm.band_rad, s.settling_hold_s, false));
+  close_stretch(last_tick_s_);
+  for (std::size_t i = 0; i < stretches_.size(); ++i) {
+    const Stretch& st = stretches_[i];
+    Settling out{};
+    out.start_s = st.start_s;
+    out.end_s = st.end_s;
+    out.peak_abs_theta1_rad = st.peak;
+    out.residual_abs_theta1_rad = st.residual;
+    const bool interrupted = (r.separation && r.separation->time_s <= st.end_s) ||
+                             (r.fault && r.fault->time_s <= st.end_s);
+    // A zero crossing of an oscillation that happens to end the stretch is not
+    // settling: the final in-band run must have lasted hold_s.
+    const bool held = st.in_band && st.end_s - st.first_in_band_s >= s.settling_hold_s - 1e-9;
+    out.settled = st.any && !st.last_out && !interrupted && held;
+    if (out.settled) out.time_s = st.first_in_band_s - st.start_s;
+    if (i == 0) {
+      sm.initial = out;
+    } else {
+      sm.taps.push_back(out);
+    }
   }
   return sm;
+}
+
+Summary summarize(const RunResult& r) {
+  SummaryBuilder b(r.scenario);
+  for (const Row& row : r.rows) b.add(row);
+  return b.finish(r);
 }
 
 }  // namespace ballwheel::sim

@@ -194,19 +194,19 @@ TEST(Sweep, ShardsMergeIntoExactlyTheUnshardedSweep) {
   const fs::path whole = fresh_dir("whole");
   sim::SweepRunInfo info;
   info.threads = 2;
-  sim::write_sweep_directory(whole.string(), spec_json, sim::run_sweep(spec, {}, 2), info, false, nullptr);
+  sim::write_sweep_directory(whole.string(), spec, sim::run_sweep(spec, {}, 2), info, false, nullptr);
   std::vector<std::string> dirs;
   for (std::size_t i = 0; i < 4; ++i) {
     const fs::path d = fresh_dir("shard" + std::to_string(i));
     sim::SweepRunInfo si;
     si.shard = {i, 4};
     si.threads = 1;
-    sim::write_sweep_directory(d.string(), spec_json, sim::run_sweep(spec, si.shard, 1), si, false, nullptr);
+    sim::write_sweep_directory(d.string(), spec, sim::run_sweep(spec, si.shard, 1), si, false, nullptr);
     dirs.push_back(d.string());
   }
   std::reverse(dirs.begin(), dirs.end());  // any order
   const sim::MergedSweep m = sim::merge_sweeps(dirs);
-  EXPECT_EQ(m.spec_json, spec_json);
+  EXPECT_EQ(sim::sweep_spec_json(m.spec), spec_json);
   std::ostringstream merged;
   sim::write_sweep_csv(merged, spec.grid, m.points);
   EXPECT_EQ(merged.str(), slurp(whole / "sweep.csv"));
@@ -228,8 +228,7 @@ TEST(Sweep, ShardsMergeIntoExactlyTheUnshardedSweep) {
   sim::SweepRunInfo fi;
   fi.shard = {0, 4};
   fi.threads = 1;
-  sim::write_sweep_directory(foreign.string(), sim::sweep_spec_json(other), sim::run_sweep(other, fi.shard, 1), fi,
-                             false, nullptr);
+  sim::write_sweep_directory(foreign.string(), other, sim::run_sweep(other, fi.shard, 1), fi, false, nullptr);
   EXPECT_NE(merge_error({dirs[0], dirs[1], dirs[2], foreign.string()}).find("another sweep"), std::string::npos);
 }
 

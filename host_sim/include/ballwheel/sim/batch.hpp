@@ -75,14 +75,20 @@ struct RunOutcome {
 /// at the end: runs finished so far, of total.
 using ProgressFn = std::function<void(std::size_t done, std::size_t total)>;
 
-/// Calls job(i) for i in 0..count-1 on `threads` worker threads (0: one per
-/// core), each index exactly once; returns when all are done. job must only
-/// write state that belongs to index i. If a job throws, the remaining indices
-/// are skipped and the first exception is rethrown here.
-void run_parallel(std::size_t count, unsigned threads, const std::function<void(std::size_t)>& job,
-                  const ProgressFn& progress = {});
+/// The most worker threads a batch starts (--threads beyond it is bad input).
+inline constexpr unsigned kMaxThreads = 1024;
 
-/// The number of workers run_parallel uses for `threads` (0: hardware concurrency, at least 1).
+/// Calls job(i) for i in 0..count-1 on `threads` worker threads (0: one per
+/// core), each index exactly once; returns when all are done, with the number
+/// of workers that ran: a thread that cannot be started (memory, limits)
+/// leaves its share to the others; none at all throws std::runtime_error. job
+/// must only write state that belongs to index i. If a job throws, the
+/// remaining indices are skipped and the first exception is rethrown here.
+unsigned run_parallel(std::size_t count, unsigned threads, const std::function<void(std::size_t)>& job,
+                      const ProgressFn& progress = {});
+
+/// The number of workers run_parallel asks for with `threads` (0: hardware
+/// concurrency), in 1..kMaxThreads.
 [[nodiscard]] unsigned worker_count(unsigned threads);
 
 }  // namespace ballwheel::sim

@@ -27,6 +27,7 @@
 
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/sim/batch.hpp"
+#include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
 
 namespace ballwheel::sim {
@@ -73,8 +74,10 @@ struct MonteCarloRun {
   RunOutcome result;
 };
 
+/// *workers_used (if given): the workers that ran (run_parallel).
 [[nodiscard]] std::vector<MonteCarloRun> run_montecarlo(const MonteCarloSpec& spec, unsigned threads,
-                                                        const ProgressFn& progress = {});
+                                                        const ProgressFn& progress = {},
+                                                        unsigned* workers_used = nullptr);
 
 struct SettlingStats {
   std::size_t runs = 0;
@@ -110,12 +113,14 @@ void write_montecarlo_csv(std::ostream& os, const std::vector<MonteCarloRun>& ru
 /// montecarlo.json's "spec": runs, seed, distribution, spreads, base scenario.
 [[nodiscard]] nlohmann::ordered_json montecarlo_spec_json(const MonteCarloSpec& spec);
 
-/// Writes DIR/{montecarlo.csv, montecarlo.json, histogram.csv, histogram.gp,
-/// settling_time.png} atomically (as write_sweep_directory).
+/// Writes {montecarlo.csv, montecarlo.json, histogram.csv, histogram.gp,
+/// settling_time.png} into out and commits it (result_directory.hpp).
+void write_montecarlo_directory(ResultDirectory& out, const MonteCarloSpec& spec,
+                                const std::vector<MonteCarloRun>& runs, std::size_t bins, unsigned threads,
+                                double wall_s, bool plots, std::ostream* log);
+/// The same into a directory prepared here (for tests and tools).
 void write_montecarlo_directory(const std::string& dir, const MonteCarloSpec& spec,
                                 const std::vector<MonteCarloRun>& runs, std::size_t bins, unsigned threads,
                                 double wall_s, bool plots, std::ostream* log);
-/// Checks that dir may receive a Monte Carlo result. Throws OutputDirError.
-void check_montecarlo_directory(const std::string& dir);
 
 }  // namespace ballwheel::sim

@@ -5,19 +5,18 @@
 //   plot.gp + theta1.png, theta2.png, voltage.png, normal_force.png
 //                   gnuplot (pngcairo), shaped like the paper's Figs. 6-10
 //
-// write_result_directory() writes everything into a fresh temporary directory
-// next to the destination and renames it into place at the end, so a failed or
-// interrupted run never leaves a half-written result under the final name. An
-// existing destination is replaced only if it is itself a ballwheel-sim result
-// (it holds summary.json and nothing but the files above).
+// write_result_directory() writes everything into a staging directory beside
+// --out and swaps it into place at the end (result_directory.hpp has the
+// whole contract): a failed or interrupted run never leaves a half-written
+// result under the final name, and the previous result survives it.
 //
 // Host only.
 
 #include <iosfwd>
 #include <nlohmann/json.hpp>
-#include <stdexcept>
 #include <string>
 
+#include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
 
@@ -36,27 +35,20 @@ void write_csv(std::ostream& os, const RunResult& r);
 /// The gnuplot script that draws the four PNGs from trajectory.csv in its own directory.
 [[nodiscard]] std::string gnuplot_script(const RunResult& r, const Summary& sm);
 
-/// An output directory that cannot be used: bad input (exit code 2).
-class OutputDirError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-/// Checks that dir may receive a result (absent, or a previous result).
-/// Throws OutputDirError.
-void check_output_directory(const std::string& dir);
-
 struct WriteOptions {
   bool plots = true;
-  std::ostream* log = nullptr;  ///< notes (gnuplot missing, where the files are); may be null
+  std::ostream* log = nullptr;  ///< notes (gnuplot missing); may be null
 };
 
-/// Writes the result into dir (see above). Throws OutputDirError on an unusable
-/// destination, std::runtime_error on an I/O failure.
+/// Writes the result into out's staging directory and commits it
+/// (result_directory.hpp: --out replaced in one swap, or unchanged). Throws
+/// std::runtime_error on an I/O failure or a failed plot (then --out is
+/// unchanged), OutputDirError if --out changed meanwhile into something that
+/// may not be replaced.
+void write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
+                            const WriteOptions& options);
+/// The same into a directory prepared here (for tests and tools).
 void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
                             const WriteOptions& options);
-
-/// The first executable named `name` on PATH, or "" (no shell involved).
-[[nodiscard]] std::string find_on_path(const std::string& name);
 
 }  // namespace ballwheel::sim

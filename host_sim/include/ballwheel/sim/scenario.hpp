@@ -9,7 +9,9 @@
 //
 // Host only.
 
+#include <array>
 #include <complex>
+#include <nlohmann/json.hpp>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -22,6 +24,7 @@
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
+#include "ballwheel/sim/input_checks.hpp"  // ScenarioError
 
 namespace ballwheel::sim {
 
@@ -140,17 +143,18 @@ struct Scenario {
   [[nodiscard]] control::Gains<double> feedback_gains() const;
 };
 
-/// Bad input: what() is one line, "<key>: <reason>" (or "<file>:<line>:<col>:
-/// <reason>" for a file that is not valid TOML).
-class ScenarioError : public std::runtime_error {
- public:
-  ScenarioError(std::string key, const std::string& reason)
-      : std::runtime_error(key + ": " + reason), key_(std::move(key)) {}
-  [[nodiscard]] const std::string& key() const { return key_; }
-
- private:
-  std::string key_;
+/// The range of a physical parameter (plant.* and controller.model.*): what a
+/// rig can have. validate() applies it to both; montecarlo checks that its
+/// draws stay inside.
+struct ParameterRange {
+  const char* name;  ///< as in the keys: "ball_mass_kg", ...
+  const char* unit;
+  double min;
+  double max;
+  double model::PlantParameters<double>::*member;
 };
+/// In the order of model::PlantParameters (and of montecarlo's draws).
+[[nodiscard]] const std::array<ParameterRange, 7>& plant_parameter_ranges();
 
 /// One row of the key table.
 struct KeyInfo {
@@ -167,9 +171,22 @@ struct KeyInfo {
 [[nodiscard]] Scenario load_scenario(const std::string& path,
                                      const std::vector<std::string>& overrides);
 
+/// A scenario from what output.hpp's scenario_json() wrote (e.g. the spec of a
+/// shard's sweep.json, read on another machine): every key through the same
+/// setters, assembly and validate() as a scenario file's; the derived
+/// controller.gains_used is skipped (a caller compares scenario_json() of the
+/// result with its input to refuse anything else). Throws ScenarioError
+/// naming the key.
+[[nodiscard]] Scenario scenario_from_json(const nlohmann::ordered_json& j);
+
 /// Validation alone (load_scenario calls it; tests that build a Scenario in
 /// code call it too). Throws ScenarioError naming the offending key.
 void validate(const Scenario& s);
+
+/// Checks a value of the initial state (index model::kTheta1 ..
+/// model::kTheta2Dot) against its initial.* key's range, naming `key` (the
+/// sweep's axes use it). Throws ScenarioError.
+void check_initial_value(std::size_t state_index, double v, const std::string& key);
 
 /// Parses a complex number written as "a", "bj", "a+bj" or "a-bj" ('i' also
 /// accepted). Returns nullopt on anything else.

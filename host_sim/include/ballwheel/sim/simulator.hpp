@@ -21,6 +21,7 @@
 // Host only. Throws std::runtime_error if the integrator fails.
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -113,5 +114,12 @@ struct RunResult {
 
 /// Runs a validated scenario.
 [[nodiscard]] RunResult simulate(const Scenario& s);
+
+/// Receives each row as it is made (on the calling thread).
+using RowSink = std::function<void(const Row&)>;
+/// The same run, each row handed to sink (if it is set) instead of kept:
+/// rows stays empty, so memory does not grow with the duration (the batch
+/// commands keep only the summary, SummaryBuilder). Bit-identical rows.
+[[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink);
 
 }  // namespace ballwheel::sim

@@ -13,7 +13,9 @@
 //
 // Host only.
 
+#include <deque>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "ballwheel/sim/simulator.hpp"
@@ -43,8 +45,58 @@ struct Summary {
   double min_normal_force_time_s = 0.0;
   double end_time_s = 0.0;
   std::size_t ticks = 0;          ///< tick rows
+  double peak_abs_theta1_rad = 0.0;  ///< largest true |theta1| over all rows (the separation row included)
 };
 
+/// The summary of a run whose rows are kept.
 [[nodiscard]] Summary summarize(const RunResult& r);
+
+/// The same numbers from the rows one at a time, as simulate(s, sink) hands
+/// them over, in memory that does not grow with the run's length (a window
+/// of the last second's ticks and one record per stretch): a batch of 3600 s
+/// runs keeps no trajectory. summarize() is this over the kept rows.
+class SummaryBuilder {
+ public:
+  explicit SummaryBuilder(const Scenario& s);  ///< s must outlive the builder
+  void add(const Row& row);
+  /// After the last row; r gives the separation, the fault and (ideal mode)
+  /// the law's peak between rows (its rows may be empty).
+  [[nodiscard]] Summary finish(const RunResult& r);
+
+ private:
+  struct Stretch {
+    double start_s = 0.0;
+    bool measured_from_start = false;  ///< the initial stretch includes t = start
+    bool any = false;
+    bool in_band = false;
+    bool last_out = true;
+    double first_in_band_s = 0.0;  ///< of the final in-band run
+    double peak = 0.0;
+    double residual = 0.0;
+    double end_s = 0.0;
+    Stretch(double start, bool from_start) : start_s(start), measured_from_start(from_start) {}
+  };
+  void close_stretch(double end_s);
+  [[nodiscard]] double band_rad() const;
+
+  const Scenario* scenario_;
+  std::vector<double> tap_times_;
+  std::size_t next_tap_ = 0;
+  std::vector<Stretch> stretches_;
+  std::deque<std::pair<double, double>> window_;  ///< (t, |theta1|) of the current stretch's last second
+  std::size_t rows_ = 0;
+  std::size_t ticks_ = 0;
+  double last_tick_s_ = 0.0;
+  double peak_abs_u_v_ = 0.0;
+  double peak_abs_u_time_s_ = 0.0;
+  double peak_abs_law_v_ = 0.0;
+  bool saturated_ = false;
+  std::size_t saturated_ticks_ = 0;
+  double peak_abs_current_a_ = 0.0;
+  double min_normal_force_n_ = 0.0;
+  double min_normal_force_time_s_ = 0.0;
+  double end_time_s_ = 0.0;
+  double peak_abs_theta1_ = 0.0;
+};
 
 }  // namespace ballwheel::sim

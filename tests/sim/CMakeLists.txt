@@ -10,6 +10,9 @@ ballwheel_add_test(sim_scenario_test
   LIBS ballwheel::sim)
 target_compile_definitions(sim_scenario_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_scenario_test PRIVATE -Wno-restrict)  # GCC bug 105329, as below
+endif()
 
 ballwheel_add_test(sim_closed_loop_test
   SOURCES paper_experiment_test.cpp separation_test.cpp saturation_test.cpp accuracy_test.cpp
@@ -27,7 +30,7 @@ target_compile_definitions(sim_fault_matrix_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 
 ballwheel_add_test(sim_cli_test
-  SOURCES cli_test.cpp robust_input_test.cpp
+  SOURCES cli_test.cpp robust_input_test.cpp output_contract_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_cli_test PRIVATE
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
@@ -42,7 +45,7 @@ endif()
 # The batch runs (sweep, merge, Monte Carlo): small grids and few runs, so that
 # the whole executable stays within a few seconds.
 ballwheel_add_test(sim_batch_test
-  SOURCES sweep_test.cpp montecarlo_test.cpp
+  SOURCES sweep_test.cpp montecarlo_test.cpp batch_resources_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_batch_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
@@ -58,7 +61,7 @@ target_compile_definitions(ballwheel_mismatch_tolerance PRIVATE
 ballwheel_warnings(ballwheel_mismatch_tolerance)
 
 ballwheel_add_test(sim_batch_cli_test
-  SOURCES batch_cli_test.cpp
+  SOURCES batch_cli_test.cpp untrusted_shard_test.cpp
   LIBS ballwheel::sim)  # for nlohmann_json only
 target_compile_definitions(sim_batch_cli_test PRIVATE
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
@@ -73,3 +76,4 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(ballwheel_mismatch_tolerance PRIVATE -Wno-restrict)
   target_compile_options(sim_fault_matrix_test PRIVATE -Wno-restrict)
 endif()
+

@@ -10,6 +10,7 @@
 // below, independently of host_sim/'s table: a key that `keys` lists and this
 // table does not know fails the test until it gets a row.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -64,6 +65,7 @@ void expect_rejected(const std::string& args, const std::string& names, const st
     const auto c = static_cast<unsigned char>(ch);
     EXPECT_TRUE(c == '\n' || (c >= 0x20 && c < 0x7F)) << o.err;
   }
+  EXPECT_LT(o.err.size(), 800U) << "a message this long quotes too much input";
   EXPECT_FALSE(fs::exists(out));
 }
 
@@ -105,39 +107,58 @@ std::map<std::string, KeySpec> make_expected_keys() {
   m["run.mode"] = {Kind::kString, each("run.mode", {"\"simulink\"", "FIRMWARE"})};
   number("run.duration_s", {"0", "-1", "3601"});
   number("initial.theta1_rad", {"1.5708", "-2"});
-  number("initial.theta1_dot_rad_s", {"12"});  // N of (16) < 0 at t = 0
-  number("initial.theta2_rad", {});
-  number("initial.theta2_dot_rad_s", {});
+  number("initial.theta1_dot_rad_s", {"12", "101"});  // 12: N of (16) < 0 at t = 0; 101: beyond any rig
+  // Issue 9's reproducer: 1e300 rad made the encoder count's float-to-int conversion undefined.
+  number("initial.theta2_rad", {"1001", "-1001", "1e300"});
+  number("initial.theta2_dot_rad_s", {"1001", "-1e10"});
+  // -1e200: gains of inf (issue 9); -4000: beyond the 1 kHz loop's Nyquist frequency.
   m["controller.poles"] = {Kind::kPoles, each("controller.poles", {"0.5+1j,0.5-1j,-2,-3", "-1,-2,-3", "-1,-2,-3,x",
-                                                                   "-1+1j,-1+1j,-2,-3"})};
-  m["controller.gains"] = {Kind::kNumbers, each("controller.gains", {"[1e6, 1, 1, 1]", "[1, 2]", "[-1, 2, 3, 4]"})};
-  number("controller.saturation_v", {"0", "-1"});
-  number("controller.normal_force_margin_n", {});
-  number("controller.max_abs_theta1_rad", {"0", "-1"});
+                                                                   "-1+1j,-1+1j,-2,-3", "-1e200,-1e200,-1,-1",
+                                                                   "-4000,-1,-2,-3"})};
+  m["controller.gains"] = {Kind::kNumbers, each("controller.gains", {"[1e6, 1, 1, 1]", "[1, 2]", "[-1, 2, 3, 4]",
+                                                                     "[1e300, 1e200, 1e100, 1e50]"})};
+  number("controller.saturation_v", {"0", "-1", "1001"});
+  number("controller.normal_force_margin_n", {"101", "-101"});
+  number("controller.max_abs_theta1_rad", {"0", "-1", "11"});
   number("controller.velocity_filter_cutoff_hz", {"0", "500", "600"});
   integer("controller.velocity_filter_order", {"0", "5"});
   number("controller.arm_max_abs_theta1_rad", {"-0.1", "1.6"});
-  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1"});
+  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1", "101"});
   number("controller.max_saturation_s", {"-1", "61"});
-  number("controller.normal_force_lead_s", {"0.2"});
+  number("controller.normal_force_lead_s", {"0.2", "-1001"});
+  // Each physical parameter's range is what a bench rig can have: Table 1
+  // well inside, 0 and 10^20 outside. Issue 9's reproducers: K_m = 1e-8 N m/A
+  // and g = 1e20 m/s^2 made the loop's derived integer limits overflow.
+  const std::map<std::string, std::vector<std::string>> beyond = {
+      {"wheel_inertia_kg_m2", {"1e-7", "2"}}, {"wheel_radius_m", {"0.001", "2"}},
+      {"ball_mass_kg", {"1e-5", "11"}},       {"ball_radius_m", {"1e-5", "0.6"}},
+      {"armature_resistance_ohm", {"1e-4", "2000"}}, {"motor_constant_n_m_per_a", {"1e-8", "11"}},
+      {"gravity_m_s2", {"0.1", "1e20"}}};
   for (const char* prefix : {"controller.model.", "plant."}) {
-    for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
-                          "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
-      number(std::string(prefix) + p, {"0", "-1"});
+    for (const auto& [p, outside] : beyond) {
+      std::vector<std::string> bad = {"0"};  // (negative values: scenario_test.cpp, in process)
+      bad.insert(bad.end(), outside.begin(), outside.end());
+      number(std::string(prefix) + p, bad);
     }
   }
   m["sensors.quantize"] = {Kind::kBoolean, {}};
-  number("sensors.ball_noise_std_rad", {"-0.1"});
+  number("sensors.ball_noise_std_rad", {"-0.1", "2"});
   integer("sensors.seed", {"-1"});
   integer("sensors.encoder_offset_counts", {"-1", "65536"});
   integer("actuator.output_delay_ticks", {"2", "-1"});
   number("timing.tick_jitter_s", {"-1e-4", "0.0005"});
   m["disturbance.tap_time_s"] = {
-      Kind::kNumbers, {{"disturbance.tap_time_s=[-1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]"}}};
-  m["disturbance.tap_theta1_dot_rad_s"] = {Kind::kNumbers, {{"disturbance.tap_theta1_dot_rad_s=[1.0]"}}};
+      Kind::kNumbers,
+      {{"disturbance.tap_time_s=[-1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]"},
+       {"disturbance.tap_time_s=[3601]", "disturbance.tap_theta1_dot_rad_s=[0.1]"}}};
+  m["disturbance.tap_theta1_dot_rad_s"] = {
+      Kind::kNumbers,
+      {{"disturbance.tap_theta1_dot_rad_s=[1.0]"},
+       {"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[101]"}}};
   m["disturbance.tap_theta2_dot_rad_s"] = {
       Kind::kNumbers,
-      {{"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]", "disturbance.tap_theta2_dot_rad_s=[1, 2]"}}};
+      {{"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]", "disturbance.tap_theta2_dot_rad_s=[1, 2]"},
+       {"disturbance.tap_time_s=[1.0]", "disturbance.tap_theta1_dot_rad_s=[0.1]", "disturbance.tap_theta2_dot_rad_s=[1001]"}}};
   for (const char* t : {"adc_rail", "adc_stuck", "ball_jump", "noise_burst", "encoder_jump", "encoder_missed",
                         "dac_stuck", "weak_amplifier", "skip_ticks", "overrun"}) {
     number(std::string("faults.") + t + "_time_s", {"3601"});
@@ -152,13 +173,15 @@ std::map<std::string, KeySpec> make_expected_keys() {
   integer("faults.skip_ticks_count", {"0", "1001"});
   number("mismatch.time_s", {"-1", "3601"});
   for (const char* p : {"wheel_inertia", "motor_constant", "armature_resistance", "ball_mass", "ball_radius"}) {
-    number(std::string("mismatch.") + p + "_fraction", {"-1", "11"});
+    // -0.9999: the changed plant is no rig any more (named by the fraction, not by plant.*).
+    number(std::string("mismatch.") + p + "_fraction", {"-1", "11", "-0.9999"});
   }
   number("integrator.relative_tolerance", {"0.5", "1e-15"});
-  number("integrator.absolute_tolerance", {"0", "-1"});
+  // 1e-300 passed validation and failed in ERKStep's error test (issue 9).
+  number("integrator.absolute_tolerance", {"0", "-1", "1e-300", "1e-15", "0.01"});
   number("settling.fraction", {"0", "1"});
-  number("settling.min_band_rad", {"-1"});
-  number("settling.hold_s", {"-1"});
+  number("settling.min_band_rad", {"-1", "2"});
+  number("settling.hold_s", {"-1", "3601"});
   m["output.plots"] = {Kind::kBoolean, {}};
   return m;
 }
@@ -245,7 +268,7 @@ TEST(RobustInput, EveryKeyWithARangeRejectsValuesOutsideIt) {
       ++cases;
     }
   }
-  EXPECT_GT(cases, 90);
+  EXPECT_GT(cases, 150);
 }
 
 TEST(RobustInput, UnknownKeysAndTablesAreNamed) {
@@ -286,6 +309,98 @@ TEST(RobustInput, EmptyAndBinaryFilesAreBadInput) {
                   "utf16.toml", "UTF-16 text");
   expect_rejected("run " + quoted(write_file("crlf.toml", "[run]\r\nduration_s = = 1\r\n").string()), "crlf.toml",
                   "a malformed file with CRLF line ends");
+}
+
+// Issue 9: a header of 40,000 dotted keys (an 80 KB file) overflowed toml++'s
+// stack (SIGSEGV). Nesting and length are bounded before any parser sees the
+// text, in a file and in a --set value, by the real scenarios' needs
+// (controller.model.ball_mass_kg: 3 levels).
+TEST(RobustInput, DeepOrLongInputIsRefusedBeforeParsing) {
+  std::string header = "[a";
+  for (int i = 0; i < 40000; ++i) header += ".a";
+  expect_rejected("run " + quoted(write_file("deep.toml", header + "]\nx = 1\n").string()), "deep.toml:1",
+                  "the issue's 40,000 dotted keys");
+  expect_rejected("run " + quoted(write_file("deepkey.toml", "[run]\n" + header.substr(1) + " = 1\n").string()),
+                  "deepkey.toml:2", "a dotted key 40,000 deep");
+  expect_rejected("run " + quoted(write_file("deeparray.toml", "[disturbance]\ntap_time_s = " + std::string(200, '[') +
+                                                                   std::string(200, ']') + "\n").string()),
+                  "deeparray.toml:2", "arrays nested 200 deep");
+  std::string inline_tables = "x = ";
+  for (int i = 0; i < 200; ++i) inline_tables += "{ a = ";
+  inline_tables += "1" + std::string(200, '}');
+  expect_rejected("run " + quoted(write_file("deepinline.toml", "[run]\n" + inline_tables + "\n").string()),
+                  "deepinline.toml:2", "inline tables nested 200 deep");
+  expect_rejected(set_args({"disturbance.tap_time_s=" + std::string(2000, '[') + std::string(2000, ']')}),
+                  "disturbance.tap_time_s", "a --set value nested 2000 deep");
+  expect_rejected(set_args({"run.mode={" + header.substr(1) + " = 1}"}), "run.mode", "dotted keys in a --set value");
+  expect_rejected(set_args({"run.mode=" + std::string(20000, 'a')}), "run.mode", "a 20 KB --set value");
+  expect_rejected("run " + quoted(write_file("long.toml", "[run]\n" + std::string(300 * 1024, '#') + "\n").string()),
+                  "long.toml", "a 300 KB file");
+  // The shipped scenarios are 3 levels deep and pass: nothing real is refused.
+  const std::string scenarios = BALLWHEEL_SCENARIO_DIR;
+  for (const char* f : {"paper_experiment.toml", "fig10_ball_leaves.toml", "saturation_boundary.toml"}) {
+    EXPECT_EQ(run("design " + quoted(scenarios + "/" + f) + " --set controller.model.ball_mass_kg=0.042").exit_code, 0)
+        << f;
+  }
+}
+
+// Issue 9: error messages echoed raw input: newlines, ANSI and OSC escapes,
+// megabytes on one line, a key cut at a NUL. What is echoed is quoted,
+// escaped (\xNN) and cut short; expect_rejected() checks one printable line
+// under 800 characters.
+TEST(RobustInput, EchoedInputIsEscapedAndCutShort) {
+  const std::string hostile = "a\nb\r\x1b[31mred\x1b]0;title\x07 \x7f end";
+  expect_rejected(set_args({"run.mode=" + hostile}), "run.mode", "control characters in a value");
+  expect_rejected(set_args({hostile + "=1"}), "a\\x0ab\\x0d\\x1b[31mred", "control characters in a key");
+  expect_rejected(set_args({"controller.poles=" + hostile + ",-1,-2,-3"}), "controller.poles", "in a pole");
+  expect_rejected("run " + quoted(write_file("nul.toml", "[run]\n\"x\\u0000y\" = 1\n").string()), "run.x\\x00y",
+                  "a key with a NUL in a file (what() used to end at it)");
+  expect_rejected("run " + quoted(write_file("bigvalue.toml", "[run]\nmode = \"" + std::string(200000, 'a') + "\"\n")
+                                      .string()),
+                  "run.mode", "a 200 KB string in a file");
+  expect_rejected("sweep --x " + quoted("theta1:" + hostile + ":1:3") + " --y theta2:0:1:2", "--x",
+                  "control characters in an option", true);
+  // The --out path itself is echoed the same way.
+  const fs::path odd = work_dir() / "odd\x1b[2Jname";
+  fs::create_directories(odd);
+  std::ofstream(odd / "notes.txt") << "x";
+  const Outcome o = run("run --set run.duration_s=0.01 --no-plots --out " + quoted(odd.string()));
+  EXPECT_EQ(o.exit_code, 2) << o.err;
+  EXPECT_NE(o.err.find("odd\\x1b[2Jname"), std::string::npos) << o.err;
+  EXPECT_EQ(o.err.find('\x1b'), std::string::npos) << o.err;
+}
+
+// Issue 9, small ones: an unreadable file was "not valid TOML at 0:0";
+// "--seed -1" wrapped to 2^64 - 1; "--runs -1" was reported as
+// 18446744073709551615.
+TEST(RobustInput, UnreadableFilesAndNegativeCountsAreNamedAsSuch) {
+  const fs::path locked = write_file("locked.toml", "[run]\nduration_s = 1\n");
+  fs::permissions(locked, fs::perms::none);
+  // root reads any file: drop to nobody for this one (setpriv, util-linux).
+  const std::string as_user = ::geteuid() == 0 ? "setpriv --reuid=65534 --regid=65534 --clear-groups " : "";
+  const fs::path out = work_dir() / "locked_out";
+  const std::string cmd = as_user + "'" + kExe + "' run " + quoted(locked.string()) + " --out " + quoted(out.string()) +
+                          " 2>" + quoted((work_dir() / "locked.err").string()) + " </dev/null";
+  const int status = std::system(cmd.c_str());
+  const std::string err = slurp(work_dir() / "locked.err");
+  EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 2) << err;
+  EXPECT_NE(err.find("locked.toml: cannot read the scenario file: permission denied"), std::string::npos) << err;
+  EXPECT_EQ(err.find("TOML"), std::string::npos) << err;
+  expect_rejected("run /proc/self/mem", "/proc/self/mem: cannot read the scenario file", "a read error");
+  const std::string fifo = (work_dir() / "fifo.toml").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  expect_rejected("run " + quoted(fifo), "not a regular file", "a FIFO (no writer: must not hang)");
+
+  const std::string grid = " --x theta1:-0.1:0.1:2 --y theta2:0:1:2 --set run.duration_s=0.01";
+  expect_rejected("sweep" + grid + " --seed -1", "--seed: must be an integer in 0..18446744073709551615 (got '-1')",
+                  "a negative seed", true);
+  expect_rejected("sweep" + grid + " --seed 18446744073709551616", "--seed", "2^64", true);
+  expect_rejected("sweep" + grid + " --seed 1e3", "--seed", "an exponent", true);
+  expect_rejected("sweep" + grid + " --threads 0", "--threads: must be an integer in 1..1024", "no threads", true);
+  expect_rejected("sweep" + grid + " --threads 5000", "--threads", "more than 1024 threads", true);
+  expect_rejected("montecarlo --spread all=0.1 --runs -1", "--runs: must be an integer in 1..10000000 (got '-1')",
+                  "negative runs", true);
+  expect_rejected("montecarlo --spread all=0.1 --runs 10 --bins -3", "--bins", "negative bins", true);
 }
 
 }  // namespace

@@ -3,8 +3,10 @@
 // says, and bad input is one line naming the key.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -184,6 +186,112 @@ TEST(ComplexParsing, AcceptsTheUsualForms) {
   EXPECT_FALSE(parse_complex("one").has_value());
   EXPECT_FALSE(parse_complex("1+2k").has_value());
   EXPECT_FALSE(parse_complex("nan").has_value());
+}
+
+// A shard's sweep.json carries its scenario as scenario_json() wrote it; merge
+// reads it back through the parser (scenario_from_json). So every key must
+// survive the round trip, and a key added to the table without a field in
+// scenario_json() fails here (as it would fail every merge).
+TEST(ScenarioJson, EveryKeyIsWrittenAndReadsBackToTheSameScenario) {
+  const nlohmann::ordered_json defaults = scenario_json(Scenario{});
+  for (const auto& k : scenario_keys()) {
+    nlohmann::ordered_json::json_pointer ptr("/" + [&] {
+      std::string p(k.key);
+      std::replace(p.begin(), p.end(), '.', '/');
+      return p;
+    }());
+    EXPECT_TRUE(defaults.contains(ptr)) << k.key << " is a key but not in scenario_json()";
+  }
+  for (const char* f : {"paper_experiment.toml", "fig10_ball_leaves.toml", "saturation_boundary.toml"}) {
+    const Scenario p = load_scenario(kScenarios + "/" + f, {});
+    EXPECT_EQ(scenario_json(ballwheel::sim::scenario_from_json(scenario_json(p))), scenario_json(p)) << f;
+  }
+  // Gains instead of poles (poles: null), taps, faults, mismatch, every kind of value.
+  const Scenario g = load_scenario("", {"controller.gains=[24, 50, 35, 10]", "disturbance.tap_time_s=[1, 2]",
+                                        "disturbance.tap_theta1_dot_rad_s=[0.1, -0.2]", "faults.adc_rail_time_s=0.5",
+                                        "mismatch.ball_mass_fraction=0.1", "sensors.seed=123456789012",
+                                        "sensors.quantize=false", "run.mode=sampled"});
+  EXPECT_EQ(scenario_json(ballwheel::sim::scenario_from_json(scenario_json(g))), scenario_json(g));
+}
+
+TEST(ScenarioJson, AJsonScenarioIsValidatedAsAFileIs) {
+  const auto error = [](nlohmann::ordered_json j) {
+    try {
+      (void)ballwheel::sim::scenario_from_json(j);
+    } catch (const ScenarioError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  nlohmann::ordered_json j = scenario_json(Scenario{});
+  j["run"]["mode"] = "ideal'\nsystem \"id > /tmp/PWNED\"\nset title '";  // issue 9's payload
+  EXPECT_NE(error(j).find("run.mode: must be \"firmware\" or \"ideal\" or \"sampled\""), std::string::npos) << error(j);
+  EXPECT_EQ(error(j).find('\n'), std::string::npos);
+  j = scenario_json(Scenario{});
+  j["controller"]["model"]["gravity_m_s2"] = 1e20;
+  EXPECT_NE(error(j).find("controller.model.gravity_m_s2: must be in 0.5..50"), std::string::npos) << error(j);
+  j = scenario_json(Scenario{});
+  j["integrator"]["nonsense"] = 1;
+  EXPECT_NE(error(j).find("integrator.nonsense: unknown key"), std::string::npos) << error(j);
+  j = scenario_json(Scenario{});
+  j["sensors"]["seed"] = 1.5;
+  EXPECT_NE(error(j).find("sensors.seed: expected an integer"), std::string::npos) << error(j);
+  j = scenario_json(Scenario{});
+  j["run"]["duration_s"] = nullptr;
+  EXPECT_NE(error(j).find("run.duration_s: must not be null"), std::string::npos) << error(j);
+}
+
+// Issue 9's reproducers of float-to-int undefined behaviour (silently wrong
+// results before): each is now a key outside its range, one line, before any run.
+TEST(ScenarioErrors, ReproducersOfFloatToIntOverflowAreOutOfRange) {
+  EXPECT_NE(error_of("", {"controller.model.motor_constant_n_m_per_a=1e-8"})
+                .find("controller.model.motor_constant_n_m_per_a: must be in 0.0001..10 N m/A"),
+            std::string::npos);
+  EXPECT_NE(error_of("", {"controller.model.gravity_m_s2=1e20"}).find("controller.model.gravity_m_s2: must be in 0.5..50"),
+            std::string::npos);
+  EXPECT_NE(error_of("", {"initial.theta2_rad=1e300"}).find("initial.theta2_rad: must be in -1000..1000 rad"),
+            std::string::npos);
+  // Pole sets whose gains overflow (K = [inf inf inf 2e200] was printed and run).
+  EXPECT_NE(error_of("", {"controller.poles=-1e200,-1e200,-1,-1"}).find("controller.poles: every pole must be at most"),
+            std::string::npos);
+  EXPECT_NE(error_of("", {"controller.gains=[1e300, 1, 1, 1]"}).find("controller.gains: K1 = 1e+300 is beyond"),
+            std::string::npos);
+  EXPECT_NE(error_of("", {"integrator.absolute_tolerance=1e-300"}).find("integrator.absolute_tolerance: must be in 1e-14"),
+            std::string::npos);
+  // The range's ends are runs a rig can be: they load (and the fuzz test runs such values).
+  EXPECT_EQ(error_of("", {"controller.model.motor_constant_n_m_per_a=1e-4", "controller.model.gravity_m_s2=50",
+                          "initial.theta2_rad=1000", "integrator.absolute_tolerance=1e-14",
+                          "controller.poles=-3141,-3141,-3141,-3141"}),
+            "");
+}
+
+// Every physical parameter, of the plant and of the controller's model: Table 1
+// lies well inside its range (a factor of 10 either way for the rig's own
+// parameters), the ends load, beyond them and negative values are refused
+// naming the key.
+TEST(ScenarioErrors, EveryPhysicalParameterHasARigsRange) {
+  const ballwheel::model::PlantParameters<double> table1 = ballwheel::model::table1<double>();
+  const auto text = [](double v) {
+    std::ostringstream os;
+    os.precision(17);
+    os << v;
+    return os.str();
+  };
+  for (const auto& r : ballwheel::sim::plant_parameter_ranges()) {
+    const double nominal = table1.*r.member;
+    const bool is_g = std::string(r.name) == "gravity_m_s2";
+    EXPECT_LE(r.min, nominal / (is_g ? 2.0 : 10.0)) << r.name;
+    EXPECT_GE(r.max, nominal * (is_g ? 2.0 : 10.0)) << r.name;
+    for (const char* prefix : {"controller.model.", "plant."}) {
+      const std::string key = std::string(prefix) + r.name;
+      for (const double ok : {r.min, r.max}) {
+        EXPECT_EQ(error_of("", {key + "=" + text(ok)}).find(key), std::string::npos) << key << "=" << ok;
+      }
+      for (const double bad : {r.min / 2.0, r.max * 2.0, -1.0, 1e20}) {
+        EXPECT_EQ(error_of("", {key + "=" + text(bad)}).rfind(key + ": must be", 0), 0U) << key << "=" << bad;
+      }
+    }
+  }
 }
 
 }  // namespace

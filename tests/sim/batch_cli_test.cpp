@@ -136,4 +136,27 @@ TEST(BatchCli, MontecarloReportsTheSettledFractionAndDrawsTheHistogram) {
   }
 }
 
+// Issue 9: `--threads 2000` under `ulimit -v 3000000` aborted (exit 134). Now
+// --threads is 1..1024, and threads that cannot start (here: the address
+// space is full after a few hundred stacks) leave their points to the others:
+// the same CSV as one thread, exit 0, and sweep.json says how many ran.
+TEST(BatchCli, ThreadsThatCannotStartFallBackAndTooManyAreRefused) {
+  const fs::path out = work_dir() / "threads";
+  const std::string grid = " --x theta1:-0.5:0.5:40 --y theta1dot:-0.5:0.5:25 --set run.mode=ideal "
+                           "--set run.duration_s=0.002 --no-plots --quiet ";
+  expect_bad_input(run("sweep" + grid + "--threads 2000 --out " + out.string()), "--threads", "1..1024");
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer needs more address space than ulimit -v leaves";
+#else
+  const Outcome one = run("sweep" + grid + "--threads 1 --out " + (work_dir() / "threads1").string());
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const Outcome many = run("sweep" + grid + "--threads 1000 --out " + out.string(), "ulimit -v 3000000;");
+  ASSERT_EQ(many.exit_code, 0) << many.err;
+  EXPECT_EQ(slurp(out / "sweep.csv"), slurp(work_dir() / "threads1" / "sweep.csv"));
+  const auto threads = nlohmann::json::parse(slurp(out / "sweep.json")).at("threads").get<unsigned>();
+  EXPECT_GE(threads, 1U);
+  EXPECT_LT(threads, 1000U);
+#endif
+}
+
 }  // namespace

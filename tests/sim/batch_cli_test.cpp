@@ -50,6 +50,12 @@ TEST(BatchCli, BadSweepOptionsAreOneLineAndWriteNothing) {
                    "unknown variable 'omega'");
   expect_bad_input(run("sweep" + kGrid + "--shard 4/4 --out " + out.string()), "--shard", "0..N-1");
   expect_bad_input(run("sweep" + kGrid + "--set run.mode=simulink --out " + out.string()), "run.mode", "\"sampled\"");
+  // Issue 9: an axis whose span overflows (-1e308..1e308: an infinite step) ran and failed
+  // mid-sweep, discarding the points done; its ends are now checked as initial.* values are.
+  expect_bad_input(run("sweep --x theta2:-1e308:1e308:3 --y theta1:0:0.1:2 --out " + out.string()), "--x MIN",
+                   "must be in -1000..1000 rad");
+  expect_bad_input(run("sweep --x theta1:0:0.1:2 --y theta1dot:0:1e300:2 --out " + out.string()), "--y MAX",
+                   "must be in -100..100 rad/s");
   EXPECT_FALSE(fs::exists(out));
   // A directory that is not a sweep result is not replaced.
   const fs::path precious = work_dir() / "precious";

@@ -813,6 +813,9 @@ void validate(const Scenario& s) {
                         "must be above 0 and below the 500 Hz Nyquist frequency of the 1 kHz loop "
                         "(got " + num(s.velocity_filter_cutoff_hz) + " Hz)");
   }
+  // Below 0.1 Hz the filter's float coefficients underflow (1e-20 Hz: b0 = 0, a
+  // division by zero in the loop's lag estimate); no velocity estimate is that slow.
+  check_range("controller.velocity_filter_cutoff_hz", s.velocity_filter_cutoff_hz, 0.1, 499.999, "Hz");
   if (s.velocity_filter_order < 1 || s.velocity_filter_order > 4) {
     throw ScenarioError("controller.velocity_filter_order", "must be 1, 2, 3 or 4");
   }

@@ -120,25 +120,24 @@ std::map<std::string, KeySpec> make_expected_keys() {
   number("controller.saturation_v", {"0", "-1", "1001"});
   number("controller.normal_force_margin_n", {"101", "-101"});
   number("controller.max_abs_theta1_rad", {"0", "-1", "11"});
-  number("controller.velocity_filter_cutoff_hz", {"0", "500", "600"});
+  number("controller.velocity_filter_cutoff_hz", {"0", "500", "600", "1e-20"});  // 1e-20: its float filter underflowed
   integer("controller.velocity_filter_order", {"0", "5"});
   number("controller.arm_max_abs_theta1_rad", {"-0.1", "1.6"});
   number("controller.arm_max_abs_theta1_dot_rad_s", {"-1", "101"});
   number("controller.max_saturation_s", {"-1", "61"});
   number("controller.normal_force_lead_s", {"0.2", "-1001"});
-  // Each physical parameter's range is what a bench rig can have: Table 1
-  // well inside, 0 and 10^20 outside. Issue 9's reproducers: K_m = 1e-8 N m/A
-  // and g = 1e20 m/s^2 made the loop's derived integer limits overflow.
-  const std::map<std::string, std::vector<std::string>> beyond = {
-      {"wheel_inertia_kg_m2", {"1e-7", "2"}}, {"wheel_radius_m", {"0.001", "2"}},
-      {"ball_mass_kg", {"1e-5", "11"}},       {"ball_radius_m", {"1e-5", "0.6"}},
-      {"armature_resistance_ohm", {"1e-4", "2000"}}, {"motor_constant_n_m_per_a", {"1e-8", "11"}},
-      {"gravity_m_s2", {"0.1", "1e20"}}};
+  // Each physical parameter's range is what a bench rig can have (every one at
+  // both ends: ScenarioErrors.EveryPhysicalParameterHasARigsRange, in process).
+  // Through the CLI: Issue 9's reproducers, K_m = 1e-8 N m/A and g = 1e20
+  // m/s^2, which made the loop's derived integer limits overflow.
   for (const char* prefix : {"controller.model.", "plant."}) {
-    for (const auto& [p, outside] : beyond) {
-      std::vector<std::string> bad = {"0"};  // (negative values: scenario_test.cpp, in process)
-      bad.insert(bad.end(), outside.begin(), outside.end());
-      number(std::string(prefix) + p, bad);
+    for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
+                          "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
+      const std::string key = std::string(prefix) + p;
+      std::vector<std::string> bad = {"0", "-1"};
+      if (key == "controller.model.motor_constant_n_m_per_a") bad.emplace_back("1e-8");
+      if (key == "controller.model.gravity_m_s2") bad.emplace_back("1e20");
+      number(key, bad);
     }
   }
   m["sensors.quantize"] = {Kind::kBoolean, {}};
@@ -268,7 +267,7 @@ TEST(RobustInput, EveryKeyWithARangeRejectsValuesOutsideIt) {
       ++cases;
     }
   }
-  EXPECT_GT(cases, 150);
+  EXPECT_GT(cases, 140);
 }
 
 TEST(RobustInput, UnknownKeysAndTablesAreNamed) {

@@ -109,10 +109,16 @@ std::string read_input_file(const std::string& path, std::size_t max_bytes, std:
     throw ScenarioError(path, "the " + std::string(what) + " is " + std::to_string(st.st_size) +
                                   " bytes; at most " + std::to_string(max_bytes) + " are read");
   }
+  // Read to the end (a file may grow), but never more than max_bytes + 1, in
+  // a buffer of the file's size rather than of the limit.
   std::string text;
-  text.resize(max_bytes + 1);
   std::size_t got = 0;
-  while (got < text.size()) {
+  while (true) {
+    if (got == text.size()) {
+      if (text.size() > max_bytes) break;
+      text.resize(std::min(max_bytes + 1, std::max<std::size_t>(static_cast<std::size_t>(st.st_size) + 1,
+                                                                  2 * text.size() + 4096)));
+    }
     const ssize_t n = ::read(fd, text.data() + got, text.size() - got);
     if (n < 0) {
       if (errno == EINTR) continue;

@@ -77,3 +77,16 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(sim_fault_matrix_test PRIVATE -Wno-restrict)
 endif()
 
+# The fuzz test (issue 9): mutated scenarios and shard files through the
+# library and the executable, the contract asserted for each. Seconds, also
+# under the asan preset (ASan + UBSan with its float checks).
+ballwheel_add_test(sim_fuzz_test
+  SOURCES fuzz_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_fuzz_test PRIVATE
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(sim_fuzz_test ballwheel-sim)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_fuzz_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()

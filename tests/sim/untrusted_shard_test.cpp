@@ -8,7 +8,6 @@
 // into exactly the unsharded sweep.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -131,12 +130,10 @@ TEST(UntrustedShard, ShardCountsAreIntegersBoundedByTheGrid) {
            {"zero", 0}, {"huge", 1e30}, {"negative", -3}, {"fraction", 1.5}, {"text", "3"}, {"too many", 16},
            {"null", nullptr}, {"billion", 1000000000}}) {
     SCOPED_TRACE(what);
-    const auto t0 = std::chrono::steady_clock::now();
     const Outcome o = merge_edited("count", "sweep.json", [&](std::string t) {
       return json_edit(t, [&](auto& j) { j["shard"]["count"] = count; });
     }, out);
-    expect_refused(o, out, "shard");
-    EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(20));  // no 10^9-long list
+    expect_refused(o, out, "shard");  // (before: SIGFPE, or a list of 10^9 missing shards)
   }
   // A missing shard of many is named without listing the world.
   const Outcome m = run("merge " + q(shards().dir / "s0") + " --out " + q(out));

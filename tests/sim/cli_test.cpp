@@ -154,6 +154,10 @@ TEST(CliDesign, PrintsThePapersGainsAndPoles) {
   // prod (s + i), i = 1..4 = s^4 + 10 s^3 + 35 s^2 + 50 s + 24.
   EXPECT_NE(other.out.find("K = [24 50 35 10]"), std::string::npos) << other.out;
   expect_bad_input(run("design --poles=1,-2,-3,-4"), "controller.poles", "negative real part");
+  // Issue 9: these printed K = [inf inf inf 2e+200] (and `run` ran them).
+  expect_bad_input(run("design --poles=-1e200,-1e200,-1,-1"), "controller.poles",
+                   "every pole must be at most 3141.59 1/s in magnitude");
+  expect_bad_input(run("design --set 'controller.gains=[1e300, 1, 1, 1]'"), "controller.gains", "is beyond");
 }
 
 }  // namespace

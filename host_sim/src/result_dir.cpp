@@ -192,7 +192,9 @@ extern "C" void cleanup_and_die(int sig) {
     }
     // Whatever is under the staging name now: before the swap our new
     // result, after it the previous one being removed anyway.
-    const int fd = ::openat(g_cleanup.parent_fd, g_cleanup.staging.data(), kDirFlags | O_NOFOLLOW);
+    const int fd = g_cleanup.staging[0] == '\0'
+                       ? -1
+                       : ::openat(g_cleanup.parent_fd, g_cleanup.staging.data(), kDirFlags | O_NOFOLLOW);
     if (fd >= 0) {
       for (std::size_t i = 0; i < g_cleanup.file_count; ++i) ::unlinkat(fd, g_cleanup.files[i].data(), 0);
       ::close(fd);
@@ -447,6 +449,10 @@ struct ResultDirectory::State {
   void make_staging() {
     for (int attempt = 0; attempt < 100; ++attempt) {
       const std::string name = "." + leaf + ".tmp-" + random_suffix();
+      // Named for the signal handler before it exists: a signal from here on removes it.
+      g_cleanup.active.store(false);
+      copy_name(g_cleanup.staging, name);
+      g_cleanup.active.store(true);
       if (::mkdirat(parent.get(), name.c_str(), 0777) != 0) {  // the umask applies
         if (errno == EEXIST) continue;
         fail_on(out, "cannot create a directory beside it", errno);
@@ -473,6 +479,9 @@ struct ResultDirectory::State {
     return fs::absolute(text.empty() ? fs::path(".") : fs::path(text));
   }
 
+  /// From the moment the lock is held: a signal removes it (and the staging
+  /// directory, once named). (Between the lock file's creation and this, a
+  /// signal leaves the file: the next run takes it over and removes it.)
   void activate_cleanup() {
     std::size_t n = 0;
     for (const std::string& f : kind->files) {
@@ -482,7 +491,7 @@ struct ResultDirectory::State {
     if (n < kMaxCleanupFiles) copy_name(g_cleanup.files[n++], kPlotLog);
     g_cleanup.file_count = n;
     g_cleanup.parent_fd = parent.get();
-    copy_name(g_cleanup.staging, staging_name);
+    g_cleanup.staging[0] = '\0';
     copy_name(g_cleanup.lock, lock_name);
     g_cleanup.child.store(0);
     g_cleanup.active.store(true);
@@ -518,11 +527,11 @@ ResultDirectory::ResultDirectory(const std::string& out, const ResultKind& kind,
     Identity id;
     (void)s.check_existing(id);  // refuse before creating anything beside it
     s.take_lock();
+    s.activate_cleanup();
     (void)s.check_existing(id);  // again, now that nobody else of ours writes it
     s.remove_stale();
     s.make_staging();
     s.staging_path = s.parent_path() / s.staging_name;
-    s.activate_cleanup();
   } catch (...) {
     if (!s.staging_name.empty()) remove_our_files(s.parent.get(), s.staging_name, kind);
     s.release_lock();

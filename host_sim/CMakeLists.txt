@@ -17,6 +17,7 @@ add_library(ballwheel_sim STATIC
   src/design.cpp
   src/identify.cpp
   src/identify_log.cpp
+  src/input_checks.cpp
   src/montecarlo.cpp
   src/output.cpp
   src/plant_integrator.cpp
@@ -40,7 +41,8 @@ ballwheel_warnings(ballwheel_sim)
 # "literal" + std::string (GCC bug 105329); the batch commands build their
 # messages and CSV rows so.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  set_source_files_properties(src/batch.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
+  set_source_files_properties(src/batch.cpp src/input_checks.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
+                              src/scenario.cpp src/output.cpp
                               src/sweep.cpp src/main.cpp src/compare.cpp src/csv_table.cpp src/identify.cpp
                               src/identify_log.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)

@@ -10,7 +10,6 @@
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/sim/csv_table.hpp"
 #include "ballwheel/sim/output.hpp"
-#include "result_dir.hpp"
 
 namespace ballwheel::sim {
 
@@ -21,15 +20,6 @@ namespace {
 constexpr std::uintmax_t kMaxSummaryBytes = 16U * 1024U * 1024U;
 
 std::string png_name(const std::string& signal) { return "compare_" + signal + ".png"; }
-
-const detail::ResultKind& compare_kind() {
-  static const detail::ResultKind kind = [] {
-    detail::ResultKind k{"compare", "compare.json", {"compare.json", "compare.dat", "compare.gp"}};
-    for (const auto& s : comparable_signals()) k.files.push_back(png_name(s.first));
-    return k;
-  }();
-  return kind;
-}
 
 std::string num(double v, int precision = 6) {
   std::ostringstream os;
@@ -326,36 +316,44 @@ std::string comparison_report(const Comparison& c) {
   return os.str();
 }
 
-void check_compare_directory(const std::string& dir) { detail::check_result_directory(dir, compare_kind()); }
+const ResultKind& compare_result_kind() {
+  static const ResultKind kind = [] {
+    ResultKind k{"compare", "compare.json", {"compare.json", "compare.dat", "compare.gp"}};
+    for (const auto& s : comparable_signals()) k.files.push_back(png_name(s.first));
+    return k;
+  }();
+  return kind;
+}
 
-void write_compare_directory(const std::string& dir, const Comparison& c, bool plots, std::ostream* log) {
-  detail::write_result_atomically(dir, compare_kind(), [&](const fs::path& tmp) {
-    detail::write_text_file(tmp / "compare.json", comparison_json(c).dump(2) + "\n");
-    // compare.dat: t, then A, B and B - A of each signal; the header names them
-    // (gnuplot reads the titles from it: nothing from the inputs is in the script).
-    std::string dat = "t_s";
-    for (const SignalDifference& d : c.signals) dat += " " + d.name + "_A " + d.name + "_B " + d.name + "_diff";
-    dat += "\n";
+void write_compare_directory(ResultDirectory& out, const Comparison& c, bool plots, std::ostream* log) {
+  out.write_file("compare.json", comparison_json(c).dump(2) + "\n");
+  // compare.dat: t, then A, B and B - A of each signal; the header names them
+  // (gnuplot reads the titles from it: nothing from the inputs is in the script).
+  out.write_file("compare.dat", [&](std::ostream& dat) {
+    dat << "t_s";
+    for (const SignalDifference& d : c.signals) dat << " " << d.name << "_A " << d.name << "_B " << d.name << "_diff";
+    dat << "\n";
     for (std::size_t i = 0; i < c.t_s.size(); ++i) {
-      dat += detail::shortest(c.t_s[i]);
+      dat << shortest(c.t_s[i]);
       for (std::size_t s = 0; s < c.signals.size(); ++s) {
-        dat += " " + detail::shortest(c.a[s][i]) + " " + detail::shortest(c.b[s][i]) + " " +
-               detail::shortest(c.b[s][i] - c.a[s][i]);
+        dat << " " << shortest(c.a[s][i]) << " " << shortest(c.b[s][i]) << " " << shortest(c.b[s][i] - c.a[s][i]);
       }
-      dat += "\n";
+      dat << "\n";
     }
-    detail::write_text_file(tmp / "compare.dat", dat);
-    if (!plots) return;
+  });
+  if (plots) {
     std::ostringstream gp;
     gp << "# ballwheel-sim compare: A and B overlaid, B - A below; data in compare.dat\n"
        << "set terminal pngcairo size 1000,700 noenhanced\n"
        << "set datafile separator whitespace\n"
        << "set key autotitle columnhead\n"
        << "set grid\nset lmargin 10\nset rmargin 4\n";
+    std::vector<std::string> pngs;
     for (std::size_t s = 0; s < c.signals.size(); ++s) {
       // Names and units from comparable_signals() (this program's table), column numbers computed here.
       const SignalDifference& d = c.signals[s];
       const std::size_t col = 2 + 3 * s;
+      pngs.push_back(png_name(d.name));
       gp << "\nset output '" << png_name(d.name) << "'\n"
          << "set multiplot layout 2,1\n"
          << "set title '" << d.name << ": A and B'\n"
@@ -366,9 +364,10 @@ void write_compare_directory(const std::string& dir, const Comparison& c, bool p
          << "plot 'compare.dat' using 1:" << col + 2 << " with lines lw 1 lc rgb '#c02020'\n"
          << "unset multiplot\n";
     }
-    detail::write_text_file(tmp / "compare.gp", gp.str());
-    detail::run_gnuplot_in(tmp, "compare.gp", log);
-  });
+    out.write_file("compare.gp", gp.str());
+    (void)out.plot("compare.gp", pngs, log);
+  }
+  out.commit();
 }
 
 }  // namespace ballwheel::sim

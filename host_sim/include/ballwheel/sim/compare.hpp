@@ -29,6 +29,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "ballwheel/sim/result_directory.hpp"
+
 namespace ballwheel::sim {
 
 class CompareError : public std::runtime_error {
@@ -85,11 +87,12 @@ struct CompareOptions {
 /// The table printed on the console.
 [[nodiscard]] std::string comparison_report(const Comparison& c);
 
-/// Checks that dir may receive a comparison (absent, or a previous one). Throws OutputDirError.
-void check_compare_directory(const std::string& dir);
+/// What a comparison's result directory holds (compare.json is its marker).
+[[nodiscard]] const ResultKind& compare_result_kind();
 
-/// Writes compare.json, compare.dat and, with plots, compare.gp and the PNGs (the
-/// result-directory rules of output.hpp).
-void write_compare_directory(const std::string& dir, const Comparison& c, bool plots, std::ostream* log);
+/// Writes compare.json, compare.dat and, with plots, compare.gp and the PNGs
+/// into out (constructed with compare_result_kind() before the work: the
+/// contract of result_directory.hpp), then commits it.
+void write_compare_directory(ResultDirectory& out, const Comparison& c, bool plots, std::ostream* log);
 
 }  // namespace ballwheel::sim

@@ -11,7 +11,7 @@
 #include <sstream>
 
 #include "ballwheel/sim/csv_table.hpp"
-#include "result_dir.hpp"
+#include "ballwheel/sim/result_directory.hpp"
 
 namespace ballwheel::sim::identify {
 
@@ -324,7 +324,7 @@ std::vector<double> motion_sign(const WheelSignal& m) {
   return s;
 }
 
-std::string key_value(double v) { return detail::shortest(v); }
+std::string key_value(double v) { return shortest(v); }
 
 }  // namespace
 

@@ -135,11 +135,21 @@ TEST(Compare, TheChosenSignalsOnly) {
 TEST(Compare, WritesItsDirectoryAndReplacesOnlyItsOwn) {
   const Comparison c = ballwheel::sim::compare_runs(paper().string(), paper().string(), {});
   const fs::path out = scratch() / "cmp";
-  ballwheel::sim::write_compare_directory(out.string(), c, false, nullptr);
+  using ballwheel::sim::compare_result_kind;
+  using ballwheel::sim::ResultDirectory;
+  {
+    ResultDirectory dir(out.string(), compare_result_kind());
+    ballwheel::sim::write_compare_directory(dir, c, false, nullptr);
+  }
   EXPECT_TRUE(fs::exists(out / "compare.json"));
   EXPECT_TRUE(fs::exists(out / "compare.dat"));
-  ballwheel::sim::write_compare_directory(out.string(), c, false, nullptr);  // its own: replaced
-  EXPECT_THROW(ballwheel::sim::check_compare_directory(paper().string()), ballwheel::sim::OutputDirError);
+  {
+    ResultDirectory dir(out.string(), compare_result_kind());  // its own: replaced
+    ballwheel::sim::write_compare_directory(dir, c, false, nullptr);
+  }
+  EXPECT_TRUE(fs::exists(out / "compare.json"));
+  // A run's directory is not a comparison: refused before any work.
+  EXPECT_THROW(ResultDirectory(paper().string(), compare_result_kind()), ballwheel::sim::OutputDirError);
 }
 
 std::string error_of(const std::string& a, const std::string& b, const ballwheel::sim::CompareOptions& o = {}) {

@@ -187,7 +187,7 @@ int run_design(const DesignOptions& o) {
   std::vector<std::string> overrides = o.overrides;
   if (!o.poles_text.empty()) overrides.push_back("controller.poles=" + o.poles_text);
   const Scenario s = load_scenario(o.scenario_path, overrides);
-  std::cout << design_report(s.controller_model, s.feedback_gains());
+  std::cout << design_report(s.loop.model, s.feedback_gains());
   return 0;
 }
 
@@ -202,10 +202,10 @@ std::string cell(std::string_view text) {  // a markdown table cell: escape '|'
 }
 
 int run_keys() {
-  std::cout << "| key | unit | default | meaning |\n|---|---|---|---|\n";
+  std::cout << "| key | unit | default | range | meaning |\n|---|---|---|---|---|\n";
   for (const auto& k : scenario_keys()) {
     std::cout << "| `" << k.key << "` | " << cell(k.unit) << " | `" << cell(k.default_value) << "` | "
-              << cell(k.meaning) << " |\n";
+              << (k.range.empty() ? std::string("-") : cell(k.range)) << " | " << cell(k.meaning) << " |\n";
   }
   return 0;
 }

@@ -117,28 +117,34 @@ std::map<std::string, KeySpec> make_expected_keys() {
                                                                    "-4000,-1,-2,-3"})};
   m["controller.gains"] = {Kind::kNumbers, each("controller.gains", {"[1e6, 1, 1, 1]", "[1, 2]", "[-1, 2, 3, 4]",
                                                                      "[1e300, 1e200, 1e100, 1e50]"})};
-  number("controller.saturation_v", {"0", "-1", "1001"});
-  number("controller.normal_force_margin_n", {"101", "-101"});
-  number("controller.max_abs_theta1_rad", {"0", "-1", "11"});
+  // The loop's keys (firmware's parameter table): the ranges docs/link.md states.
+  number("controller.saturation_v", {"0", "-1", "20.5"});
+  number("controller.normal_force_margin_n", {"-1.5", "2"});
+  number("controller.max_abs_theta1_rad", {"0", "-1", "1.6"});
   number("controller.velocity_filter_cutoff_hz", {"0", "500", "600", "1e-20"});  // 1e-20: its float filter underflowed
   integer("controller.velocity_filter_order", {"0", "5"});
   number("controller.arm_max_abs_theta1_rad", {"-0.1", "1.6"});
-  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1", "101"});
+  number("controller.arm_max_abs_theta1_dot_rad_s", {"-1", "21"});
   number("controller.max_saturation_s", {"-1", "61"});
-  number("controller.normal_force_lead_s", {"0.2", "-1001"});
-  // Each physical parameter's range is what a bench rig can have (every one at
-  // both ends: ScenarioErrors.EveryPhysicalParameterHasARigsRange, in process).
-  // Through the CLI: Issue 9's reproducers, K_m = 1e-8 N m/A and g = 1e20
-  // m/s^2, which made the loop's derived integer limits overflow.
+  number("controller.normal_force_lead_s", {"0.2", "-2", "-1001"});
+  integer("controller.adc_rail_margin_codes", {"-1", "201"});
+  integer("controller.frozen_lead_in_ticks", {"-1", "1001"});
+  integer("controller.frozen_window_ticks", {"-1", "1001"});
+  number("controller.frozen_wheel_rate_margin_rad_s", {"-0.1", "11"});
+  integer("controller.max_frozen_ticks", {"-1", "60001"});
+  number("controller.ball_zero_offset_rad", {"-0.3", "0.3"});
+  number("controller.ball_sensor_v_per_rad", {"0", "51"});
+  integer("controller.ball_sign", {"0", "2", "-2"});
+  integer("controller.encoder_sign", {"0", "2"});
+  integer("controller.max_main_loop_silence_ticks", {"-1", "10001"});
+  // A real rig's parameters (issue 9, item 10: 1e-8 N m/A and 1e20 m/s^2 once
+  // overflowed the loop's integer bounds).
   for (const char* prefix : {"controller.model.", "plant."}) {
     for (const char* p : {"wheel_inertia_kg_m2", "wheel_radius_m", "ball_mass_kg", "ball_radius_m",
                           "armature_resistance_ohm", "motor_constant_n_m_per_a", "gravity_m_s2"}) {
-      const std::string key = std::string(prefix) + p;
-      std::vector<std::string> bad = {"0", "-1"};
-      if (key == "controller.model.motor_constant_n_m_per_a") bad.emplace_back("1e-8");
-      if (key == "controller.model.gravity_m_s2") bad.emplace_back("1e20");
-      number(key, bad);
+      number(std::string(prefix) + p, {"0", "1e20"});
     }
+    number(std::string(prefix) + "motor_constant_n_m_per_a", {"0", "1e20", "1e-8"});
   }
   m["sensors.quantize"] = {Kind::kBoolean, {}};
   number("sensors.ball_noise_std_rad", {"-0.1", "2"});

@@ -9,18 +9,29 @@
 //   ballwheel-sim montecarlo [SCENARIO.toml] [--set KEY=VALUE ...] --runs N --spread NAME=S ...
 //                       [--distribution normal|uniform] [--seed S] [--threads T] [--bins B]
 //                       --out DIR [--no-plots] [--quiet]
-// (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo.)
+//   ballwheel-sim identify sensor|motor|friction LOG.csv [column and model options] [--out FILE.toml]
+//   ballwheel-sim compare DIR_A DIR_B --out DIR [--signals LIST] [--no-plots] [--quiet]
+// (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo,
+// docs/identification.md for identify, docs/compare.md for compare.)
 //
 // Each subcommand is an options struct, a function that declares its options,
 // and a function that runs it; guarded() maps what a run throws to the exit
-// code. Exit codes: 0 done (whatever the simulated ball did), 2 bad input (one
+// code and checks, once for all, that stdout took what was printed. Exit
+// codes: 0 done (whatever the simulated ball did), 2 bad input (one printable
 // line on stderr naming the key and the reason; nothing written), 1 a failure
-// of the simulation or of writing the result.
+// of the simulation or of writing the result (or of stdout). --out is
+// prepared (resolved, checked, locked) before anything is simulated
+// (result_directory.hpp).
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <array>
+#include <filesystem>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <stdexcept>
 #include <string>
@@ -28,10 +39,14 @@
 #include <vector>
 
 #include "ballwheel/sim/batch.hpp"
+#include "ballwheel/sim/compare.hpp"
+#include "ballwheel/sim/csv_table.hpp"
 #include "ballwheel/sim/design.hpp"
+#include "ballwheel/sim/identify_log.hpp"
 #include "ballwheel/sim/montecarlo.hpp"
 #include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/progress.hpp"
+#include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
@@ -51,27 +66,42 @@ class BadInput : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Every message is one printable line, whatever input it quotes.
 int bad_input(const std::string& message) {
-  std::cerr << "ballwheel-sim: error: " << message << "\n";
+  std::cerr << "ballwheel-sim: error: " << printable_line(message) << "\n";
   return kBadInput;
 }
 
+int failure(const std::string& message) {
+  std::cerr << "ballwheel-sim: failed: " << printable_line(message) << "\n";
+  return kFailure;
+}
+
 /// Runs one subcommand; what it throws becomes the exit code: bad input
-/// (a scenario key, --out, BadInput) 2, anything else 1.
+/// (a scenario key, --out, BadInput) 2, anything else 1. Then stdout must
+/// have taken what the subcommand printed (a full disk, `> /dev/full`): 1.
 template <typename Body>
 int guarded(Body&& body) {
+  int code = kFailure;
   try {
-    return body();
+    code = body();
   } catch (const ScenarioError& e) {
-    return bad_input(e.what());
+    code = bad_input(e.what());
   } catch (const OutputDirError& e) {
-    return bad_input(e.what());
+    code = bad_input(e.what());
   } catch (const BadInput& e) {
-    return bad_input(e.what());
+    code = bad_input(e.what());
+  } catch (const CsvError& e) {  // a log or another run's file: untrusted input
+    code = bad_input(e.what());
+  } catch (const identify::IdentifyError& e) {
+    code = bad_input(e.what());
+  } catch (const CompareError& e) {
+    code = bad_input(e.what());
   } catch (const std::exception& e) {
-    std::cerr << "ballwheel-sim: failed: " << e.what() << "\n";
-    return kFailure;
+    code = failure(e.what());
   }
+  if (!flush_stdout()) return failure(std::string("cannot write to standard output: ") + std::strerror(errno));
+  return code;
 }
 
 double seconds_since(std::chrono::steady_clock::time_point start) {
@@ -113,13 +143,13 @@ CLI::App* add_run(CLI::App& app, RunOptions& o) {
 int run_run(const RunOptions& o) {
   Scenario s = load_scenario(o.scenario_path, o.overrides);
   if (o.no_plots) s.plots = false;
-  check_output_directory(o.out_dir);
+  ResultDirectory out(o.out_dir, run_result_kind(), &std::cerr);
 
   const auto start = std::chrono::steady_clock::now();
   const RunResult r = simulate(s);
   const Summary sm = summarize(r);
   const auto simulated = std::chrono::steady_clock::now();
-  write_result_directory(o.out_dir, r, sm, WriteOptions{s.plots, &std::cerr});
+  write_result_directory(out, r, sm, WriteOptions{s.plots, &std::cerr});
   const auto written = std::chrono::steady_clock::now();
   if (o.quiet) return 0;
   const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
@@ -187,17 +217,24 @@ struct BatchOptions {
   std::string scenario_path;
   std::vector<std::string> overrides;
   std::string out_dir;
-  std::uint64_t seed = 1;
-  unsigned threads = 0;
+  std::string seed_text = "1";
+  std::string threads_text;  ///< empty: one per core
   bool no_plots = false;
   bool quiet = false;
+
+  /// The numbers, checked (digits only: "-1" is refused, not wrapped).
+  [[nodiscard]] std::uint64_t seed() const { return parse_integer_option(seed_text, "--seed", 0, UINT64_MAX); }
+  [[nodiscard]] unsigned threads() const {
+    if (threads_text.empty()) return 0;
+    return static_cast<unsigned>(parse_integer_option(threads_text, "--threads", 1, kMaxThreads));
+  }
 };
 
 void add_batch_options(CLI::App* cmd, BatchOptions& o) {
   cmd->add_option("scenario", o.scenario_path, "base scenario file (TOML); without it, the defaults");
   add_overrides(cmd, o.overrides);
-  cmd->add_option("--seed", o.seed, "base seed; run i gets its own seed from it and i (default 1)");
-  cmd->add_option("--threads", o.threads, "worker threads (default: one per core)");
+  cmd->add_option("--seed", o.seed_text, "base seed, 0..2^64-1; run i gets its own seed from it and i (default 1)");
+  cmd->add_option("--threads", o.threads_text, "worker threads, 1..1024 (default: one per core)");
   cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous result)")->required();
   cmd->add_flag("--no-plots", o.no_plots, "skip the PNG");
   cmd->add_flag("--quiet", o.quiet, "print nothing on success (no progress bar either)");
@@ -228,24 +265,27 @@ int run_sweep_command(const SweepOptions& opts) {
   spec.base = load_scenario(o.scenario_path, o.overrides);
   spec.grid.x = parse_axis(opts.x_text, "--x");
   spec.grid.y = parse_axis(opts.y_text, "--y");
-  spec.grid.seed = o.seed;
+  spec.grid.seed = o.seed();
   if (!opts.shard_text.empty()) shard = parse_shard(opts.shard_text, "--shard");
   validate(spec);
-  check_sweep_directory(o.out_dir);
+  validate(shard, spec.grid, "--shard");
+  const unsigned threads = o.threads();
+  ResultDirectory out(o.out_dir, sweep_result_kind(), &std::cerr);
 
-  const unsigned workers = worker_count(o.threads);
+  unsigned workers = 0;
   const auto start = std::chrono::steady_clock::now();
   std::vector<SweepPoint> points;
   {
     ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
-    points = run_sweep(spec, shard, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
+    points = run_sweep(
+        spec, shard, threads, [&](std::size_t done, std::size_t total) { bar.update(done, total); }, &workers);
   }
   const double wall_s = seconds_since(start);
   SweepRunInfo info;
   info.shard = shard;
   info.threads = workers;
   info.wall_s = wall_s;
-  write_sweep_directory(o.out_dir, sweep_spec_json(spec), points, info, !o.no_plots, &std::cerr);
+  write_sweep_directory(out, spec, points, info, !o.no_plots, &std::cerr);
   if (o.quiet) return 0;
   std::printf("ballwheel-sim sweep: %zu of %zu grid points (shard %zu/%zu), %s mode, %g s runs, "
               "%u threads: %.2f s, %.1f runs/s\n",
@@ -273,8 +313,20 @@ CLI::App* add_merge(CLI::App& app, MergeOptions& o) {
   return cmd;
 }
 
+/// Whether two paths name the same existing directory.
+bool same_directory(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  return std::filesystem::equivalent(a, b, ec) && !ec;
+}
+
 int run_merge_command(const MergeOptions& o) {
-  check_sweep_directory(o.out_dir);
+  for (const std::string& d : o.shard_dirs) {
+    if (same_directory(d, o.out_dir)) {
+      throw BadInput("--out: " + quote_input(o.out_dir, 200) + " is one of the shards to merge; write the merged "
+                     "sweep elsewhere");
+    }
+  }
+  ResultDirectory out(o.out_dir, sweep_result_kind(), &std::cerr);
   MergedSweep merged;
   try {
     merged = merge_sweeps(o.shard_dirs);
@@ -285,7 +337,7 @@ int run_merge_command(const MergeOptions& o) {
   }
   SweepRunInfo info;
   info.merged_from = o.shard_dirs;
-  write_sweep_directory(o.out_dir, merged.spec_json, merged.points, info, !o.no_plots, &std::cerr);
+  write_sweep_directory(out, merged.spec, merged.points, info, !o.no_plots, &std::cerr);
   if (o.quiet) return 0;
   std::printf("ballwheel-sim merge: %zu shards, %zu grid points\n", o.shard_dirs.size(), merged.points.size());
   print_counts(outcome_counts(merged.points), merged.points.size());
@@ -295,24 +347,24 @@ int run_merge_command(const MergeOptions& o) {
 
 struct MonteCarloOptions {
   BatchOptions batch;
-  std::size_t runs = 100;
+  std::string runs_text = "100";
   std::vector<std::string> spreads;
   std::string distribution = "normal";
-  std::size_t bins = 30;
+  std::string bins_text = "30";
 };
 
 CLI::App* add_montecarlo(CLI::App& app, MonteCarloOptions& o) {
   CLI::App* cmd = app.add_subcommand(
       "montecarlo", "runs with the plant's parameters drawn around Table 1, the controller nominal (docs/sweeps.md)");
   add_batch_options(cmd, o.batch);
-  cmd->add_option("--runs", o.runs, "number of runs (default 100)");
+  cmd->add_option("--runs", o.runs_text, "number of runs, 1..10000000 (default 100)");
   cmd->add_option("--spread", o.spreads,
                   "relative standard deviation of a plant parameter, NAME=S (NAME as in plant.*, or all: "
                   "the six rig parameters); repeatable")
       ->expected(1)
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   cmd->add_option("--distribution", o.distribution, "normal (truncated at 3 sigma) or uniform (default normal)");
-  cmd->add_option("--bins", o.bins, "bins of the settling-time histogram (default 30)");
+  cmd->add_option("--bins", o.bins_text, "bins of the settling-time histogram, 1..1000 (default 30)");
   return cmd;
 }
 
@@ -320,23 +372,25 @@ int run_montecarlo_command(const MonteCarloOptions& opts) {
   const BatchOptions& o = opts.batch;
   MonteCarloSpec spec;
   spec.base = load_scenario(o.scenario_path, o.overrides);
-  spec.runs = opts.runs;
-  spec.seed = o.seed;
+  spec.runs = static_cast<std::size_t>(parse_integer_option(opts.runs_text, "--runs", 1, 10000000));
+  spec.seed = o.seed();
   spec.distribution = parse_distribution(opts.distribution, "--distribution");
   for (const std::string& sp : opts.spreads) apply_spread(spec, sp, "--spread");
   validate(spec);
-  if (opts.bins < 1 || opts.bins > 1000) throw ScenarioError("--bins", "must be in 1..1000");
-  check_montecarlo_directory(o.out_dir);
+  const auto bins = static_cast<std::size_t>(parse_integer_option(opts.bins_text, "--bins", 1, 1000));
+  const unsigned threads = o.threads();
+  ResultDirectory out(o.out_dir, montecarlo_result_kind(), &std::cerr);
 
-  const unsigned workers = worker_count(o.threads);
+  unsigned workers = 0;
   const auto start = std::chrono::steady_clock::now();
   std::vector<MonteCarloRun> results;
   {
     ProgressBar bar(std::cerr, !o.quiet && is_terminal(2));
-    results = run_montecarlo(spec, workers, [&](std::size_t done, std::size_t total) { bar.update(done, total); });
+    results = run_montecarlo(
+        spec, threads, [&](std::size_t done, std::size_t total) { bar.update(done, total); }, &workers);
   }
   const double wall_s = seconds_since(start);
-  write_montecarlo_directory(o.out_dir, spec, results, opts.bins, workers, wall_s, !o.no_plots, &std::cerr);
+  write_montecarlo_directory(out, spec, results, bins, workers, wall_s, !o.no_plots, &std::cerr);
   if (o.quiet) return 0;
   const SettlingStats st = settling_stats(results);
   std::printf("ballwheel-sim montecarlo: %zu runs (%s spread), %s mode, %g s each, %u threads: %.2f s, "
@@ -355,24 +409,153 @@ int run_montecarlo_command(const MonteCarloOptions& opts) {
   return 0;
 }
 
+// ---------------------------------------------------------------- identify
+struct IdentifyOptions {
+  identify::LogRequest request;
+  std::string out_file;
+  bool quiet = false;
+};
+
+/// identify sensor|motor|friction: one subcommand of `identify` each, sharing the options struct.
+CLI::App* add_identify(CLI::App& app, IdentifyOptions& o, std::vector<CLI::App*>& kinds) {
+  CLI::App* cmd = app.add_subcommand(
+      "identify", "estimate the ball sensor's, the motor's or the friction's parameters from a log "
+                  "(docs/identification.md)");
+  cmd->require_subcommand(1);
+  identify::LogRequest& q = o.request;
+  const auto common = [&](CLI::App* sub) {
+    sub->add_option("log", q.log_path, "the log: a trajectory.csv (simulator or ballwheel-link record) or any CSV "
+                                       "with named columns")
+        ->required();
+    sub->add_option("--out", o.out_file, "write the TOML block for `ballwheel-sim run` to this file (replaced only "
+                                         "if identify wrote it)");
+    sub->add_option("--confidence", q.confidence, "confidence of the intervals, default 0.95");
+    sub->add_option("--time", q.time_column, "time column [s] (default t_s)");
+    sub->add_flag("--quiet", o.quiet, "print only the TOML block");
+  };
+  CLI::App* sensor = cmd->add_subcommand("sensor", "sensitivity and zero of the ball sensor from (angle, voltage) "
+                                                   "pairs, as Fig. 3");
+  common(sensor);
+  sensor->add_option("--angle", q.angle_column, "angle column [rad] (default theta1_rad)");
+  sensor->add_option("--voltage", q.voltage_column, "the sensor's output column [V]");
+  sensor->add_option("--adc", q.adc_column, "or an ADC-code column, converted through the board's conditioning "
+                                            "stage (default adc_code)");
+  sensor->add_option("--degree", q.degree, "degree of the polynomial, 1..5 (default 1: sensitivity and zero)");
+  CLI::App* motor = cmd->add_subcommand("motor", "R_a and K_m from voltage, speed and current (least squares, "
+                                                 "Table 1), or from voltage and speed alone (the wheel's response)");
+  common(motor);
+  motor->add_option("--voltage", q.voltage_column, "voltage column [V] (default u_V, else cmd_V)");
+  motor->add_option("--speed", q.speed_column, "wheel speed column [rad/s] (default theta2dot_rad_s, else "
+                                               "est_theta2dot_rad_s)");
+  motor->add_option("--angle", q.angle_column, "or fit the wheel's angle column [rad] (no current)");
+  motor->add_option("--current", q.current_column, "armature current column [A] (default i_A when present)");
+  motor->add_flag("--no-current", q.no_current, "fit the wheel's response even if the log has a current");
+  motor->add_option("--inertia", q.knowns.inertia_kg_m2, "the wheel's inertia I_w the response fit needs [kg m^2] "
+                                                          "(default Table 1's 1.71e-3; with the ball removed)");
+  motor->add_option("--coulomb", q.knowns.coulomb_n_m, "known Coulomb friction T_c [N m] for the response fit");
+  motor->add_option("--viscous", q.knowns.viscous_n_m_s, "known viscous friction b [N m s/rad]");
+  CLI::App* friction = cmd->add_subcommand("friction", "Coulomb and viscous friction of the wheel from a coast-down "
+                                                       "or a slow-ramp log");
+  common(friction);
+  friction->add_option("--method", q.method, "coastdown (default: amplifier off, the wheel slowing) or ramp (a "
+                                             "slow voltage ramp, the torque balance)");
+  friction->add_option("--speed", q.speed_column, "wheel speed column [rad/s]");
+  friction->add_option("--angle", q.angle_column, "or the wheel's angle column [rad] (coastdown)");
+  friction->add_option("--current", q.current_column, "ramp: current column [A] (default i_A when present)");
+  friction->add_option("--voltage", q.voltage_column, "ramp without current: voltage column [V]");
+  friction->add_option("--inertia", q.knowns.inertia_kg_m2, "the wheel's inertia I_w [kg m^2] (default 1.71e-3)");
+  friction->add_option("--min-speed", q.min_speed_rad_s, "leave out the samples at or below this |speed| [rad/s] "
+                                                         "(default 0.5)");
+  friction->add_option("--motor-constant", q.motor_constant_n_m_per_a, "ramp: K_m [N m/A] (default 0.0662)");
+  friction->add_option("--resistance", q.resistance_ohm, "ramp from voltage: R_a [ohm] (default 0.6558)");
+  kinds = {sensor, motor, friction};
+  return cmd;
+}
+
+int run_identify(IdentifyOptions o, const std::string& kind) {
+  o.request.kind = kind;
+  if (!o.out_file.empty()) {
+    // Refuse an unusable destination before the work (write_identify_file checks again).
+    std::error_code ec;
+    if (std::filesystem::is_directory(o.out_file, ec)) {
+      throw OutputDirError("--out: '" + printable(o.out_file, 200) + "' is a directory; give a file name");
+    }
+  }
+  const identify::LogResult r = identify::identify_log(o.request);
+  if (!o.out_file.empty()) identify::write_identify_file(o.out_file, r.toml);
+  if (!o.quiet) std::cout << "ballwheel-sim identify " << kind << ": " << r.source << "\n" << identify::report(r.fit) << "\n";
+  std::cout << r.toml;
+  if (!o.quiet && !o.out_file.empty()) std::cout << "  (written to " << printable(o.out_file, 200) << ")\n";
+  return 0;
+}
+
+// ---------------------------------------------------------------- compare
+struct CompareCliOptions {
+  std::vector<std::string> dirs;
+  std::string out_dir;
+  std::string signals;
+  bool no_plots = false;
+  bool quiet = false;
+};
+
+CLI::App* add_compare(CLI::App& app, CompareCliOptions& o) {
+  CLI::App* cmd = app.add_subcommand(
+      "compare", "two runs' trajectory.csv side by side: differences per signal, plots, compare.json "
+                 "(docs/compare.md)");
+  cmd->add_option("dirs", o.dirs, "DIR_A DIR_B: result directories (ballwheel-sim run, ballwheel-link record)")
+      ->required()
+      ->expected(2);
+  cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous comparison)")->required();
+  cmd->add_option("--signals", o.signals, "comma-separated signals (default: every one both runs have)");
+  cmd->add_flag("--no-plots", o.no_plots, "skip the PNGs");
+  cmd->add_flag("--quiet", o.quiet, "print nothing on success");
+  return cmd;
+}
+
+int run_compare(const CompareCliOptions& o) {
+  CompareOptions opts;
+  std::string item;
+  for (const char c : o.signals + ",") {
+    if (c == ',') {
+      if (!item.empty()) opts.signals.push_back(item);
+      item.clear();
+    } else if (c != ' ') {
+      item.push_back(c);
+    }
+  }
+  ResultDirectory out(o.out_dir, compare_result_kind(), &std::cerr);
+  const Comparison c = compare_runs(o.dirs.at(0), o.dirs.at(1), opts);
+  write_compare_directory(out, c, !o.no_plots, &std::cerr);
+  if (o.quiet) return 0;
+  std::cout << comparison_report(c) << "  " << printable(o.out_dir, 200) << "/compare.json, compare.dat"
+            << (o.no_plots ? "" : ", compare.gp, compare_*.png") << "\n";
+  return 0;
+}
+
 // ---------------------------------------------------------------- parsing
 /// CLI11 reports an unknown first word as "A subcommand is required": name it
-/// instead, with the subcommands there are.
+/// instead, with the subcommands there are (also under a subcommand that has its
+/// own, like identify's sensor, motor and friction).
 void check_subcommand_word(const CLI::App& app, int argc, char** argv) {
-  if (argc < 2) return;
-  const std::string_view word = argv[1];
-  if (word.empty() || word.front() == '-') return;
-  std::string known;
-  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
-    if (sub->get_name() == word) return;
-    known += (known.empty() ? "" : ", ") + sub->get_name();
+  const CLI::App* level = &app;
+  for (int i = 1; i < argc; ++i) {
+    const auto subs = level->get_subcommands([](const CLI::App*) { return true; });
+    if (subs.empty()) return;
+    const std::string_view word = argv[i];
+    if (word.empty() || word.front() == '-') return;
+    std::string known;
+    const CLI::App* next = nullptr;
+    for (const CLI::App* sub : subs) {
+      if (sub->get_name() == word) next = sub;
+      known += (known.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (next == nullptr) {
+      const std::string where = level == &app ? "" : " of " + level->get_name();
+      throw BadInput("unknown subcommand " + quote_input(word, 40) + where + " (one of: " + known +
+                     "; ballwheel-sim --help)");
+    }
+    level = next;
   }
-  std::string shown(word.substr(0, 40));
-  for (char& c : shown) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F) c = '?';
-  }
-  throw BadInput("unknown subcommand '" + shown + (word.size() > 40 ? "...'" : "'") + " (one of: " + known +
-                 "; ballwheel-sim --help)");
 }
 
 }  // namespace
@@ -392,6 +575,11 @@ int main(int argc, char** argv) {
   const CLI::App* sweep = add_sweep(app, sweep_opts);
   const CLI::App* merge = add_merge(app, merge_opts);
   const CLI::App* mc = add_montecarlo(app, mc_opts);
+  IdentifyOptions identify_opts;
+  std::vector<CLI::App*> identify_kinds;
+  const CLI::App* identify_cmd = add_identify(app, identify_opts, identify_kinds);
+  CompareCliOptions compare_opts;
+  const CLI::App* compare = add_compare(app, compare_opts);
 
   const int parsed = guarded([&] {
     check_subcommand_word(app, argc, argv);
@@ -403,9 +591,7 @@ int main(int argc, char** argv) {
       return app.exit(e) == 0 ? -1 : kBadInput;
     } catch (const CLI::ParseError& e) {
       std::string what = e.what();
-      for (char& c : what) {
-        if (c == '\n') c = ' ';
-      }
+      std::replace(what.begin(), what.end(), '\n', ' ');  // (bad_input() escapes what else the user typed)
       throw BadInput(what + " (ballwheel-sim --help)");
     }
     return 0;
@@ -419,5 +605,11 @@ int main(int argc, char** argv) {
   if (sweep->parsed()) return guarded([&] { return run_sweep_command(sweep_opts); });
   if (merge->parsed()) return guarded([&] { return run_merge_command(merge_opts); });
   if (mc->parsed()) return guarded([&] { return run_montecarlo_command(mc_opts); });
+  if (identify_cmd->parsed()) {
+    for (const CLI::App* kind : identify_kinds) {
+      if (kind->parsed()) return guarded([&] { return run_identify(identify_opts, kind->get_name()); });
+    }
+  }
+  if (compare->parsed()) return guarded([&] { return run_compare(compare_opts); });
   return bad_input("a subcommand is required (ballwheel-sim --help)");
 }

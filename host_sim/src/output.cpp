@@ -1,38 +1,17 @@
 #include "ballwheel/sim/output.hpp"
 
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <array>
 #include <charconv>
 #include <cmath>
-#include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <functional>
 #include <ostream>
 #include <sstream>
 
-#include "result_dir.hpp"
-
-extern char** environ;
 
 namespace ballwheel::sim {
 
-namespace fs = std::filesystem;
-
 namespace {
-
-/// What a `run` result directory holds (summary.json marks one).
-const detail::ResultKind& run_result_kind() {
-  static const detail::ResultKind kind{
-      "ballwheel-sim",
-      "summary.json",
-      {"trajectory.csv", "summary.json", "plot.gp", "theta1.png", "theta2.png", "voltage.png",
-       "normal_force.png"}};
-  return kind;
-}
 
 void put(std::string& out, double v) {
   std::array<char, 32> buf{};
@@ -83,6 +62,8 @@ const std::vector<Column>& columns() {
       {"law_flags", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.law_flags)); }},
       {"tick", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.tick)); }},
       {"event", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.event)); }},
+      {"i_demand_A", [](std::string& o, const Row& r) { put(o, r.current_demand_a); }},
+      {"i_limited", [](std::string& o, const Row& r) { put(o, r.current_limited ? 1UL : 0UL); }},
       {"ref_xi1", [](std::string& o, const Row& r) { put(o, r.ref_xi[0]); }},
       {"ref_xi2", [](std::string& o, const Row& r) { put(o, r.ref_xi[1]); }},
       {"ref_xi3", [](std::string& o, const Row& r) { put(o, r.ref_xi[2]); }},
@@ -150,36 +131,49 @@ nlohmann::ordered_json settling_json(const Settling& st) {
   return j;
 }
 
-
+/// A gnuplot single-quoted string. Only this file's fixed titles pass through
+/// it, never text read from input (a file is untrusted: gnuplot runs what the
+/// script says); still, a quote is doubled and anything that could end the
+/// line is replaced.
 std::string quoted(const std::string& s) {
   std::string out = "'";
   for (const char c : s) {
-    if (c == '\'') out += "''";
-    else out += c;
+    if (c == '\'') {
+      out += "''";
+    } else if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7F) {
+      out += '?';
+    } else {
+      out += c;
+    }
   }
   return out + "'";
 }
 
-
-/// Runs gnuplot on the script in dir (as its working directory). Returns its
-/// exit status, or -1 if it could not be started.
-int run_gnuplot(const std::string& gnuplot, const fs::path& dir) {
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
-  std::string arg0 = gnuplot;
-  std::string arg1 = "plot.gp";
-  char* argv[] = {arg0.data(), arg1.data(), nullptr};
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, gnuplot.c_str(), &actions, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&actions);
-  if (rc != 0) return -1;
-  int status = 0;
-  if (waitpid(pid, &status, 0) < 0) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
 }  // namespace
+
+/// The scenario's rig keys (plant.*, sensors.ball_*, actuator.current_limit_a,
+/// openloop.*), added to the sections they belong to, in one place.
+void rig_json(const Scenario& s, nlohmann::ordered_json& j) {
+  const model::RigParameters<double>& rig = s.rig;
+  nlohmann::ordered_json& p = j["plant"];
+  p["armature_inductance_h"] = rig.armature_inductance_h;
+  p["wheel_coulomb_friction_n_m"] = rig.wheel_coulomb_friction_n_m;
+  p["wheel_viscous_friction_n_m_s"] = rig.wheel_viscous_friction_n_m_s;
+  p["ball_rolling_resistance_m"] = rig.ball_rolling_resistance_m;
+  p["friction_smoothing_rad_s"] = rig.friction_smoothing_rad_s;
+  p["ball_on_wheel"] = s.ball_on_wheel;
+  const hal::host::BallSensorModel& b = s.sensors.ball_sensor;
+  std::size_t n = b.polynomial.size();
+  while (n > 2 && b.polynomial[n - 1] == 0.0) --n;  // as given, without trailing zeros
+  nlohmann::ordered_json& sensors = j["sensors"];
+  sensors["ball_polynomial"] =
+      std::vector<double>(b.polynomial.begin(), b.polynomial.begin() + static_cast<std::ptrdiff_t>(n));
+  sensors["ball_filter_cutoff_hz"] = b.filter_cutoff_hz;
+  sensors["ball_glitch_rate_hz"] = b.glitch_rate_hz;
+  sensors["ball_glitch_duration_s"] = b.glitch_duration_s;
+  j["actuator"]["current_limit_a"] = s.sensors.power_stage.current_limit_a;
+  j["openloop"] = {{"time_s", s.open_loop.time_s}, {"voltage_v", s.open_loop.voltage_v}};
+}
 
 nlohmann::ordered_json scenario_json(const Scenario& s) {
   nlohmann::ordered_json j;
@@ -228,6 +222,7 @@ nlohmann::ordered_json scenario_json(const Scenario& s) {
                                                                                               : "counter"},
                   {"encoder_index_rad", s.sensors.encoder_index_rad}};
   j["actuator"] = {{"output_delay_ticks", s.sensors.output_delay_ticks}};
+  rig_json(s, j);
   j["timing"] = {{"tick_jitter_s", s.tick_jitter_s}};
   nlohmann::ordered_json taps = nlohmann::ordered_json::array();
   nlohmann::ordered_json t1 = nlohmann::ordered_json::array();
@@ -305,6 +300,17 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["saturated_ticks"] = sm.saturated_ticks;
   j["saturation_v"] = s.loop.saturation_v;
   j["peak_abs_current_a"] = sm.peak_abs_current_a;
+  j["current"] = {{"limit_a", s.sensors.power_stage.limits_current()
+                                  ? nlohmann::ordered_json(s.sensors.power_stage.current_limit_a)
+                                  : nlohmann::ordered_json(nullptr)},
+                  {"time_limited_s", sm.time_current_limited_s},
+                  {"limited_rows", sm.current_limited_rows},
+                  {"peak_demanded_a", sm.peak_abs_current_demand_a},
+                  {"peak_demanded_time_s", sm.peak_abs_current_demand_time_s},
+                  {"peak_delivered_a", sm.peak_abs_current_a}};
+  j["friction_work_j"] = {{"wheel", r.friction_work.wheel_j},
+                          {"ball", r.friction_work.ball_j},
+                          {"total", r.friction_work.wheel_j + r.friction_work.ball_j}};
   j["law"] = firmware::kLawNames[static_cast<int>(s.loop.law)];
   if (sm.tracking.active) {
     j["tracking"] = {{"reference", firmware::kReferenceKindNames[static_cast<int>(s.loop.reference_kind)]},
@@ -438,50 +444,21 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm) {
   return g.str();
 }
 
-std::string find_on_path(const std::string& name) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return "";
-  std::string_view rest(path);
-  while (true) {
-    const std::size_t colon = rest.find(':');
-    const std::string dir(rest.substr(0, colon));
-    if (!dir.empty()) {
-      const std::string candidate = dir + "/" + name;
-      if (::access(candidate.c_str(), X_OK) == 0 && fs::is_regular_file(candidate)) return candidate;
-    }
-    if (colon == std::string_view::npos) break;
-    rest.remove_prefix(colon + 1);
+void write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
+                            const WriteOptions& options) {
+  out.write_file("trajectory.csv", [&](std::ostream& os) { write_csv(os, r); });
+  out.write_file("summary.json", summary_json(r, sm).dump(2) + "\n");
+  if (options.plots) {
+    out.write_file("plot.gp", gnuplot_script(r, sm));
+    (void)out.plot("plot.gp", {"theta1.png", "theta2.png", "voltage.png", "normal_force.png"}, options.log);
   }
-  return "";
-}
-
-void check_output_directory(const std::string& dir) {
-  detail::check_result_directory(dir, run_result_kind());
+  out.commit();
 }
 
 void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
                             const WriteOptions& options) {
-  detail::write_result_atomically(dir, run_result_kind(), [&](const fs::path& tmp) {
-    {
-      std::ofstream csv(tmp / "trajectory.csv", std::ios::binary);
-      write_csv(csv, r);
-      csv.close();
-      if (!csv) throw std::runtime_error("cannot write " + (tmp / "trajectory.csv").string());
-    }
-    detail::write_text_file(tmp / "summary.json", summary_json(r, sm).dump(2) + "\n");
-    if (!options.plots) return;
-    detail::write_text_file(tmp / "plot.gp", gnuplot_script(r, sm));
-    const std::string gnuplot = find_on_path("gnuplot");
-    if (gnuplot.empty()) {
-      if (options.log != nullptr) {
-        *options.log << "ballwheel-sim: gnuplot not found on PATH: no PNG plots written "
-                        "(trajectory.csv, summary.json and plot.gp are)\n";
-      }
-    } else if (const int rc = run_gnuplot(gnuplot, tmp); rc != 0 && options.log != nullptr) {
-      *options.log << "ballwheel-sim: gnuplot failed (exit status " << rc
-                   << "): plots may be missing (trajectory.csv and summary.json are written)\n";
-    }
-  });
+  ResultDirectory out(dir, run_result_kind(), options.log);
+  write_result_directory(out, r, sm, options);
 }
 
 }  // namespace ballwheel::sim

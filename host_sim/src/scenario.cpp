@@ -21,6 +21,7 @@ const char* to_string(Mode m) {
     case Mode::kFirmware: return "firmware";
     case Mode::kIdeal: return "ideal";
     case Mode::kSampled: return "sampled";
+    case Mode::kOpenLoop: return "open_loop";
   }
   return "unknown";
 }
@@ -33,6 +34,16 @@ model::PlantParameters<double> Mismatch::apply(const model::PlantParameters<doub
   p.ball_mass_kg *= 1.0 + ball_mass_fraction;
   p.ball_radius_m *= 1.0 + ball_radius_fraction;
   return p;
+}
+
+double OpenLoopProfile::voltage_at(double t_s) const {
+  if (!enabled_at(t_s)) return 0.0;
+  // The last point at or before t (the last of equal times: a step has happened).
+  std::size_t i = 0;
+  while (i + 1 < time_s.size() && time_s[i + 1] <= t_s) ++i;
+  if (i + 1 == time_s.size()) return voltage_v[i];
+  const double w = (t_s - time_s[i]) / (time_s[i + 1] - time_s[i]);  // time_s[i+1] > t >= time_s[i]
+  return voltage_v[i] + w * (voltage_v[i + 1] - voltage_v[i]);
 }
 
 // ---------------------------------------------------------------------------
@@ -101,7 +112,7 @@ control::Poles<double> poles_from_strings(const std::vector<std::string>& items,
   for (std::size_t i = 0; i < 4; ++i) {
     const auto z = parse_complex(items[i]);
     if (!z) {
-      throw ScenarioError(key, "'" + items[i] + "' is not a complex number like -1+14j");
+      throw ScenarioError(key, quote_input(items[i]) + " is not a complex number like -1+14j");
     }
     poles[i] = *z;
   }
@@ -340,12 +351,97 @@ Entry plant_entry(const Row& row) {
           }};
 }
 
+/// The rig's effects beyond the paper's model (issue 12): the plant's inductance,
+/// friction and rolling resistance (model/rig.hpp), the amplifier's current limit
+/// (hal/host/power_stage.hpp), the ball sensor's polynomial, filter and glitches
+/// (hal/host/ball_sensor.hpp), and the open-loop drive. Every default is the
+/// paper's model; the ranges are checked in validate_rig().
+void add_rig_keys(std::vector<Entry>& k) {
+  using R = model::RigParameters<double>;
+  auto rig = [](double R::*member) -> Setter {
+    return [member](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+      s.rig.*member = number(key, n);
+    };
+  };
+  k.push_back({{"plant.armature_inductance_h", "H", "0.0",
+                "armature inductance L_a: the current becomes a state, L_a di/dt = u - R_a i - K_m theta2_dot; "
+                "0 (off) or 1e-5..0.1"},
+               rig(&R::armature_inductance_h)});
+  k.push_back({{"plant.wheel_coulomb_friction_n_m", "N m", "0.0",
+                "dry friction torque T_c on the wheel (bearings, brushes), T_c tanh(theta2_dot / v_s); 0..0.5"},
+               rig(&R::wheel_coulomb_friction_n_m)});
+  k.push_back({{"plant.wheel_viscous_friction_n_m_s", "N m s/rad", "0.0",
+                "viscous friction b on the wheel, torque b theta2_dot; 0..0.1 (the motor's own damping K_m^2/R_a "
+                "is 6.7e-3)"},
+               rig(&R::wheel_viscous_friction_n_m_s)});
+  k.push_back({{"plant.ball_rolling_resistance_m", "m", "0.0",
+                "rolling resistance of the ball: a moment delta N against its spin relative to the wheel; 0..1e-3"},
+               rig(&R::ball_rolling_resistance_m)});
+  k.push_back({{"plant.friction_smoothing_rad_s", "rad/s", "0.01",
+                "v_s of tanh(v / v_s) that smooths the dry friction's sign (and the rolling resistance's) near "
+                "zero speed; 1e-4..1"},
+               rig(&R::friction_smoothing_rad_s)});
+  k.push_back({{"plant.ball_on_wheel", "-", "true",
+                "false: the ball removed, the wheel alone (I_w theta2'' = torque; the ball sensor reads the top "
+                "rail): coast-down and motor tests"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.ball_on_wheel = boolean(key, n);
+               }});
+  k.push_back({{"actuator.current_limit_a", "A", "0.0 (off)",
+                "the amplifier's output current limit (a voltage-mode stage that lowers its voltage at the "
+                "limit); the paper's amplifier: 2.75 A; 0 (off) or 0.1..100"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.power_stage.current_limit_a = number(key, n);
+               }});
+  k.push_back({{"sensors.ball_polynomial", "rad, 1, 1/rad, ...", "[0.0, 1.0]",
+                "firmware mode: the ball sensor's reading as an angle, a0 + a1 theta1 + ... + a5 theta1^5 (1..6 "
+                "coefficients; |a0| <= 0.2 rad, a1 in 0.5..2, |a2..a5| <= 10; increasing over the ADC's +-1.08 rad)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 const std::vector<double> v = numbers(key, n);
+                 if (v.empty() || v.size() > 6) {
+                   throw ScenarioError(key, "expected 1 to 6 coefficients a0..a5, got " + std::to_string(v.size()) +
+                                                where(n));
+                 }
+                 s.sensors.ball_sensor.polynomial = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+                 std::copy(v.begin(), v.end(), s.sensors.ball_sensor.polynomial.begin());
+               }});
+  k.push_back({{"sensors.ball_filter_cutoff_hz", "Hz", "0.0 (off)",
+                "firmware mode: cutoff of the conditioning stage's first-order anti-aliasing filter (integrated "
+                "with the plant); 0 (off) or 1..10000"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_sensor.filter_cutoff_hz = number(key, n);
+               }});
+  k.push_back({{"sensors.ball_glitch_rate_hz", "1/s", "0.0 (off)",
+                "firmware mode: mean rate of the slip ring's dropouts (Poisson), each pulling the sensor to the "
+                "top rail for sensors.ball_glitch_duration_s; 0..1000"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_sensor.glitch_rate_hz = number(key, n);
+               }});
+  k.push_back({{"sensors.ball_glitch_duration_s", "s", "1e-4", "...each dropout's length, 1e-7..1e-3"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.sensors.ball_sensor.glitch_duration_s = number(key, n);
+               }});
+  k.push_back({{"openloop.time_s", "s", "[]",
+                "open_loop mode: the times of the voltage profile's points, nondecreasing, >= 0 (the amplifier is "
+                "off before the first)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.open_loop.time_s = numbers(key, n);
+               }});
+  k.push_back({{"openloop.voltage_v", "V", "[]",
+                "...the setpoint at each, within +-20 V; linear in between, held after the last (equal times: a "
+                "step)"},
+               [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
+                 s.open_loop.voltage_v = numbers(key, n);
+               }});
+}
+
 std::vector<Entry> make_entries() {
   std::vector<Entry> k;
   k.push_back({{"run.mode", "-", "\"firmware\"",
                 "\"firmware\": the real loop at 1 kHz through the simulated sensors and DAC; "
                 "\"ideal\": the continuous-time law in double on the exact state, no sampling; "
-                "\"sampled\": that law on the exact state at each 1 ms tick, held until the next"},
+                "\"sampled\": that law on the exact state at each 1 ms tick, held until the next; "
+                "\"open_loop\": no controller, the amplifier follows openloop.* (system identification)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  const std::string v = string(key, n);
                  if (v == "firmware") {
@@ -354,19 +450,21 @@ std::vector<Entry> make_entries() {
                    s.mode = Mode::kIdeal;
                  } else if (v == "sampled") {
                    s.mode = Mode::kSampled;
+                 } else if (v == "open_loop") {
+                   s.mode = Mode::kOpenLoop;
                  } else {
-                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\", got \"" +
-                                                v + "\"" + where(n));
+                   throw ScenarioError(key, "must be \"firmware\" or \"ideal\" or \"sampled\" or \"open_loop\", got " +
+                                                quote_input(v) + where(n));
                  }
                }});
   k.push_back({{"run.duration_s", "s", "10.0", "simulated time, > 0 and <= 3600 (one CSV row per 1 ms tick)"},
                set_number(&Scenario::duration_s)});
   k.push_back({{"initial.theta1_rad", "rad", "0.0", "ball angle theta1(0); its magnitude must be below pi/2, the domain (24)"},
                set_state(model::kTheta1)});
-  k.push_back({{"initial.theta1_dot_rad_s", "rad/s", "0.0", "ball angular velocity at t = 0"},
+  k.push_back({{"initial.theta1_dot_rad_s", "rad/s", "0.0", "ball angular velocity at t = 0, -100..100 (and N of (16) > 0)"},
                set_state(model::kTheta1Dot)});
-  k.push_back({{"initial.theta2_rad", "rad", "0.0", "wheel angle theta2(0)"}, set_state(model::kTheta2)});
-  k.push_back({{"initial.theta2_dot_rad_s", "rad/s", "0.0", "wheel angular velocity at t = 0"},
+  k.push_back({{"initial.theta2_rad", "rad", "0.0", "wheel angle theta2(0), -1000..1000"}, set_state(model::kTheta2)});
+  k.push_back({{"initial.theta2_dot_rad_s", "rad/s", "0.0", "wheel angular velocity at t = 0, -1000..1000"},
                set_state(model::kTheta2Dot)});
   k.push_back({{"controller.poles", "1/s", "[\"-1+14j\", \"-1-14j\", \"-2+2.5j\", \"-2-2.5j\"]",
                 "closed-loop poles of (38)-(42) (the paper's); the host places them and the loop gets "
@@ -435,7 +533,7 @@ std::vector<Entry> make_entries() {
                  s.sensors.quantize = boolean(key, n);
                }});
   k.push_back({{"sensors.ball_noise_std_rad", "rad", "0.0",
-                "firmware mode: std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor)"},
+                "firmware mode: std. deviation of Gaussian noise on the ball sensor, as an angle (x 9.2 V/rad at the sensor), 0..1"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
                  s.sensors.ball_noise_std_rad = number(key, n);
                }});
@@ -466,8 +564,8 @@ std::vector<Entry> make_entries() {
                  } else if (v == "counter") {
                    s.sensors.wheel_origin = hal::host::WheelOrigin::kCounter;
                  } else {
-                   throw ScenarioError(key, "must be \"zeroed\" or \"index\" or \"counter\", got \"" + v +
-                                                "\"" + where(n));
+                   throw ScenarioError(key, "must be \"zeroed\" or \"index\" or \"counter\", got " +
+                                                quote_input(v) + where(n));
                  }
                }});
   k.push_back({{"sensors.encoder_index_rad", "rad", "0.0",
@@ -487,21 +585,22 @@ std::vector<Entry> make_entries() {
                  if (v != 0 && v != 1) throw ScenarioError(key, "must be 0 or 1" + where(n));
                  s.sensors.output_delay_ticks = static_cast<unsigned>(v);
                }});
+  add_rig_keys(k);
   k.push_back({{"timing.tick_jitter_s", "s", "0.0",
                 "firmware mode: every tick instant after the first moves by a uniform draw in "
                 "[-j, j); j < half the 1 ms period"},
                set_number(&Scenario::tick_jitter_s)});
-  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps, >= 0 (Fig. 6 taps at 7.6 s); taps after the end do not happen"},
+  k.push_back({{"disturbance.tap_time_s", "s", "[]", "times of impulsive taps, 0..3600 (Fig. 6 taps at 7.6 s); taps after the end do not happen"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_time_s = numbers(key, n);
                }});
   k.push_back({{"disturbance.tap_theta1_dot_rad_s", "rad/s", "[]",
-                "jump of the ball's angular velocity at each tap (one per tap time)"},
+                "jump of the ball's angular velocity at each tap (one per tap time), -100..100"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_theta1_dot_rad_s = numbers(key, n);
                }});
   k.push_back({{"disturbance.tap_theta2_dot_rad_s", "rad/s", "[] (zeros)",
-                "jump of the wheel's angular velocity at each tap (empty: none)"},
+                "jump of the wheel's angular velocity at each tap (empty: none), -1000..1000"},
                [](Scenario&, Pending& p, const std::string& key, const toml::node& n) {
                  p.tap_theta2_dot_rad_s = numbers(key, n);
                }});
@@ -561,7 +660,7 @@ std::vector<Entry> make_entries() {
   k.push_back({{"mismatch.time_s", "s", "0.0",
                 "the simulated plant's parameters change to plant.* x (1 + mismatch.*_fraction) at this time, >= 0"},
                set_mismatch(&Mismatch::time_s)});
-  k.push_back({{"mismatch.wheel_inertia_fraction", "-", "0.0", "relative error of the plant's I_w, > -1 and <= 10"},
+  k.push_back({{"mismatch.wheel_inertia_fraction", "-", "0.0", "relative error of the plant's I_w, -0.99..10"},
                set_mismatch(&Mismatch::wheel_inertia_fraction)});
   k.push_back({{"mismatch.motor_constant_fraction", "-", "0.0", "... of the plant's K_m"},
                set_mismatch(&Mismatch::motor_constant_fraction)});
@@ -573,15 +672,15 @@ std::vector<Entry> make_entries() {
                set_mismatch(&Mismatch::ball_radius_fraction)});
   k.push_back({{"integrator.relative_tolerance", "-", "1e-8", "ERKStep relative tolerance, 1e-14..1e-3"},
                set_number(&Scenario::relative_tolerance)});
-  k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, > 0"},
+  k.push_back({{"integrator.absolute_tolerance", "rad, rad/s", "1e-10", "ERKStep absolute tolerance, 1e-14..1e-3"},
                set_number(&Scenario::absolute_tolerance)});
   k.push_back({{"settling.fraction", "-", "0.02",
                 "settling band (summary.json): this fraction of the magnitude of theta1(0)..."},
                set_number(&Scenario::settling_fraction)});
-  k.push_back({{"settling.min_band_rad", "rad", "0.001", "...but never narrower than this"},
+  k.push_back({{"settling.min_band_rad", "rad", "0.001", "...but never narrower than this, 0..pi/2"},
                set_number(&Scenario::settling_min_band_rad)});
   k.push_back({{"settling.hold_s", "s", "1.0",
-                "...and the ball must have stayed in it at least this long when the stretch ends"},
+                "...and the ball must have stayed in it at least this long when the stretch ends, 0..3600"},
                set_number(&Scenario::settling_hold_s)});
   k.push_back({{"output.plots", "-", "true", "write the PNG plots (needs gnuplot)"},
                [](Scenario& s, Pending&, const std::string& key, const toml::node& n) {
@@ -605,7 +704,7 @@ const Entry* find_entry(std::string_view key) {
 void apply(Scenario& s, Pending& p, const std::string& key, const toml::node& n) {
   const Entry* e = find_entry(key);
   if (e == nullptr) {
-    throw ScenarioError(key, "unknown key" + where(n) + " ('ballwheel-sim keys' lists the keys)");
+    throw ScenarioError(printable_line(key, 64), "unknown key" + where(n) + " ('ballwheel-sim keys' lists the keys)");
   }
   e->set(s, p, key, n);
 }
@@ -620,7 +719,7 @@ void apply_table(Scenario& s, Pending& p, const std::string& prefix, const toml:
         return e.info.key.substr(0, head.size()) == head;
       });
       if (!known) {
-        throw ScenarioError(key, "unknown table" + where(node) +
+        throw ScenarioError(printable_line(key, 64), "unknown table" + where(node) +
                                      " ('ballwheel-sim keys' lists the keys)");
       }
       apply_table(s, p, key, *sub);
@@ -669,6 +768,15 @@ std::string num(double v) {
   os << v;
   return os.str();
 }
+
+/// Bounds of the state a ball on a rig's wheel can have (initial.*, taps):
+/// N > 0 of (16) keeps |theta1_dot| below sqrt(g / (r_w + r_b)), 67 rad/s at
+/// the extremes of the ranges; the paper's motor runs at most 302 rad/s.
+constexpr double kMaxBallRate_rad_s = 100.0;
+constexpr double kMaxWheelRate_rad_s = 1000.0;
+constexpr double kMaxWheelAngle_rad = 1000.0;
+/// |pole| beyond the Nyquist frequency pi/T of the 1 kHz loop is no design for it.
+constexpr double kMaxPoleMagnitude = 3141.5926535897932;
 
 /// A loop row's value against its range, as ScenarioError naming `key`.
 void check_row(const firmware::ParamRow<double>& row, double v, const std::string& key) {
@@ -756,19 +864,93 @@ void validate_mismatch(const Mismatch& m, const model::PlantParameters<double>& 
   if (!(m.time_s >= 0.0 && m.time_s <= 3600.0)) {
     throw ScenarioError("mismatch.time_s", "must be in 0..3600 s (got " + num(m.time_s) + " s)");
   }
-  const std::pair<const char*, double> fractions[] = {
+  struct Fraction {
+    const char* key;
+    double value;
+  };
+  const Fraction fractions[] = {
       {"mismatch.wheel_inertia_fraction", m.wheel_inertia_fraction},
       {"mismatch.motor_constant_fraction", m.motor_constant_fraction},
       {"mismatch.armature_resistance_fraction", m.armature_resistance_fraction},
       {"mismatch.ball_mass_fraction", m.ball_mass_fraction},
       {"mismatch.ball_radius_fraction", m.ball_radius_fraction},
   };
-  for (const auto& [key, v] : fractions) {
-    if (!(v > -1.0 && v <= 10.0)) {
-      throw ScenarioError(key, "must be above -1 (the parameter stays positive) and at most 10 (got " + num(v) + ")");
+  for (const Fraction& f : fractions) {
+    // -0.99..10: docs/safety.md's table goes to -99 %; at most a factor of 100
+    // either way keeps the changed plant within a rig's orders of magnitude.
+    if (!(f.value >= -0.99 && f.value <= 10.0)) {
+      throw ScenarioError(f.key, "must be in -0.99..10 (the parameter at 1 % .. 11 times its plant.* value) (got " +
+                                     num(f.value) + ")");
     }
   }
+  // A robustness study may take the plant beyond a rig's ranges (docs/safety.md's
+  // m_b at -99 %): the changed plant need only stay positive and finite.
   check_positive_parameters(m.apply(plant), "plant.");
+}
+
+void check_range(double v, double lo, double hi, const char* key, const char* unit, bool zero_is_off) {
+  const bool ok = std::isfinite(v) && ((zero_is_off && v == 0.0) || (v >= lo && v <= hi));
+  if (ok) return;
+  throw ScenarioError(key, std::string("must be ") + (zero_is_off ? "0 (off) or " : "") + "in " + num(lo) + ".." +
+                               num(hi) + " " + unit + " (got " + num(v) + " " + unit + ")");
+}
+
+void validate_rig(const Scenario& s) {
+  const model::RigParameters<double>& r = s.rig;
+  check_range(r.armature_inductance_h, 1e-5, 0.1, "plant.armature_inductance_h", "H", true);
+  check_range(r.wheel_coulomb_friction_n_m, 0.0, 0.5, "plant.wheel_coulomb_friction_n_m", "N m", false);
+  check_range(r.wheel_viscous_friction_n_m_s, 0.0, 0.1, "plant.wheel_viscous_friction_n_m_s", "N m s/rad", false);
+  check_range(r.ball_rolling_resistance_m, 0.0, 1e-3, "plant.ball_rolling_resistance_m", "m", false);
+  check_range(r.friction_smoothing_rad_s, 1e-4, 1.0, "plant.friction_smoothing_rad_s", "rad/s", false);
+  check_range(s.sensors.power_stage.current_limit_a, 0.1, 100.0, "actuator.current_limit_a", "A", true);
+  const hal::host::BallSensorModel& b = s.sensors.ball_sensor;
+  const auto& a = b.polynomial;
+  for (const double c : a) {
+    if (!std::isfinite(c)) throw ScenarioError("sensors.ball_polynomial", "every coefficient must be finite");
+  }
+  if (!(std::fabs(a[0]) <= 0.2)) {
+    throw ScenarioError("sensors.ball_polynomial", "a0 (the zero offset) must be within +-0.2 rad (got " + num(a[0]) + ")");
+  }
+  if (!(a[1] >= 0.5 && a[1] <= 2.0)) {
+    throw ScenarioError("sensors.ball_polynomial", "a1 (the gain, 1 = 9.2 V/rad) must be in 0.5..2 (got " + num(a[1]) + ")");
+  }
+  for (std::size_t i = 2; i < a.size(); ++i) {
+    if (!(std::fabs(a[i]) <= 10.0)) {
+      throw ScenarioError("sensors.ball_polynomial", "a" + std::to_string(i) + " must be within +-10 (got " +
+                                                         num(a[i]) + ")");
+    }
+  }
+  const double span = hal::host::SimulatedPeripherals::ball_rail_rad(hal::kBoard);
+  for (int i = -200; i <= 200; ++i) {
+    const double theta = span * static_cast<double>(i) / 200.0;
+    if (!(b.slope(theta) > 0.0)) {
+      throw ScenarioError("sensors.ball_polynomial", "the reading must increase with theta1 over the ADC's +-" +
+                                                         num(span) + " rad; its slope is " + num(b.slope(theta)) +
+                                                         " at " + num(theta) + " rad");
+    }
+  }
+  check_range(b.filter_cutoff_hz, 1.0, 10000.0, "sensors.ball_filter_cutoff_hz", "Hz", true);
+  check_range(b.glitch_rate_hz, 0.0, 1000.0, "sensors.ball_glitch_rate_hz", "1/s", false);
+  check_range(b.glitch_duration_s, 1e-7, 1e-3, "sensors.ball_glitch_duration_s", "s", false);
+  const OpenLoopProfile& o = s.open_loop;
+  if (o.time_s.size() != o.voltage_v.size()) {
+    throw ScenarioError("openloop.voltage_v", "needs one value per time: " + std::to_string(o.time_s.size()) +
+                                                  " times, " + std::to_string(o.voltage_v.size()) + " values");
+  }
+  for (std::size_t i = 0; i < o.time_s.size(); ++i) {
+    if (!(o.time_s[i] >= 0.0 && o.time_s[i] <= 3600.0) || (i > 0 && o.time_s[i] < o.time_s[i - 1])) {
+      throw ScenarioError("openloop.time_s", "the times must be nondecreasing, in 0..3600 s (got " +
+                                                 num(o.time_s[i]) + " s at position " + std::to_string(i) + ")");
+    }
+    if (!(std::fabs(o.voltage_v[i]) <= 20.0)) {
+      throw ScenarioError("openloop.voltage_v", "must be within the amplifier's +-20 V (got " + num(o.voltage_v[i]) +
+                                                    " V at position " + std::to_string(i) + ")");
+    }
+  }
+  if (s.mode == Mode::kOpenLoop && o.time_s.empty()) {
+    throw ScenarioError("openloop.time_s", "open_loop mode needs a voltage profile (openloop.time_s and "
+                                           "openloop.voltage_v)");
+  }
 }
 
 }  // namespace
@@ -777,10 +959,9 @@ control::LqrDesign lqr_design(const Scenario& s) {
   return control::lqr(control::jacobian_linearization(model::coefficients(s.loop.model)), s.lqr);
 }
 
-double reference_current_limit_a(const Scenario& /*s*/) {
-  // The simulated amplifier has no current limit yet (issue 12 adds
-  // actuator.current_limit_a): not checked.
-  return 0.0;
+double reference_current_limit_a(const Scenario& s) {
+  // The simulated amplifier's limit (actuator.current_limit_a, issue 12); 0: none, not checked.
+  return s.sensors.power_stage.limits_current() ? s.sensors.power_stage.current_limit_a : 0.0;
 }
 
 std::string infeasibility_text(const Scenario& s, const control::FeasibilityReport<double>& rep) {
@@ -812,6 +993,37 @@ std::string infeasibility_text(const Scenario& s, const control::FeasibilityRepo
          " of each limit is kept for the feedback; make the move slower or smaller)";
 }
 
+const std::array<ParameterRange, 7>& plant_parameter_ranges() {
+  // The controller.model.* rows of the firmware's parameter table own these
+  // ranges (one table for the image and the simulator); plant.NAME has its twin's.
+  using P = model::PlantParameters<double>;
+  static constexpr std::array<double P::*, 7> members{
+      &P::wheel_inertia_kg_m2, &P::wheel_radius_m, &P::ball_mass_kg, &P::ball_radius_m,
+      &P::armature_resistance_ohm, &P::motor_constant_n_m_per_a, &P::gravity_m_s2};
+  static const std::array<ParameterRange, 7> ranges = [] {
+    std::array<ParameterRange, 7> out{};
+    firmware::LoopSettings<double> probe{};
+    std::size_t n = 0;
+    for (const firmware::ParamRow<double>& row : firmware::kParameterTable<double>) {
+      const std::string_view name(row.name);
+      if (!name.starts_with(kModelPrefix)) continue;
+      // The row's field is the member whose value changes when the row is set.
+      std::size_t which = members.size();
+      for (std::size_t i = 0; i < members.size(); ++i) {
+        probe = firmware::LoopSettings<double>{};
+        const double before = probe.model.*members[i];
+        row.set(probe, before * 2.0 + 1.0);
+        if (probe.model.*members[i] != before) which = i;
+      }
+      if (which == members.size() || n == out.size()) throw std::logic_error("plant_parameter_ranges: table rows");
+      out[n++] = {row.name + kModelPrefix.size(), row.unit, row.minimum, row.maximum, members[which]};
+    }
+    if (n != out.size()) throw std::logic_error("plant_parameter_ranges: a physical parameter has no row");
+    return out;
+  }();
+  return ranges;
+}
+
 const std::vector<KeyInfo>& scenario_keys() {
   static const std::vector<KeyInfo> keys = [] {
     std::vector<KeyInfo> out;
@@ -819,6 +1031,22 @@ const std::vector<KeyInfo>& scenario_keys() {
     return out;
   }();
   return keys;
+}
+
+void check_initial_value(std::size_t state_index, double v, const std::string& key) {
+  // A ball on a wheel: faster than these it is not on the wheel, or the wheel is not a rig's.
+  switch (state_index) {
+    case model::kTheta1:
+      if (!(std::fabs(v) < std::numbers::pi / 2.0)) {
+        throw ScenarioError(key, "|theta1(0)| = " + num(std::fabs(v)) +
+                                     " rad must be below pi/2 = 1.5708 rad (the domain (24) of the law)");
+      }
+      return;
+    case model::kTheta1Dot: check_range(key, v, -kMaxBallRate_rad_s, kMaxBallRate_rad_s, "rad/s"); return;
+    case model::kTheta2: check_range(key, v, -kMaxWheelAngle_rad, kMaxWheelAngle_rad, "rad"); return;
+    case model::kTheta2Dot: check_range(key, v, -kMaxWheelRate_rad_s, kMaxWheelRate_rad_s, "rad/s"); return;
+    default: throw std::logic_error("check_initial_value: no such state");
+  }
 }
 
 namespace {
@@ -854,11 +1082,7 @@ void validate(const Scenario& s) {
   for (std::size_t i = 0; i < 4; ++i) {
     if (!std::isfinite(s.initial[i])) throw ScenarioError(state_keys[i], "must be a finite number");
   }
-  if (!(std::fabs(s.initial[model::kTheta1]) < std::numbers::pi / 2.0)) {
-    throw ScenarioError("initial.theta1_rad",
-                        "|theta1(0)| = " + num(std::fabs(s.initial[model::kTheta1])) +
-                            " rad must be below pi/2 = 1.5708 rad (the domain (24) of the law)");
-  }
+  for (std::size_t i = 0; i < 4; ++i) check_initial_value(i, s.initial[i], state_keys[i]);
   if (!s.gains_given) {
     const control::PoleError e = control::validate_poles(s.poles);
     if (e != control::PoleError::kNone) {
@@ -868,6 +1092,18 @@ void validate(const Scenario& s) {
         listed += format_complex(p);
       }
       throw ScenarioError("controller.poles", std::string(control::to_string(e)) + " (got " + listed + ")");
+    }
+    for (const auto& p : s.poles) {
+      if (!(std::abs(p) <= kMaxPoleMagnitude)) {
+        throw ScenarioError("controller.poles",
+                            "every pole must be at most " + num(kMaxPoleMagnitude) +
+                                " 1/s in magnitude, the Nyquist frequency of the 1 kHz loop (got " +
+                                format_complex(p) + ")");
+      }
+    }
+    const control::Gains<double> K = s.feedback_gains();
+    for (const double k : K) {
+      if (!std::isfinite(k)) throw ScenarioError("controller.poles", "the gains these poles give are not finite");
     }
   }
   // K1..K4 (from the gains or the poles), then every other row of the loop's table.
@@ -901,7 +1137,7 @@ void validate(const Scenario& s) {
   check_parameters(s.plant, "plant.");
   const double n0 = model::normal_force_n(s.plant, s.initial[model::kTheta1],
                                           s.initial[model::kTheta1Dot]);
-  if (!(n0 > 0.0)) {
+  if (s.ball_on_wheel && !(n0 > 0.0)) {
     throw ScenarioError("initial.theta1_dot_rad_s",
                         "the normal force (16) at t = 0 is " + num(n0) +
                             " N: the ball would not be on the wheel");
@@ -910,6 +1146,7 @@ void validate(const Scenario& s) {
     throw ScenarioError("sensors.ball_noise_std_rad",
                         "must be >= 0 (got " + num(s.sensors.ball_noise_std_rad) + " rad)");
   }
+  check_range("sensors.ball_noise_std_rad", s.sensors.ball_noise_std_rad, 0.0, 1.0, "rad");
   if (s.sensors.output_delay_ticks > 1U) {
     throw ScenarioError("actuator.output_delay_ticks", "must be 0 or 1");
   }
@@ -918,6 +1155,7 @@ void validate(const Scenario& s) {
                         "must be >= 0 and below half the 1 ms period (got " + num(s.tick_jitter_s) + " s)");
   }
   validate_faults(s.faults);
+  validate_rig(s);
   validate_mismatch(s.mismatch, s.plant);
   for (const Tap& t : s.taps) {
     // A tap after the end simply does not happen (a shortened run of a scenario).
@@ -925,37 +1163,114 @@ void validate(const Scenario& s) {
       throw ScenarioError("disturbance.tap_time_s",
                           "a tap at " + num(t.time_s) + " s is before the start of the run");
     }
+    check_range("disturbance.tap_time_s", t.time_s, 0.0, 3600.0, "s");
+    check_range("disturbance.tap_theta1_dot_rad_s", t.theta1_dot_jump_rad_s, -kMaxBallRate_rad_s,
+                kMaxBallRate_rad_s, "rad/s");
+    check_range("disturbance.tap_theta2_dot_rad_s", t.theta2_dot_jump_rad_s, -kMaxWheelRate_rad_s,
+                kMaxWheelRate_rad_s, "rad/s");
   }
   if (!(s.relative_tolerance >= 1e-14 && s.relative_tolerance <= 1e-3)) {
     throw ScenarioError("integrator.relative_tolerance",
                         "must be in 1e-14..1e-3 (got " + num(s.relative_tolerance) + ")");
   }
-  if (!(s.absolute_tolerance > 0.0) || !std::isfinite(s.absolute_tolerance)) {
-    throw ScenarioError("integrator.absolute_tolerance",
-                        "must be positive (got " + num(s.absolute_tolerance) + ")");
-  }
+  // Below 1e-14 (as rtol) the step's error estimate cannot meet it near a
+  // zero state: 1e-100 fails in ERKStep's error test at the first step.
+  check_range("integrator.absolute_tolerance", s.absolute_tolerance, 1e-14, 1e-3, "rad, rad/s");
   if (!(s.settling_fraction > 0.0 && s.settling_fraction < 1.0)) {
     throw ScenarioError("settling.fraction", "must be in (0, 1) (got " + num(s.settling_fraction) + ")");
   }
   if (!(s.settling_hold_s >= 0.0) || !std::isfinite(s.settling_hold_s)) {
     throw ScenarioError("settling.hold_s", "must be >= 0 (got " + num(s.settling_hold_s) + " s)");
   }
+  check_range("settling.hold_s", s.settling_hold_s, 0.0, 3600.0, "s");
   if (!(s.settling_min_band_rad >= 0.0) || !std::isfinite(s.settling_min_band_rad)) {
     throw ScenarioError("settling.min_band_rad", "must be >= 0 (got " + num(s.settling_min_band_rad) + ")");
   }
+  check_range("settling.min_band_rad", s.settling_min_band_rad, 0.0, std::numbers::pi / 2.0, "rad",
+              "the domain of theta1");
+}
+
+namespace {
+
+/// A JSON scalar or array of scalars as the TOML value the setters take.
+void insert_json_value(toml::table& t, const std::string& name, const nlohmann::ordered_json& v,
+                       const std::string& key) {
+  if (v.is_boolean()) {
+    t.insert_or_assign(name, v.get<bool>());
+  } else if (v.is_number_float()) {
+    t.insert_or_assign(name, v.get<double>());
+  } else if (v.is_number_unsigned()) {
+    if (v.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)) {
+      throw ScenarioError(key, "an integer beyond 2^63 - 1");
+    }
+    t.insert_or_assign(name, static_cast<std::int64_t>(v.get<std::uint64_t>()));
+  } else if (v.is_number_integer()) {
+    t.insert_or_assign(name, v.get<std::int64_t>());
+  } else if (v.is_string()) {
+    t.insert_or_assign(name, v.get<std::string>());
+  } else if (v.is_array()) {
+    toml::array a;
+    for (const auto& item : v) {
+      if (item.is_number_float()) {
+        a.push_back(item.get<double>());
+      } else if (item.is_number_integer()) {  // (unsigned too)
+        a.push_back(item.get<std::int64_t>());
+      } else if (item.is_string()) {
+        a.push_back(item.get<std::string>());
+      } else if (item.is_boolean()) {
+        a.push_back(item.get<bool>());
+      } else {
+        throw ScenarioError(key, "an array element that is not a number, string or boolean");
+      }
+    }
+    t.insert_or_assign(name, std::move(a));
+  } else {
+    throw ScenarioError(key, std::string("must not be ") + (v.is_null() ? "null" : "of this JSON type"));
+  }
+}
+
+void json_to_toml(const nlohmann::ordered_json& j, toml::table& t, const std::string& prefix) {
+  for (const auto& [name, v] : j.items()) {
+    const std::string key = prefix.empty() ? name : prefix + "." + name;
+    if (key == "controller.gains_used") continue;            // derived from poles or gains
+    if (key == "controller.lqr.gains_used") continue;        // derived from controller.lqr.q and .r
+    if (key == "controller.poles" && v.is_null()) continue;  // gains given instead
+    if (v.is_object()) {
+      toml::table sub;
+      json_to_toml(v, sub, key);
+      t.insert_or_assign(name, std::move(sub));
+    } else {
+      insert_json_value(t, name, v, key);
+    }
+  }
+}
+
+}  // namespace
+
+Scenario scenario_from_json(const nlohmann::ordered_json& j) {
+  if (!j.is_object()) throw ScenarioError("scenario", "is not an object of tables");
+  toml::table t;
+  json_to_toml(j, t, "");
+  Scenario s{};
+  Pending p{};
+  apply_table(s, p, "", t);
+  assemble(s, p);
+  validate(s);
+  return s;
 }
 
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides) {
   Scenario s{};
   Pending p{};
   if (!path.empty()) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) {
-      throw ScenarioError(path, "cannot read the scenario file (no such file)");
-    }
+    // Read and bounded here, not by toml++: a file longer or nested deeper
+    // than any scenario is refused before a parser (whose tables nest by
+    // recursion) sees it.
+    const std::string text = read_input_file(path, kMaxScenarioFileBytes, "scenario file");
+    check_toml_nesting(text, path);
     toml::table file;
     try {
-      file = toml::parse_file(path);
+      file = toml::parse(text, path);
     } catch (const toml::parse_error& e) {
       const auto& b = e.source().begin;
       throw ScenarioError(path + ":" + std::to_string(b.line) + ":" + std::to_string(b.column),
@@ -969,16 +1284,22 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
   for (const std::string& o : overrides) {
     const std::size_t eq = o.find('=');
     if (eq == std::string::npos || eq == 0) {
-      throw ScenarioError("--set", "expected KEY=VALUE, got '" + o + "'");
+      throw ScenarioError("--set", "expected KEY=VALUE, got " + quote_input(o));
     }
     const std::string key = o.substr(0, eq);
     const std::string value = o.substr(eq + 1);
     if (find_entry(key) == nullptr) {
-      throw ScenarioError(key, "unknown key ('ballwheel-sim keys' lists the keys)");
+      throw ScenarioError(printable_line(key, 64), "unknown key ('ballwheel-sim keys' lists the keys)");
     }
+    if (value.size() > kMaxSetValueBytes) {
+      throw ScenarioError(key, "the value is " + std::to_string(value.size()) + " bytes; at most " +
+                                   std::to_string(kMaxSetValueBytes) + " (put long values in a scenario file)");
+    }
+    const std::string doc = "v = " + value;
+    check_toml_nesting(doc, key);
     toml::table holder;
     try {
-      holder = toml::parse("v = " + value);
+      holder = toml::parse(doc);
     } catch (const toml::parse_error&) {
       holder = toml::table{{"v", value}};  // a bare word: a string
     }

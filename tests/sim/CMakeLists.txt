@@ -10,10 +10,13 @@ ballwheel_add_test(sim_scenario_test
   LIBS ballwheel::sim)
 target_compile_definitions(sim_scenario_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_scenario_test PRIVATE -Wno-restrict)  # GCC bug 105329, as below
+endif()
 
 ballwheel_add_test(sim_closed_loop_test
   SOURCES paper_experiment_test.cpp separation_test.cpp saturation_test.cpp accuracy_test.cpp
-          coasting_test.cpp determinism_test.cpp wheel_origin_test.cpp
+          coasting_test.cpp determinism_test.cpp wheel_origin_test.cpp rig_effects_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_closed_loop_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
@@ -34,7 +37,7 @@ target_compile_definitions(sim_fault_matrix_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 
 ballwheel_add_test(sim_cli_test
-  SOURCES cli_test.cpp robust_input_test.cpp keys_doc_test.cpp
+  SOURCES cli_test.cpp robust_input_test.cpp keys_doc_test.cpp output_contract_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_cli_test PRIVATE
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
@@ -50,7 +53,7 @@ endif()
 # The batch runs (sweep, merge, Monte Carlo): small grids and few runs, so that
 # the whole executable stays within a few seconds.
 ballwheel_add_test(sim_batch_test
-  SOURCES sweep_test.cpp montecarlo_test.cpp
+  SOURCES sweep_test.cpp montecarlo_test.cpp batch_resources_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(sim_batch_test PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
@@ -65,8 +68,30 @@ target_compile_definitions(ballwheel_mismatch_tolerance PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
 ballwheel_warnings(ballwheel_mismatch_tolerance)
 
+# identify and compare (the library): coverage of the reported intervals over many
+# noise draws, logs of the simulator, the bad-input cases.
+ballwheel_add_test(sim_identify_test
+  SOURCES identify_test.cpp compare_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_identify_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_identify_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+
+ballwheel_add_test(sim_identify_cli_test
+  SOURCES identify_cli_test.cpp
+  LIBS ballwheel::sim)  # for nlohmann_json only
+target_compile_definitions(sim_identify_cli_test PRIVATE
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(sim_identify_cli_test ballwheel-sim)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_identify_cli_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+
 ballwheel_add_test(sim_batch_cli_test
-  SOURCES batch_cli_test.cpp
+  SOURCES batch_cli_test.cpp untrusted_shard_test.cpp
   LIBS ballwheel::sim)  # for nlohmann_json only
 target_compile_definitions(sim_batch_cli_test PRIVATE
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
@@ -82,7 +107,21 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(sim_fault_matrix_test PRIVATE -Wno-restrict)
 endif()
 
-# docs/controllers.md's comparison of the laws (not a test: minutes on 2 cores):
+# The fuzz test (issue 9): mutated scenarios and shard files through the
+# library and the executable, the contract asserted for each. Seconds, also
+# under the asan preset (ASan + UBSan with its float checks).
+ballwheel_add_test(sim_fuzz_test
+  SOURCES fuzz_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_fuzz_test PRIVATE
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(sim_fuzz_test ballwheel-sim)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(sim_fuzz_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
+endif()
+
+# docs/controllers.md's comparison of the laws (not a test: about an hour on 2 cores):
 #   cmake --build --preset release --target controllers-comparison
 find_package(Python3 COMPONENTS Interpreter)
 if(Python3_Interpreter_FOUND)
@@ -90,8 +129,12 @@ if(Python3_Interpreter_FOUND)
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_laws.py
             --sim $<TARGET_FILE:ballwheel-sim> --mismatch $<TARGET_FILE:ballwheel_mismatch_tolerance>
             --scenarios ${PROJECT_SOURCE_DIR}/host_sim/scenarios --out ${CMAKE_BINARY_DIR}/controllers
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/compare_laws.py
+            --sim $<TARGET_FILE:ballwheel-sim> --mismatch $<TARGET_FILE:ballwheel_mismatch_tolerance>
+            --scenarios ${PROJECT_SOURCE_DIR}/host_sim/scenarios --out ${CMAKE_BINARY_DIR}/controllers-2.75A
+            --current-limit 2.75
     DEPENDS ballwheel-sim ballwheel_mismatch_tolerance
     USES_TERMINAL
     VERBATIM
-    COMMENT "The laws compared (docs/controllers.md): report.md, roa.png, from_rest.png in ${CMAKE_BINARY_DIR}/controllers")
+    COMMENT "The laws compared (docs/controllers.md): report.md, roa.png, from_rest.png in ${CMAKE_BINARY_DIR}/controllers and, with the paper's 2.75 A current limit, controllers-2.75A")
 endif()

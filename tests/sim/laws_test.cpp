@@ -173,4 +173,31 @@ TEST(Tracking, AnInfeasibleReferenceIsRefusedBeforeTheRunWithItsNumbers) {
   EXPECT_NO_THROW((void)sim::load_scenario("", no_headroom));
 }
 
+// The check uses the simulated amplifier's current limit (actuator.current_limit_a, issue 12):
+// one turn in 1 s needs 2.69 V but 2.91 A nominally (docs/model-and-controller.md, from
+// (u - K_m theta2_dot) / R_a along the reference): accepted without a limit, refused with the
+// paper's 2.75 A (over 0.8 x 2.75 = 2.2 A), naming the current and the limit; in 2 s (0.48 A) accepted.
+TEST(Tracking, TheFeasibilityCheckUsesTheAmplifiersCurrentLimit) {
+  const auto turn = [](const char* duration_s) {
+    return std::vector<std::string>{"reference.kind=\"point_to_point\"",
+                                    "reference.theta2_end_rad=" + exact(2.0 * std::numbers::pi),
+                                    std::string("reference.duration_s=") + duration_s};
+  };
+  EXPECT_NO_THROW((void)sim::load_scenario("", turn("1")));
+  std::vector<std::string> limited = turn("1");
+  limited.push_back("actuator.current_limit_a=2.75");
+  try {
+    (void)sim::load_scenario("", limited);
+    ADD_FAILURE() << "accepted";
+  } catch (const sim::ScenarioError& e) {
+    EXPECT_EQ(e.key(), "reference.kind");
+    const std::string what = e.what();
+    EXPECT_NE(what.find("nominal |i| reaches 2.9"), std::string::npos) << what;
+    EXPECT_NE(what.find("above 2.2"), std::string::npos) << what;  // 0.8 x 2.75 A
+  }
+  std::vector<std::string> slow = turn("2");
+  slow.push_back("actuator.current_limit_a=2.75");
+  EXPECT_NO_THROW((void)sim::load_scenario("", slow));
+}
+
 }  // namespace

@@ -12,7 +12,9 @@
 //
 // Host only.
 
+#include <array>
 #include <complex>
+#include <nlohmann/json.hpp>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -28,6 +30,8 @@
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/model/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
+#include "ballwheel/model/rig.hpp"
+#include "ballwheel/sim/input_checks.hpp"  // ScenarioError
 
 namespace ballwheel::sim {
 
@@ -41,7 +45,10 @@ namespace ballwheel::sim {
 /// with saturation, held until the next tick; no sensors, no estimator, no
 /// checks (a sampled-data loop as a textbook simulation writes it: the peer
 /// comparison with SciPy, tests/peer/).
-enum class Mode { kFirmware, kIdeal, kSampled };
+/// open_loop: no controller; the amplifier follows a voltage profile (the
+/// [openloop] keys), sampled at each tick and held: the excitation of a system-
+/// identification experiment (ballwheel-sim identify, docs/identification.md).
+enum class Mode { kFirmware, kIdeal, kSampled, kOpenLoop };
 
 [[nodiscard]] const char* to_string(Mode m);
 
@@ -95,6 +102,17 @@ struct Mismatch {
   [[nodiscard]] model::PlantParameters<double> apply(const model::PlantParameters<double>& plant) const;
 };
 
+/// The open-loop drive ([openloop] keys): the voltage setpoint, linear between
+/// the points (time_s[i], voltage_v[i]) and held after the last (two points at
+/// one time make a step). The amplifier is off before the first point.
+struct OpenLoopProfile {
+  std::vector<double> time_s;     ///< nondecreasing, >= 0
+  std::vector<double> voltage_v;  ///< one per time, within the amplifier's +-20 V
+  /// The setpoint at t [V] and whether the amplifier is on.
+  [[nodiscard]] double voltage_at(double t_s) const;
+  [[nodiscard]] bool enabled_at(double t_s) const { return !time_s.empty() && t_s >= time_s.front(); }
+};
+
 struct Scenario {
   // [run]
   Mode mode = Mode::kFirmware;
@@ -120,6 +138,11 @@ struct Scenario {
 
   // [plant]  the simulated plant (differs from loop.model: model mismatch)
   model::PlantParameters<double> plant = model::table1<double>();
+  /// The rig's effects beyond (14)-(17) (model/rig.hpp): inductance, friction,
+  /// rolling resistance; all off by default. The amplifier's current limit and the
+  /// ball sensor's effects are in sensors (hal/host: power_stage, ball_sensor).
+  model::RigParameters<double> rig{};
+  bool ball_on_wheel = true;  ///< false: the wheel alone (the ball removed)
 
   // [sensors], [actuator], [timing]
   hal::host::SensorOptions sensors{};
@@ -144,21 +167,25 @@ struct Scenario {
   // [output]
   bool plots = true;
 
+  // [openloop]  (run.mode = "open_loop")
+  OpenLoopProfile open_loop{};
+
   /// K of (42): loop.gains.
   [[nodiscard]] const control::Gains<double>& feedback_gains() const { return loop.gains; }
 };
 
-/// Bad input: what() is one line, "<key>: <reason>" (or "<file>:<line>:<col>:
-/// <reason>" for a file that is not valid TOML).
-class ScenarioError : public std::runtime_error {
- public:
-  ScenarioError(std::string key, const std::string& reason)
-      : std::runtime_error(key + ": " + reason), key_(std::move(key)) {}
-  [[nodiscard]] const std::string& key() const { return key_; }
-
- private:
-  std::string key_;
+/// The range of a physical parameter (plant.* and controller.model.*): what a
+/// rig can have. validate() applies it to both; montecarlo checks that its
+/// draws stay inside.
+struct ParameterRange {
+  const char* name;  ///< as in the keys: "ball_mass_kg", ...
+  const char* unit;
+  double min;
+  double max;
+  double model::PlantParameters<double>::*member;
 };
+/// In the order of model::PlantParameters (and of montecarlo's draws).
+[[nodiscard]] const std::array<ParameterRange, 7>& plant_parameter_ranges();
 
 /// One row of the key table.
 struct KeyInfo {
@@ -176,6 +203,14 @@ struct KeyInfo {
 [[nodiscard]] Scenario load_scenario(const std::string& path,
                                      const std::vector<std::string>& overrides);
 
+/// A scenario from what output.hpp's scenario_json() wrote (e.g. the spec of a
+/// shard's sweep.json, read on another machine): every key through the same
+/// setters, assembly and validate() as a scenario file's; the derived
+/// controller.gains_used is skipped (a caller compares scenario_json() of the
+/// result with its input to refuse anything else). Throws ScenarioError
+/// naming the key.
+[[nodiscard]] Scenario scenario_from_json(const nlohmann::ordered_json& j);
+
 /// Validation alone (load_scenario calls it; tests that build a Scenario in
 /// code call it too). Throws ScenarioError naming the offending key; an
 /// infeasible reference (reference.*) names reference.kind and gives the
@@ -191,6 +226,11 @@ void validate(const Scenario& s);
 
 /// The numbers of an infeasible reference, as validate() reports them.
 [[nodiscard]] std::string infeasibility_text(const Scenario& s, const control::FeasibilityReport<double>& rep);
+
+/// Checks a value of the initial state (index model::kTheta1 ..
+/// model::kTheta2Dot) against its initial.* key's range, naming `key` (the
+/// sweep's axes use it). Throws ScenarioError.
+void check_initial_value(std::size_t state_index, double v, const std::string& key);
 
 /// Parses a complex number written as "a", "bj", "a+bj" or "a-bj" ('i' also
 /// accepted). Returns nullopt on anything else.

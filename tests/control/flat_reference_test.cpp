@@ -14,6 +14,7 @@
 //    of (37), and each limit is reported when, and only when, it is exceeded.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numbers>
@@ -111,6 +112,25 @@ TEST(FlatReference, DerivativesAreThoseOfTheReference) {
   expect_derivatives_consistent(move(-1.0, 0.2), 0.4, 0.8);
   expect_derivatives_consistent(sinusoid(0.7, 0.8, 1.3), 0.0, 4.0);
   expect_derivatives_consistent(sinusoid(0.1, 5.0, 0.3), 0.0, 2.0);
+}
+
+// The board's float sin and cos of a fraction of a cycle (a quadrant
+// reduction and Taylor polynomials, flat_reference.hpp) against the library's
+// double at 100 001 fractions, the quadrant boundaries among them: within
+// 2.5e-7 (4 float ulps of 1; the polynomials' remainders are below 2e-9, the
+// rest is float rounding), and sin^2 + cos^2 = 1 as closely.
+TEST(FlatReference, FloatSinCosOfACycleIsTheLibrarysToFloatRounding) {
+  double worst = 0.0;
+  for (int i = 0; i <= 100000; ++i) {
+    const float f = std::min(static_cast<float>(i) / 100000.0F, std::nextafter(1.0F, 0.0F));
+    const std::array<float, 2> sc = control::sin_cos_of_cycle(f);
+    const double phase = 2.0 * std::numbers::pi * static_cast<double>(f);
+    worst = std::max({worst, std::fabs(static_cast<double>(sc[0]) - std::sin(phase)),
+                      std::fabs(static_cast<double>(sc[1]) - std::cos(phase))});
+    EXPECT_NEAR(static_cast<double>(sc[0]) * sc[0] + static_cast<double>(sc[1]) * sc[1], 1.0, 5e-7) << f;
+  }
+  EXPECT_LT(worst, 2.5e-7);
+  RecordProperty("worst_abs_error", ballwheel::test::sci(worst));
 }
 
 TEST(FlatReference, HoldsStartsAndEndsWhereItIsTold) {

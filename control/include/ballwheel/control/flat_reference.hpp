@@ -41,6 +41,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <numbers>
+#include <type_traits>
 
 #include "ballwheel/control/linearizing_law.hpp"
 #include "ballwheel/model/parameters.hpp"
@@ -92,6 +93,48 @@ inline constexpr std::array<std::array<std::int32_t, 10>, 5> kSmoothstep9Coeffic
   return c;
 }();
 
+/// The same coefficients in T (the tick multiplies by them: no int-to-float
+/// conversion per term).
+template <typename T>
+struct Smoothstep9Table {
+  static constexpr std::array<std::array<T, 10>, 5> coefficients = [] {
+    std::array<std::array<T, 10>, 5> c{};
+    for (std::size_t k = 0; k < 5; ++k) {
+      for (std::size_t n = 0; n < 10; ++n) c[k][n] = static_cast<T>(kSmoothstep9Coefficients[k][n]);
+    }
+    return c;
+  }();
+};
+
+/// sin and cos of 2 pi f for a fraction of a cycle f in [0, 1). double: the
+/// library's. float (the board's tick): one quadrant reduction, exact in f,
+/// and Taylor polynomials on [-pi/4, pi/4] to r^9 and r^10 (remainders below
+/// 2e-9), about 20 flops where newlib's sinf and cosf reduce the argument twice.
+template <typename T>
+[[nodiscard]] constexpr std::array<T, 2> sin_cos_of_cycle(T f) {
+  if constexpr (std::is_same_v<T, float>) {
+    const float u = 4.0F * f;                                 // quarter turns, [0, 4)
+    const auto q = static_cast<std::int32_t>(u + 0.5F);       // the nearest one, 0..4
+    const float r = (u - static_cast<float>(q)) * (0.5F * std::numbers::pi_v<float>);  // [-pi/4, pi/4]
+    const float r2 = r * r;
+    const float sr =
+        r * (1.0F + r2 * (-1.0F / 6.0F + r2 * (1.0F / 120.0F + r2 * (-1.0F / 5040.0F + r2 * (1.0F / 362880.0F)))));
+    const float cr =
+        1.0F + r2 * (-0.5F + r2 * (1.0F / 24.0F + r2 * (-1.0F / 720.0F + r2 * (1.0F / 40320.0F + r2 * (-1.0F / 3628800.0F)))));
+    switch (q & 3) {
+      case 0: return {sr, cr};
+      case 1: return {cr, -sr};
+      case 2: return {-sr, -cr};
+      default: return {-cr, sr};
+    }
+  } else {
+    using std::cos;
+    using std::sin;
+    const T phase = T(2) * std::numbers::pi_v<T> * f;
+    return {sin(phase), cos(phase)};
+  }
+}
+
 /// sigma(s) and its first four derivatives with respect to s, for s in [0, 1]
 /// (clamped outside): sigma = 126 s^5 - 420 s^6 + 540 s^7 - 315 s^8 + 70 s^9.
 /// Past s = 1/2 it is evaluated through sigma(s) = 1 - sigma(1 - s) (so
@@ -104,9 +147,10 @@ template <typename T>
   const bool mirrored = s > T(0.5);
   const T u = mirrored ? T(1) - s : s;
   std::array<T, 5> out{};
+#pragma GCC unroll 5
   for (std::size_t k = 0; k < 5; ++k) {
     T acc = T(0);
-    for (std::size_t n = 10 - k; n-- > 0;) acc = acc * u + T(kSmoothstep9Coefficients[k][n]);  // Horner
+    for (std::size_t n = 10 - k; n-- > 0;) acc = acc * u + Smoothstep9Table<T>::coefficients[k][n];  // Horner
     out[k] = acc;
   }
   if (mirrored) {
@@ -139,16 +183,14 @@ template <typename T>
     }
     case ReferenceKind::kSinusoid: {
       if (!(tau > T(0))) return y;
-      using std::cos;
       using std::floor;
-      using std::sin;
       const T two_pi = T(2) * std::numbers::pi_v<T>;
       const T omega = two_pi * ref.frequency_hz;
       // The phase from the fraction of a cycle, so that it stays accurate over long runs.
       const T cycles = ref.frequency_hz * tau;
-      const T phase = two_pi * (cycles - floor(cycles));
-      const T sn = sin(phase);
-      const T cs = cos(phase);
+      const std::array<T, 2> sc = sin_cos_of_cycle(cycles - floor(cycles));
+      const T sn = sc[0];
+      const T cs = sc[1];
       const T A = ref.amplitude_rad;
       // d^k/dt^k A sin(omega t): A omega^k sin(omega t + k pi / 2).
       const std::array<T, 5> g{A * sn, A * omega * cs, -A * omega * omega * sn, -A * omega * omega * omega * cs,
@@ -165,11 +207,15 @@ template <typename T>
         }
       }
       // Leibniz: (w g)^(k) = sum_j C(k, j) w^(j) g^(k - j).
-      constexpr std::array<std::array<int, 5>, 5> binom{
-          {{1, 0, 0, 0, 0}, {1, 1, 0, 0, 0}, {1, 2, 1, 0, 0}, {1, 3, 3, 1, 0}, {1, 4, 6, 4, 1}}};
+      constexpr std::array<std::array<T, 5>, 5> binom{{{T(1), T(0), T(0), T(0), T(0)},
+                                                       {T(1), T(1), T(0), T(0), T(0)},
+                                                       {T(1), T(2), T(1), T(0), T(0)},
+                                                       {T(1), T(3), T(3), T(1), T(0)},
+                                                       {T(1), T(4), T(6), T(4), T(1)}}};
+#pragma GCC unroll 5
       for (std::size_t k = 0; k < 5; ++k) {
         T sum = T(0);
-        for (std::size_t j = 0; j <= k; ++j) sum += T(binom[k][j]) * w[j] * g[k - j];
+        for (std::size_t j = 0; j <= k; ++j) sum += binom[k][j] * w[j] * g[k - j];
         y[k] += sum;
       }
       return y;

@@ -100,13 +100,15 @@ def region(a, law, mode, extra, out):
 
 def from_rest(a, law, mode, extra, out):
     d = os.path.join(out, f"rest-{mode}-{law}")
-    n = int(round(a.theta1_max / 0.001)) + 1
-    _, wall = run([a.sim, "sweep", *sets(base_sets(law, mode, extra)), "--x", f"theta1:0:{a.theta1_max}:{n}",
+    # From 0.001 rad: at the exact top at rest the ball never moves, its (noise-free) sensor code
+    # never changes, and the loop's frozen-sensor check (b) rightly faults after 0.5 s.
+    n = int(round(a.theta1_max / 0.001))
+    _, wall = run([a.sim, "sweep", *sets(base_sets(law, mode, extra)), "--x", f"theta1:0.001:{a.theta1_max}:{n}",
                    "--y", "theta1dot:0:0:1", "--threads", str(a.threads), "--quiet", "--out", d],
                   f"from-rest sweep {mode} {law}")
     rows = read_sweep(d)
     largest = 0.0
-    for r in rows:  # contiguous from 0: the first failure ends it
+    for r in rows:  # contiguous from 0.001 rad: the first failure ends it
         if r["outcome"] not in SETTLED:
             break
         largest = float(r["theta1_rad"])
@@ -211,7 +213,7 @@ def report(results, a, wall_s):
             c = results["region"][mode][law]["counts"]
             L.append(f"| {law} | {mode} | " + " | ".join(str(c.get(k, 0)) for k in
                      ["settled", "settled_after_saturating", "ball_left", "fault", "not_settled", "not_armed"]) + " |")
-    L.append("\n## From rest (theta1_dot(0) = theta2(0) = theta2_dot(0) = 0), 0.001 rad steps\n")
+    L.append("\n## From rest (theta1_dot(0) = theta2(0) = theta2_dot(0) = 0), 0.001 rad steps from 0.001 rad\n")
     L.append("| law | mode | largest recoverable theta1(0) | saturates from | first failure |")
     L.append("|---|---|---|---|---|")
     for mode in MODES:

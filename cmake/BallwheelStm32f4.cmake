@@ -18,11 +18,26 @@ set(BALLWHEEL_STM32F4_LINKER_SCRIPT ${PROJECT_SOURCE_DIR}/firmware/target/stm32f
 set(BALLWHEEL_STM32F4_REPORT ${PROJECT_SOURCE_DIR}/cmake/stm32f4_report.py)
 set(BALLWHEEL_NO_HEAP_WRAPS malloc calloc realloc _malloc_r _calloc_r _realloc_r)
 
+# What the images' Hello reports (docs/link.md): the commit the tree was at when
+# CMake configured it (34 hex digits, "+dirty" with uncommitted changes: Hello has
+# 40 characters; "unknown" outside git).
+find_package(Git QUIET)
+set(BALLWHEEL_GIT_HASH "unknown")
+if(GIT_FOUND)
+  execute_process(COMMAND ${GIT_EXECUTABLE} describe --always --exclude=* --abbrev=34 --dirty=+dirty
+                  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE _bw_git RESULT_VARIABLE _bw_git_rc
+                  OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  if(_bw_git_rc EQUAL 0 AND _bw_git MATCHES "^[0-9a-f]+(\\+dirty)?$")
+    set(BALLWHEEL_GIT_HASH "${_bw_git}")
+  endif()
+endif()
+
 function(ballwheel_stm32f4_image name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEFINITIONS;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   set_target_properties(${name} PROPERTIES SUFFIX ".elf")
-  target_compile_definitions(${name} PRIVATE ${ARG_DEFINITIONS} BALLWHEEL_IMAGE_NAME="${name}")
+  target_compile_definitions(${name} PRIVATE ${ARG_DEFINITIONS} BALLWHEEL_IMAGE_NAME="${name}"
+    BALLWHEEL_GIT_HASH="${BALLWHEEL_GIT_HASH}" BALLWHEEL_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
   target_link_libraries(${name} PRIVATE ${ARG_LIBS})
   ballwheel_target_code(${name})
   set(wraps "")

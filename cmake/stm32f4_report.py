@@ -47,9 +47,11 @@ RAM = (0x2000_0000, 128 * 1024)
 EXCEPTION_FRAME_BYTES = 108
 
 # Preemption levels on the main stack, lowest first: thread mode, then the
-# tick interrupt (NVIC priority 1). See firmware/target/startup.cpp.
+# UART's interrupt (NVIC priority 2), then the tick interrupt (priority 1),
+# which preempts it. See firmware/target/startup.cpp.
 DEFAULT_LEVELS = [
     ["Reset_Handler"],
+    ["USART1_IRQHandler"],
     ["TIM2_IRQHandler"],
 ]
 # The fault path's entries: each runs on the fault stack (fault.cpp), the core

@@ -3,7 +3,7 @@
 include(BallwheelStm32f4)
 
 set(image_sources startup.cpp main.cpp)
-set(image_libs ballwheel::firmware ballwheel::hal_stm32f4)
+set(image_libs ballwheel::app ballwheel::firmware ballwheel::hal_stm32f4)
 
 # The board image: flash this one.
 ballwheel_stm32f4_image(ballwheel_stm32f4 SOURCES ${image_sources} LIBS ${image_libs})

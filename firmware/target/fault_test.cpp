@@ -84,17 +84,17 @@ bool is_fault(Kind k) {
   }
 }
 
-/// Main stalls (interrupts on) until n more ticks have run; prints what the
+/// Main stalls (interrupts on) until n more ticks have run; reports what the
 /// loop did meanwhile.
-void stall(std::uint32_t n, bw::Uart& uart) {
+void stall(std::uint32_t n) {
   g_first_stall_fault_tick.store(0, std::memory_order_relaxed);
   const std::uint32_t from = g_tick.load(std::memory_order_relaxed);
   while (g_tick.load(std::memory_order_relaxed) - from < n) {
   }
   TextLine<128> l;
   l.text("BW stall ticks=").u32(n).text(" from=").u32(from);
-  l.text(" fault_tick=").u32(g_first_stall_fault_tick.load(std::memory_order_relaxed));
-  (void)uart.write(l.end_line().view());
+  l.text(" fault_tick=").u32(g_first_stall_fault_tick.load(std::memory_order_relaxed)).text("\n");
+  bw::semihosting_write(l.c_str());
 }
 
 }  // namespace
@@ -127,12 +127,21 @@ void in_tick(const Telemetry& t) {
   }
 }
 
-void in_main_loop(std::uint32_t status_lines, bw::Uart& uart) {
-  static std::uint32_t stalled_after = 0;
-  if (g_kind != Kind::kMainStall || status_lines == stalled_after || status_lines > 2U) return;
-  stalled_after = status_lines;
-  // Below the 100-tick bound first, then beyond it.
-  stall(status_lines == 1U ? 60U : 150U, uart);
+void in_main_loop(const MainLoopView& v) {
+  static std::uint32_t stalls = 0;
+  // Below the 100-tick bound first (at tick 200), then beyond it (at 400).
+  if (g_kind == Kind::kMainStall && stalls < 2U && v.tick >= (stalls == 0U ? 200U : 400U)) {
+    stall(stalls == 0U ? 60U : 150U);
+    ++stalls;
+    return;
+  }
+  if (v.tick >= kExitTick && v.tx_idle) {
+    TextLine<128> l;
+    l.text("BW end ticks=").u32(v.tick).text(" stale_samples=").u32(v.stale_samples);
+    l.text(" rx_overruns=").u32(v.rx_overruns).text("\n");
+    bw::semihosting_write(l.c_str());
+    bw::semihosting_exit(true);
+  }
 }
 
 }  // namespace ballwheel::firmware::target::fault_test

@@ -7,7 +7,15 @@
 // interrupt, main() stalling, or the board's ADC trigger (which QEMU ignores).
 // A fault is injected at tick 150 of the first boot only; the fault path then
 // resets the machine (QEMU has no watchdog) and the second boot prints the
-// record. Never flashed: it uses semihosting like the emulator image.
+// record in its Hello (the link's FaultRecord). Never flashed: it uses
+// semihosting, and its reports (the stalls, the end line) go through
+// semihosting to QEMU's stderr, so that USART1 carries only link frames.
+//
+// Unlike the emulator image it arms the loop at every tick and resets each
+// fault at the next (main.cpp), with the arming window open, so that the
+// checks that run only while balancing (sensor_timeout, main_loop_stalled)
+// run under QEMU's synthetic sensors. It exits QEMU (status 0) at tick
+// kExitTick of a boot, once USART1 has sent everything queued.
 //
 // In every other image BALLWHEEL_FAULT_TEST is 0 and the hooks below are empty
 // inline functions: main() calls them unconditionally.
@@ -20,7 +28,6 @@
 
 #include "ballwheel/firmware/control_loop.hpp"
 #include "stm32f4/board_peripherals.hpp"
-#include "stm32f4/uart.hpp"
 
 #ifndef BALLWHEEL_FAULT_TEST
 #define BALLWHEEL_FAULT_TEST 0
@@ -28,18 +35,27 @@
 
 namespace ballwheel::firmware::target::fault_test {
 
+/// What in_main_loop() sees of the image.
+struct MainLoopView {
+  std::uint32_t tick = 0;           ///< the loop's tick counter
+  bool tx_idle = false;             ///< USART1 has sent every queued byte
+  std::uint32_t stale_samples = 0;  ///< BoardPeripherals::stale_samples()
+  std::uint32_t rx_overruns = 0;    ///< Uart::rx_overruns()
+};
+inline constexpr std::uint32_t kExitTick = 800;
+
 #if BALLWHEEL_FAULT_TEST
 void begin();
 [[nodiscard]] hal::stm32f4::SampleTrigger sample_trigger(hal::stm32f4::SampleTrigger normal);
 void in_tick(const Telemetry& t);
-void in_main_loop(std::uint32_t status_lines, hal::stm32f4::Uart& uart);
+void in_main_loop(const MainLoopView& v);
 #else
 inline void begin() {}
 [[nodiscard]] inline hal::stm32f4::SampleTrigger sample_trigger(hal::stm32f4::SampleTrigger normal) {
   return normal;
 }
 inline void in_tick(const Telemetry& /*t*/) {}
-inline void in_main_loop(std::uint32_t /*status_lines*/, hal::stm32f4::Uart& /*uart*/) {}
+inline void in_main_loop(const MainLoopView& /*v*/) {}
 #endif
 
 }  // namespace ballwheel::firmware::target::fault_test

@@ -1,136 +1,134 @@
-// The board image: clocks, peripherals, the 1 kHz tick interrupt that runs
-// ControlLoop::tick(), and a main loop that prints status lines on USART1 and
-// takes one-letter commands.
+// The board image: it only wires. Clocks and peripherals, the parameters from
+// flash, the loop, the link's application layer (firmware/app, tested on the
+// host), USART1 and the two interrupts; docs/link.md "The board's side".
 //
 // Contexts:
-//   TIM2_IRQHandler (1 kHz, highest priority in use but the fault and PVD
-//     handlers): applies a pending command, runs the loop's tick (which reads
-//     the ball sample TIM2's compare event converted before the period, and ends
-//     by refreshing the watchdog through the HAL's tick_completed(): only a
-//     completed tick keeps the board alive), measures its own cost, and every
-//     status_period_ticks hands
-//     a snapshot to the main loop through a one-slot mailbox. It never formats
-//     text, never waits on the UART, never blocks.
-//   main() (thread mode): formats the snapshots, drains the UART ring buffer,
-//     reads commands, sleeps (WFI) when idle.
+//   TIM2_IRQHandler (1 kHz, NVIC priority 1: the highest in use but the fault
+//     and PVD handlers): link.tick_begin() applies the requests queued for this
+//     tick, loop.tick() runs the loop (it reads the ball sample TIM2's compare
+//     event converted before the period, and ends by refreshing the watchdog
+//     through the HAL's tick_completed(): only a completed tick keeps the
+//     board alive), link.tick_end() queues the tick's telemetry with the
+//     interrupt's cost so far. No encoding, no UART access, nothing blocks.
+//   USART1_IRQHandler (priority 2, below the tick): bytes between USART1 and
+//     its ring buffers (hal/stm32f4/uart.hpp).
+//   main() (thread mode): boot, then link.poll() (deframes requests, answers,
+//     encodes telemetry into frames) and WFI while nothing was received.
 //
-// The status line and the commands are documented in docs/hardware.md; what an
-// emulator run shows in docs/emulator.md.
+// At boot the image sends one unsolicited Hello: image, parameter source,
+// reset cause and the previous boot's fault record (hal/stm32f4/fault.hpp).
 //
-// BALLWHEEL_EMULATOR_RUN (the emulator image only): arms the loop at the first
-// tick and re-arms it after every fault, so that the law's branch runs on
-// QEMU's synthetic sensor values; after BALLWHEEL_EMULATOR_STATUS_LINES status
-// lines it prints an end line and exits QEMU through semihosting.
+// Images (firmware/target/CMakeLists.txt):
+//   ballwheel_stm32f4           the board; the parameters in flash sectors 10
+//                               and 11 (stm32f4/flash.hpp).
+//   ballwheel_stm32f4_emulator  QEMU (BALLWHEEL_EMULATOR_RUN): the ADC started
+//                               by software, the checks QEMU's synthetic
+//                               sensors trip at every tick off (emulator_adjust),
+//                               the parameters in RAM (QEMU has no flash
+//                               interface). It never arms by itself.
+//   ballwheel_stm32f4_fault_test  ... plus one injected fault (fault_test.hpp),
+//                               arming at every tick, and an exit at its end.
 
-#include <atomic>
+#include <cstddef>
 #include <cstdint>
+#include <new>
 #include <type_traits>
+#include <utility>
 
+#include "ballwheel/app/application.hpp"
 #include "ballwheel/firmware/control_loop.hpp"
+#include "ballwheel/firmware/parameter_store.hpp"
 #include "stm32f4/board_peripherals.hpp"
 #include "stm32f4/board_stm32f4.hpp"
 #include "stm32f4/clock.hpp"
 #include "stm32f4/cycle_counter.hpp"
 #include "stm32f4/fault.hpp"
 #include "stm32f4/gpio.hpp"
-#include "stm32f4/semihosting.hpp"
 #include "stm32f4/tick_timer.hpp"
 #include "stm32f4/uart.hpp"
 #include "stm32f4/watchdog.hpp"
 #include "fault_test.hpp"
-#include "text_line.hpp"
 
 #ifndef BALLWHEEL_EMULATOR_RUN
 #define BALLWHEEL_EMULATOR_RUN 0
 #endif
-#ifndef BALLWHEEL_EMULATOR_STATUS_LINES
-#define BALLWHEEL_EMULATOR_STATUS_LINES 20
-#endif
 #ifndef BALLWHEEL_IMAGE_NAME
 #define BALLWHEEL_IMAGE_NAME "ballwheel_stm32f4"
+#endif
+#ifndef BALLWHEEL_GIT_HASH
+#define BALLWHEEL_GIT_HASH "unknown"
+#endif
+#ifndef BALLWHEEL_BUILD_TYPE
+#define BALLWHEEL_BUILD_TYPE "Release"
+#endif
+
+#if BALLWHEEL_EMULATOR_RUN
+#include "stm32f4/ram_flash.hpp"
+#else
+#include "stm32f4/ram_flash.hpp"
 #endif
 
 namespace {
 
 namespace fw = ballwheel::firmware;
 namespace bw = ballwheel::hal::stm32f4;
-using fw::target::TextLine;
+namespace app = ballwheel::app;
+using LinkFaultRecord = ballwheel::link::FaultRecord;
 
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 
-/// Table 1, the paper's gains and filter (default_loop_config), with this
-/// rig's conversions and sensor zero, and the supervisor's defaults.
-fw::LoopConfig make_loop_config() {
-  fw::LoopConfig cfg = fw::default_loop_config();
-  cfg.board = kBoard.description();
-  fw::derive_physical_limits(cfg);
+/// Static storage for an object constructed in main() (no heap): the loop and
+/// the link need the parameters the store loads at boot. Never destroyed.
+template <class T>
+class Late {
+ public:
+  template <class... Args>
+  T& emplace(Args&&... args) {
+    object_ = new (storage_) T(std::forward<Args>(args)...);
+    return *object_;
+  }
+  T& operator*() const { return *object_; }
+  T* operator->() const { return object_; }
+
+ private:
+  alignas(T) std::byte storage_[sizeof(T)];
+  T* object_ = nullptr;
+};
+
 #if BALLWHEEL_EMULATOR_RUN
-  // QEMU has no plant: its ADC is a ramp of +7 codes per read, TIM3 a free
-  // running counter, and TIM5 does not count TIM2's updates (no slave mode).
-  // So that the law's branch runs at all, the emulator image opens the arming
-  // window and turns off the checks those synthetic values would trip at every
-  // tick (encoder jump, tick timing). The checks are still computed every tick,
-  // so the measured cost is the board image's.
-  cfg.arm_max_abs_theta1_rad = 2.0F;
-  cfg.arm_max_abs_theta1_dot_rad_s = 1.0e6F;
+/// The emulator image's research overrides, applied after every derivation
+/// (app::ConfigAdjust), so that a parameter change keeps them: QEMU's TIM3 is
+/// a free-running counter (every tick an "encoder jump") and TIM5 does not
+/// count TIM2's updates (no slave mode: every tick "skipped"). The checks are
+/// still computed every tick, so the measured cost is the board image's.
+void emulator_adjust(fw::LoopConfig& cfg) {
   cfg.max_encoder_step_counts = 65536;
   cfg.supervise_tick_timing = false;
+#if BALLWHEEL_FAULT_TEST
+  // The fault-test image arms at every tick (fault_test.hpp): open the window.
+  cfg.arm_max_abs_theta1_rad = 2.0F;
+  cfg.arm_max_abs_theta1_dot_rad_s = 1.0e6F;
 #endif
-  return cfg;
 }
+constexpr app::ConfigAdjust kAdjust = emulator_adjust;
+// QEMU has no flash interface: the parameter sectors live in RAM.
+using ParameterFlash = bw::RamFlash;
+constexpr const char* kBuildType = BALLWHEEL_BUILD_TYPE "+RAMflash";
+#else
+constexpr app::ConfigAdjust kAdjust = nullptr;
+using ParameterFlash = bw::RamFlash;  // until the flash driver: stm32f4/flash.hpp
+constexpr const char* kBuildType = BALLWHEEL_BUILD_TYPE;
+#endif
 
 // Static objects: constructed before main() by the start-up code's
 // .init_array loop; none needs a destructor (there is no exit).
 bw::BoardPeripherals g_board;
-fw::ControlLoop g_loop{g_board, make_loop_config()};
 bw::Uart g_uart;
-static_assert(std::is_trivially_destructible_v<fw::ControlLoop>);
+ParameterFlash g_flash;
+Late<fw::ParameterStore> g_store;
+Late<fw::ControlLoop> g_loop;
+Late<app::Application> g_link;
 static_assert(std::is_trivially_destructible_v<bw::BoardPeripherals>);
-static_assert(std::is_trivially_destructible_v<bw::Uart>);
-
-/// Cost and timing of the ticks in one status period, in SysTick counts (core
-/// cycles on silicon; docs/emulator.md for QEMU).
-struct TickWindow {
-  std::uint32_t ticks = 0;
-  std::uint32_t cost_sum = 0;
-  std::uint32_t cost_max = 0;
-  std::uint32_t law_ticks = 0;  ///< ticks that ended balancing: the law was evaluated
-  std::uint32_t law_cost_sum = 0;
-  std::uint32_t law_cost_max = 0;
-  std::uint32_t period_min = 0xFFFF'FFFFU;  ///< between successive interrupt entries
-  std::uint32_t period_max = 0;
-};
-
-struct Snapshot {
-  fw::Telemetry telemetry;
-  TickWindow window;
-  std::uint32_t overruns = 0;
-  std::uint32_t stale_samples = 0;
-  bool amplifier_enabled = false;
-};
-
-// Tick-interrupt state (written by the interrupt only).
-TickWindow g_window;
-std::uint32_t g_last_entry = 0;
-bool g_have_last_entry = false;
-std::uint32_t g_overruns = 0;
-std::uint32_t g_snapshots_dropped = 0;
-
-// Hand-over between the contexts.
-Snapshot g_mailbox;
-std::atomic<bool> g_mailbox_full{false};
-std::atomic<std::uint8_t> g_command{0};  ///< a command letter from the UART, 0 = none
-static_assert(std::atomic<bool>::is_always_lock_free);
-static_assert(std::atomic<std::uint8_t>::is_always_lock_free);
-
-void apply_command(std::uint8_t c) {
-  switch (c) {
-    case 'a': g_loop.arm(); break;
-    case 'd': g_loop.disarm(); break;
-    case 'r': g_loop.reset_fault(); break;
-    default: break;
-  }
-}
 
 void update_leds(const fw::Telemetry& t) {
   bw::gpio::write(kBoard.led_fault, t.mode == fw::Mode::kFault);
@@ -138,23 +136,23 @@ void update_leds(const fw::Telemetry& t) {
   if (t.tick % 500U == 0U) bw::gpio::toggle(kBoard.led_heartbeat);
 }
 
-void account(std::uint32_t entry, std::uint32_t cost, bool law) {
-  TickWindow& w = g_window;
-  ++w.ticks;
-  w.cost_sum += cost;
-  if (cost > w.cost_max) w.cost_max = cost;
-  if (law) {
-    ++w.law_ticks;
-    w.law_cost_sum += cost;
-    if (cost > w.law_cost_max) w.law_cost_max = cost;
-  }
-  if (g_have_last_entry) {
-    const std::uint32_t period = (g_last_entry - entry) & ballwheel::hal::stm32f4::reg::systick::kMax;
-    if (period < w.period_min) w.period_min = period;
-    if (period > w.period_max) w.period_max = period;
-  }
-  g_last_entry = entry;
-  g_have_last_entry = true;
+/// issue 10's record, field by field into the link's (Hello::last_fault).
+LinkFaultRecord to_link(const bw::FaultRecord* f) {
+  LinkFaultRecord r{};
+  if (f == nullptr) return r;
+  r.valid = true;
+  r.exception = static_cast<std::uint8_t>(f->exception);  // IPSR 2..97
+  r.pc = f->pc;
+  r.lr = f->lr;
+  r.xpsr = f->xpsr;
+  r.cfsr = f->cfsr;
+  r.hfsr = f->hfsr;
+  r.mmfar = f->mmfar;
+  r.bfar = f->bfar;
+  r.sp = f->sp;
+  r.exc_return = f->exc_return;
+  r.flags = f->flags;
+  return r;
 }
 
 }  // namespace
@@ -162,95 +160,19 @@ void account(std::uint32_t entry, std::uint32_t cost, bool law) {
 extern "C" void TIM2_IRQHandler() {
   const std::uint32_t entry = bw::cycles::now();
   bw::acknowledge_tick();
-  apply_command(g_command.exchange(0, std::memory_order_acquire));
-#if BALLWHEEL_EMULATOR_RUN
-  if (g_loop.mode() == fw::Mode::kFault) g_loop.reset_fault();
-  g_loop.arm();
+  g_link->tick_begin();
+#if BALLWHEEL_FAULT_TEST
+  if (g_loop->mode() == fw::Mode::kFault) g_loop->reset_fault();
+  g_loop->arm();
 #endif
-  g_loop.tick();  // ends with g_board.tick_completed(): the watchdog refresh
-  const fw::Telemetry& t = g_loop.telemetry();
+  g_loop->tick();  // ends with g_board.tick_completed(): the watchdog refresh
+  const fw::Telemetry& t = g_loop->telemetry();
   fw::target::fault_test::in_tick(t);
   update_leds(t);
-  const std::uint32_t cost = bw::cycles::since(entry);
-
-  account(entry, cost, t.mode == fw::Mode::kBalancing);
-  if (t.tick % kBoard.status_period_ticks == 0U) {
-    if (!g_mailbox_full.load(std::memory_order_acquire)) {
-      g_mailbox.telemetry = t;
-      g_mailbox.window = g_window;
-      g_mailbox.overruns = g_overruns;
-      g_mailbox.stale_samples = g_board.stale_samples();
-      g_mailbox.amplifier_enabled = g_board.amplifier_enabled();
-      g_mailbox_full.store(true, std::memory_order_release);
-    } else {
-      ++g_snapshots_dropped;
-    }
-    g_window = TickWindow{};
-  }
-  if (bw::tick_overrun()) ++g_overruns;  // the next period began before this one ended
+  g_link->tick_end(bw::cycles::since(entry));
 }
 
-namespace {
-
-void print_boot(const bw::ClockTree& clocks, const bw::TickTimerSetup& tick, const char* reset_cause) {
-  TextLine<384> l;
-  l.text("BW boot image=").text(BALLWHEEL_IMAGE_NAME);
-  l.text(" clk=").text(bw::to_string(clocks.source));
-  l.text(" sysclk_hz=").u32(clocks.sysclk_hz);
-  l.text(" hse=").text(clocks.hse_started ? "ok" : "timeout");
-  l.text(" pll=").text(clocks.pll_locked ? "locked" : "timeout");
-  l.text(" flash_ws=").u32(clocks.flash_wait_states);
-  l.text(" reset=").text(reset_cause);
-  if (const bw::FaultRecord* f = bw::previous_fault()) {
-    l.text(" last_fault=exc").u32(f->exception).text(" pc=").hex32(f->pc).text(" lr=").hex32(f->lr);
-    l.text(" xpsr=").hex32(f->xpsr).text(" cfsr=").hex32(f->cfsr).text(" hfsr=").hex32(f->hfsr);
-    l.text(" mmfar=").hex32(f->mmfar).text(" bfar=").hex32(f->bfar).text(" sp=").hex32(f->sp);
-    l.text(" stop=").u32(f->flags & bw::kFlagStopStored);
-  } else {
-    l.text(" last_fault=none");
-  }
-  l.text(" tick_psc=").u32(tick.prescaler).text(" tick_arr=").u32(tick.reload);
-  l.text(" adc_ccr=").u32(bw::reg::tim2().CCR2);
-  l.text(" uart_brr=").u32(g_uart.baud_register());
-  (void)g_uart.write(l.end_line().view());
-  (void)g_uart.write("BW commands: a=arm d=disarm r=reset-fault\r\n");
-}
-
-void print_status(const Snapshot& s) {
-  const fw::Telemetry& t = s.telemetry;
-  const TickWindow& w = s.window;
-  TextLine<384> l;
-  l.text("BW t=").u32(t.tick);
-  l.text(" mode=").text(fw::to_string(t.mode));
-  l.text(" fault=").text(fw::to_string(t.fault));
-  l.text(" arm=").text(fw::to_string(t.arm));
-  l.text(" skip=").u32(t.skipped_periods);
-  l.text(" th1_rad=").fixed(t.theta1_rad, 4);
-  l.text(" th2_rad=").fixed(t.theta2_rad, 3);
-  l.text(" u_v=").fixed(t.commanded_v, 2);
-  l.text(" dac=").u32(t.dac_code);
-  l.text(" amp=").text(s.amplifier_enabled ? "on" : "off");
-  l.text(" origin=").text(fw::to_string(t.wheel_origin));
-  l.text(" adc_to=").u32(s.stale_samples);
-  l.text(" ticks=").u32(w.ticks);
-  l.text(" cyc_avg=").u32(w.ticks > 0 ? w.cost_sum / w.ticks : 0U);
-  l.text(" cyc_max=").u32(w.cost_max);
-  l.text(" law_ticks=").u32(w.law_ticks);
-  l.text(" law_avg=").u32(w.law_ticks > 0 ? w.law_cost_sum / w.law_ticks : 0U);
-  l.text(" law_max=").u32(w.law_cost_max);
-  l.text(" per_min=").u32(w.period_min == 0xFFFF'FFFFU ? 0U : w.period_min);
-  l.text(" per_max=").u32(w.period_max);
-  l.text(" ovr=").u32(s.overruns);
-  (void)g_uart.write(l.end_line().view());
-}
-
-[[noreturn]] void halt_with_message(const char* message) {
-  bw::emergency_stop();
-  (void)g_uart.write(message);
-  for (;;) (void)g_uart.poll_tx();
-}
-
-}  // namespace
+extern "C" void USART1_IRQHandler() { g_uart.on_interrupt(); }
 
 int main() {
   bw::cycles::start();
@@ -262,43 +184,39 @@ int main() {
   bw::gpio::configure_output_low(kBoard.led_heartbeat);
   bw::gpio::configure_output_low(kBoard.led_fault);
   bw::gpio::configure_output_low(kBoard.led_balancing);
-  g_uart.init(clocks, kBoard);
-  const char* reset_cause = bw::watchdog::take_reset_cause();
+  (void)g_uart.init(clocks, kBoard);  // baud_ok false only on the PLL-less HSI (and QEMU)
+
+  static constexpr app::ImageInfo kImage{BALLWHEEL_IMAGE_NAME, BALLWHEEL_GIT_HASH, kBuildType};
+  app::BootInfo boot{};
+  boot.reset_cause = bw::watchdog::take_reset_cause();
+  boot.last_fault = to_link(bw::previous_fault());
+  fw::ParameterStore& store = g_store.emplace(g_flash);
+  boot.parameters = store.load();
+  const ballwheel::hal::BoardDescription board = kBoard.description();
+  fw::ControlLoop& loop = g_loop.emplace(g_board, app::loop_config_for(boot.parameters.settings, board, kAdjust));
+  app::Application& link = g_link.emplace(loop, g_uart, &store, board, boot, kImage, kAdjust);
+  link.announce();
 
   const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
-  print_boot(clocks, tick, reset_cause);
-  if (!tick.ok) halt_with_message("BW error: timer clock is not a multiple of 1 MHz; loop not started\r\n");
-
-  bw::watchdog::start(kBoard);
-  bw::enable_tick_timer();
+  if (tick.ok) {
+    bw::watchdog::start(kBoard);
+    bw::enable_tick_timer();
+  } else {
+    // The timer clock is not a multiple of 1 MHz: no loop. The link still
+    // answers (Hello's uptime stays 0), the motor stays off.
+    bw::emergency_stop();
+  }
   __asm volatile("cpsie i" ::: "memory");
 
-  [[maybe_unused]] std::uint32_t lines = 0;
   for (;;) {
     g_board.note_main_loop_pass();  // the tick's watch on this loop (main_loop_stalled)
-    const int c = g_uart.read();
-    if (c == 'a' || c == 'd' || c == 'r') g_command.store(static_cast<std::uint8_t>(c), std::memory_order_release);
-
-    if (g_mailbox_full.load(std::memory_order_acquire)) {
-      const Snapshot s = g_mailbox;
-      g_mailbox_full.store(false, std::memory_order_release);
-      print_status(s);
-      ++lines;
-    }
-    const bool busy = g_uart.poll_tx();
-    fw::target::fault_test::in_main_loop(lines, g_uart);
-
-#if BALLWHEEL_EMULATOR_RUN
-    if (lines >= BALLWHEEL_EMULATOR_STATUS_LINES && !busy) {
-      TextLine<128> l;
-      l.text("BW end lines=").u32(lines).text(" ticks=").u32(g_loop.telemetry().tick);
-      l.text(" uart_dropped=").u32(g_uart.dropped()).text(" snapshots_dropped=").u32(g_snapshots_dropped);
-      (void)g_uart.write(l.end_line().view());
-      while (g_uart.poll_tx()) {
-      }
-      bw::semihosting_exit(true);
-    }
-#endif
-    if (!busy && !g_mailbox_full.load(std::memory_order_acquire)) __asm volatile("wfi");
+    link.poll();
+    fw::target::fault_test::in_main_loop(
+        {loop.telemetry().tick, g_uart.tx_idle(), g_board.stale_samples(), g_uart.rx_overruns()});
+    // Sleep until the next interrupt unless bytes wait: with PRIMASK set, an
+    // interrupt that became pending after the check still ends the WFI.
+    __asm volatile("cpsid i" ::: "memory");
+    if (g_uart.rx_empty()) __asm volatile("wfi");
+    __asm volatile("cpsie i" ::: "memory");
   }
 }

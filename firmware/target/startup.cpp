@@ -19,7 +19,8 @@
 //      .init_array), main().
 //
 // The vector table follows RM0090 §12.2 Table 61 (STM32F405xx/07xx): 16 core
-// exceptions, then 82 interrupts. TIM2 (IRQ 28) runs the loop, the PVD (IRQ 1)
+// exceptions, then 82 interrupts. TIM2 (IRQ 28) runs the loop, USART1 (IRQ 37)
+// moves the link's bytes, the PVD (IRQ 1)
 // enters the fault path; every other entry goes to the fault path too, which
 // stops the motor (hal/stm32f4/fault.hpp).
 
@@ -44,7 +45,8 @@ extern InitFunction __init_array_start[], __init_array_end[];  // NOLINT(bugpron
 // main() (firmware/target/main.cpp), reached through an assembler name: ISO
 // C++ forbids calling main from the program itself.
 int application_main() __asm__("main");
-void TIM2_IRQHandler();  // firmware/target/main.cpp
+void TIM2_IRQHandler();    // firmware/target/main.cpp
+void USART1_IRQHandler();  // firmware/target/main.cpp
 [[noreturn]] void Reset_Handler();
 [[noreturn]] void ballwheel_reset_continue();
 }
@@ -105,6 +107,7 @@ constexpr std::size_t kCoreVectors = 16;
 constexpr std::size_t kIrqVectors = 82;  // IRQ 0 (WWDG) .. IRQ 81 (FPU)
 constexpr std::size_t kTim2Irq = 28;
 constexpr std::size_t kPvdIrq = 1;
+constexpr std::size_t kUsart1Irq = 37;
 
 struct VectorTable {
   std::uint32_t* initial_sp;
@@ -124,6 +127,7 @@ constexpr VectorTable make_vector_table() {
   t.entries[12] = nullptr;                                        // 13 reserved
   t.entries[kCoreVectors - 1 + kPvdIrq] = PVD_IRQHandler;
   t.entries[kCoreVectors - 1 + kTim2Irq] = TIM2_IRQHandler;
+  t.entries[kCoreVectors - 1 + kUsart1Irq] = USART1_IRQHandler;
   return t;
 }
 
@@ -132,6 +136,8 @@ constexpr VectorTable make_vector_table() {
 [[gnu::section(".isr_vector"), gnu::used]] constinit const VectorTable g_vector_table =
     make_vector_table();
 static_assert(kPvdIrq == ballwheel::hal::stm32f4::kStm32f4Board.pvd_irq);
+static_assert(kUsart1Irq == ballwheel::hal::stm32f4::kStm32f4Board.uart_irq);
+static_assert(kTim2Irq == ballwheel::hal::stm32f4::kStm32f4Board.tick_irq);
 
 namespace {
 void point_vtor_at_the_vector_table() {

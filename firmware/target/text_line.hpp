@@ -82,6 +82,12 @@ class TextLine {
   }
 
   [[nodiscard]] std::string_view view() const { return {data_.data(), size_}; }
+  /// The text, NUL-terminated (for semihosting), without a line end unless added.
+  [[nodiscard]] const char* c_str() {
+    if (size_ >= Capacity) size_ = Capacity - 1;
+    data_[size_] = '\0';
+    return data_.data();
+  }
   [[nodiscard]] bool truncated() const { return truncated_; }
 
  private:

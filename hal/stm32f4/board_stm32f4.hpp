@@ -134,13 +134,41 @@ struct Stm32f4Board {
   Pin led_fault{Port::kD, 14, 0};      ///< red LD5: loop fault or HAL sensor fault
   Pin led_balancing{Port::kD, 15, 0};  ///< blue LD6: balancing
 
-  // Status UART: USART1 (APB2; QEMU's first serial port), 115200 8N1.
+  // Host link: USART1 (APB2; QEMU's first serial port), 8N1 at
+  // hal::kHostLink's 921600 baud (docs/link.md, docs/hardware.md). Receive and
+  // transmit by interrupt (hal/stm32f4/uart.hpp): QEMU models no DMA.
   // PB6 is also the codec's I2C SCL (4.7 kOhm pull-up on the board): harmless
   // while the codec is in reset, and a UART line idles high anyway.
   Pin uart_tx{Port::kB, 6, 7};  ///< PB6 USART1_TX (AF7)
   Pin uart_rx{Port::kB, 7, 7};  ///< PB7 USART1_RX (AF7)
-  std::uint32_t uart_baud = 115'200;
-  std::uint32_t status_period_ticks = 100;  ///< one status line every 100 ms
+  std::uint32_t uart_baud = kHostLink.baud;
+  std::uint32_t uart_irq = 37;          ///< USART1 global interrupt (RM0090 §12.2 Table 61)
+  /// NVIC priority byte: 2, below the tick's 1, so the tick preempts the
+  /// UART's interrupt (whose ~0.3 us per byte can delay the tick by at most
+  /// that), never the other way round.
+  std::uint8_t uart_priority = 0x20;
+  /// The largest divider error accepted [ppm of the baud]. The receiver
+  /// tolerates 3.75 % between both ends at 16x oversampling (RM0090 §30.3.5,
+  /// Table 141, 8 data bits, DIV_Fraction = 0); 1.5 % for our divider leaves
+  /// 2.25 % for the adapter and the clocks.
+  std::uint32_t uart_max_baud_error_ppm = 15'000;
+
+  /// USART1's BRR for a PCLK2 [Hz] (RM0090 §30.3.4, OVER8 = 0: BRR = USARTDIV
+  /// x 16 = f_PCLK2 / baud, rounded to nearest).
+  [[nodiscard]] constexpr std::uint32_t uart_brr(std::uint32_t pclk2_hz) const {
+    return (pclk2_hz + uart_baud / 2U) / uart_baud;
+  }
+  /// The baud that BRR gives [baud].
+  [[nodiscard]] constexpr std::uint32_t uart_actual_baud(std::uint32_t pclk2_hz) const {
+    const std::uint32_t brr = uart_brr(pclk2_hz);
+    return brr == 0U ? 0U : (pclk2_hz + brr / 2U) / brr;
+  }
+  /// |actual - nominal| / nominal [ppm].
+  [[nodiscard]] constexpr std::uint32_t uart_baud_error_ppm(std::uint32_t pclk2_hz) const {
+    const std::uint32_t actual = uart_actual_baud(pclk2_hz);
+    const std::uint32_t diff = actual > uart_baud ? actual - uart_baud : uart_baud - actual;
+    return static_cast<std::uint32_t>(static_cast<std::uint64_t>(diff) * 1'000'000U / uart_baud);
+  }
 
   // Independent watchdog (LSI 32 kHz nominal, 17..47 kHz: datasheet 6.3.8):
   // prescaler /4 (PR = 0), reload 160 -> 20 ms nominal, 13.6..37.6 ms.
@@ -172,6 +200,12 @@ static_assert(kStm32f4Board.clocks.pll_sysclk_hz() == 168'000'000U);
 static_assert(kStm32f4Board.tick_counter_hz / kStm32f4Board.tick_counts == 1000U,
               "the loop's period is 1 ms (BoardDescription::tick_period_s)");
 static_assert(kStm32f4Board.zero_volt_dac_code() == 2048U);
+// 84 MHz / 921600 = 91.15 -> BRR 91: 923077 baud, +0.16 % (docs/link.md).
+static_assert(kStm32f4Board.uart_brr(84'000'000U) == 91U);
+static_assert(kStm32f4Board.uart_baud_error_ppm(84'000'000U) == 1602U);
+static_assert(kStm32f4Board.uart_baud_error_ppm(84'000'000U) <= kStm32f4Board.uart_max_baud_error_ppm,
+              "the host link's baud is within tolerance at the intended PCLK2");
+static_assert(kStm32f4Board.uart_priority > kStm32f4Board.tick_priority, "the tick preempts the UART");
 static_assert(kStm32f4Board.adc_trigger_lead_counts(84'000'000U) == 5U, "5 us at 168 MHz (PCLK2 84 MHz)");
 static_assert(kStm32f4Board.adc_trigger_lead_counts(16'000'000U) < kStm32f4Board.tick_counts / 10U,
               "the sample stays within 1 % of the period before the tick even on the HSI");

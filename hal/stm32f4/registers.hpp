@@ -308,7 +308,10 @@ inline constexpr std::uint32_t kTxe = 1U << 7;
 namespace usart_cr1 {
 inline constexpr std::uint32_t kRe = 1U << 2;
 inline constexpr std::uint32_t kTe = 1U << 3;
+inline constexpr std::uint32_t kRxneie = 1U << 5;  ///< interrupt on RXNE or ORE
+inline constexpr std::uint32_t kTxeie = 1U << 7;   ///< interrupt on TXE
 inline constexpr std::uint32_t kUe = 1U << 13;
+inline constexpr std::uint32_t kOver8 = 1U << 15;  ///< 8x oversampling (left 0: 16x)
 }  // namespace usart_cr1
 
 // ---------------------------------------------------------------------------

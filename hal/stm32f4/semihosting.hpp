@@ -33,4 +33,14 @@ inline bool semihosting_command_line(char* buf, unsigned size) {
   return r0 == 0U;
 }
 
+/// SYS_WRITE0 (IHI 0071 §6.25): a NUL-terminated text to the emulator's
+/// console (QEMU without a semihosting chardev: its stderr), so that the
+/// emulator images' test reports stay off USART1, which carries only link
+/// frames. Emulator images only. Blocks for the host's write: thread mode only.
+inline void semihosting_write(const char* text) {
+  register unsigned r0 __asm("r0") = 0x04U;  // SYS_WRITE0
+  register const char* r1 __asm("r1") = text;
+  __asm volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
+}
+
 }  // namespace ballwheel::hal::stm32f4

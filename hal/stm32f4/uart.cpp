@@ -5,7 +5,27 @@
 
 namespace ballwheel::hal::stm32f4 {
 
-void Uart::init(const ClockTree& clocks, const Stm32f4Board& board) {
+namespace {
+
+constexpr std::uint32_t kIrq = kStm32f4Board.uart_irq;
+constexpr std::uint32_t kCr1Receiving = reg::usart_cr1::kUe | reg::usart_cr1::kTe | reg::usart_cr1::kRe |
+                                        reg::usart_cr1::kRxneie;  // 8 data bits, no parity, 16x
+constexpr std::uint32_t kCr1Sending = kCr1Receiving | reg::usart_cr1::kTxeie;
+/// Bytes moved per direction in one interrupt entry: bounds the entry's cost
+/// (~0.5 us at 168 MHz) where TXE never clears (QEMU); on silicon TXE clears
+/// after one or two bytes.
+constexpr int kMaxBytesPerEntry = 16;
+
+/// Sets USART1's interrupt pending in the NVIC. QEMU 7.2's USART model raises
+/// its interrupt line only for RXNE (TXE and TC are not modelled as
+/// interrupts), so the driver pends its own interrupt when it queues bytes and
+/// when an entry ends with work left; on silicon the TXE interrupt would come
+/// anyway and the extra pend costs one entry that finds nothing to do.
+void pend() { reg::nvic().ISPR[kIrq / 32U] = 1U << (kIrq % 32U); }
+
+}  // namespace
+
+UartSetup Uart::init(const ClockTree& clocks, const Stm32f4Board& board) {
   using namespace reg;
   gpio::configure(board.uart_tx, gpio_mode::kAlternate, gpio_pull::kNone);
   gpio::configure(board.uart_rx, gpio_mode::kAlternate, gpio_pull::kUp);
@@ -14,33 +34,66 @@ void Uart::init(const ClockTree& clocks, const Stm32f4Board& board) {
   (void)rcc.APB2ENR;
   Usart& u = usart1();
   u.CR1 = 0;
-  // RM0090 §30.3.4 with OVER8 = 0: BRR = USARTDIV * 16 = f_PCLK2 / baud, rounded.
-  // 84 MHz / 115200 = 729.2 -> 729 (0.03 % fast); 16 MHz -> 139 (0.08 % slow).
-  brr_ = (clocks.pclk2_hz + board.uart_baud / 2U) / board.uart_baud;
-  u.BRR = brr_;
+  setup_.brr = board.uart_brr(clocks.pclk2_hz);
+  setup_.actual_baud = board.uart_actual_baud(clocks.pclk2_hz);
+  setup_.error_ppm = board.uart_baud_error_ppm(clocks.pclk2_hz);
+  setup_.baud_ok = setup_.brr >= 16U && setup_.error_ppm <= board.uart_max_baud_error_ppm;
+  u.BRR = setup_.brr;
   u.CR2 = 0;  // 1 stop bit
-  u.CR3 = 0;
-  u.CR1 = usart_cr1::kUe | usart_cr1::kTe | usart_cr1::kRe;  // 8 data bits, no parity
+  u.CR3 = 0;  // no DMA, no flow control
+  (void)u.SR;
+  (void)u.DR;  // a stale byte and ORE cleared
+  u.CR1 = kCr1Receiving;
+
+  Nvic& n = nvic();
+  n.IPR[board.uart_irq] = board.uart_priority;
+  n.ICPR[board.uart_irq / 32U] = 1U << (board.uart_irq % 32U);
+  n.ISER[board.uart_irq / 32U] = 1U << (board.uart_irq % 32U);
+  static_assert(kIrq < 64U);
+  return setup_;
 }
 
-bool Uart::write(std::string_view text) {
-  bool all = true;
-  for (const char c : text) all = tx_.push(static_cast<std::uint8_t>(c)) && all;
-  return all;
+std::size_t Uart::read(std::span<std::uint8_t> out) {
+  std::size_t n = 0;
+  while (n < out.size() && rx_.pop(out[n])) ++n;
+  return n;
 }
 
-bool Uart::poll_tx() {
+std::size_t Uart::write(std::span<const std::uint8_t> bytes) {
+  std::size_t n = 0;
+  while (n < bytes.size() && tx_.push(bytes[n])) ++n;
+  if (n != 0U) {
+    reg::usart1().CR1 = kCr1Sending;  // after the bytes: the interrupt finds them
+    pend();
+  }
+  return n;
+}
+
+void Uart::on_interrupt() {
   reg::Usart& u = reg::usart1();
-  std::uint8_t b = 0;
-  while ((u.SR & reg::usart_sr::kTxe) != 0U && tx_.pop(b)) u.DR = b;
-  return !tx_.empty();
-}
-
-int Uart::read() {
-  reg::Usart& u = reg::usart1();
-  const std::uint32_t sr = u.SR;
-  if ((sr & (reg::usart_sr::kRxne | reg::usart_sr::kOre)) == 0U) return -1;
-  return static_cast<int>(u.DR & 0xFFU);  // the SR-then-DR read also clears ORE
+  std::uint32_t sr = u.SR;
+  for (int i = 0; i < kMaxBytesPerEntry && (sr & (reg::usart_sr::kRxne | reg::usart_sr::kOre)) != 0U; ++i) {
+    // Reading SR, then DR, clears RXNE and ORE (RM0090 §30.6.1).
+    if ((sr & reg::usart_sr::kOre) != 0U) ore_.store(ore_.load(std::memory_order_relaxed) + 1U, std::memory_order_relaxed);
+    (void)rx_.push(static_cast<std::uint8_t>(u.DR & 0xFFU));  // a full ring counts the drop
+    sr = u.SR;
+  }
+  bool more = (sr & reg::usart_sr::kRxne) != 0U;
+  if ((u.CR1 & reg::usart_cr1::kTxeie) != 0U) {
+    int i = 0;
+    for (; i < kMaxBytesPerEntry && (u.SR & reg::usart_sr::kTxe) != 0U; ++i) {
+      std::uint8_t b = 0;
+      if (!tx_.pop(b)) {
+        u.CR1 = kCr1Receiving;  // nothing left: TXE may stay set without interrupting
+        break;
+      }
+      u.DR = b;
+    }
+    // Stopped by the bound with the transmitter still ready (QEMU): continue
+    // in the next entry. Stopped by TXE clearing: its interrupt comes.
+    if (i == kMaxBytesPerEntry && !tx_.empty()) more = true;
+  }
+  if (more) pend();
 }
 
 }  // namespace ballwheel::hal::stm32f4

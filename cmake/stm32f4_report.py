@@ -203,6 +203,11 @@ def disassemble(objdump, elf_path):
                 cur["calls"].add(t.group(1))
     for name, f in funcs.items():
         f["calls"].discard(name)
+        # A linker long-branch veneer (a BL from flash to a function in RAM,
+        # .ramfunc) jumps to its function: count that function's frame.
+        m = re.match(r"^__(.+)_veneer$", name)
+        if m:
+            f["calls"].add(m.group(1))
     return funcs
 
 

@@ -65,7 +65,7 @@
 #if BALLWHEEL_EMULATOR_RUN
 #include "stm32f4/ram_flash.hpp"
 #else
-#include "stm32f4/ram_flash.hpp"
+#include "stm32f4/flash.hpp"
 #endif
 
 namespace {
@@ -111,12 +111,9 @@ void emulator_adjust(fw::LoopConfig& cfg) {
 #endif
 }
 constexpr app::ConfigAdjust kAdjust = emulator_adjust;
-// QEMU has no flash interface: the parameter sectors live in RAM.
-using ParameterFlash = bw::RamFlash;
 constexpr const char* kBuildType = BALLWHEEL_BUILD_TYPE "+RAMflash";
 #else
 constexpr app::ConfigAdjust kAdjust = nullptr;
-using ParameterFlash = bw::RamFlash;  // until the flash driver: stm32f4/flash.hpp
 constexpr const char* kBuildType = BALLWHEEL_BUILD_TYPE;
 #endif
 
@@ -124,7 +121,11 @@ constexpr const char* kBuildType = BALLWHEEL_BUILD_TYPE;
 // .init_array loop; none needs a destructor (there is no exit).
 bw::BoardPeripherals g_board;
 bw::Uart g_uart;
-ParameterFlash g_flash;
+#if BALLWHEEL_EMULATOR_RUN
+bw::RamFlash g_flash;  // QEMU has no flash interface: the parameter sectors live in RAM
+#else
+Late<bw::InternalFlash> g_internal_flash;  // sectors 10 and 11; its waits are timed on the clock tree
+#endif
 Late<fw::ParameterStore> g_store;
 Late<fw::ControlLoop> g_loop;
 Late<app::Application> g_link;
@@ -190,7 +191,14 @@ int main() {
   app::BootInfo boot{};
   boot.reset_cause = bw::watchdog::take_reset_cause();
   boot.last_fault = to_link(bw::previous_fault());
-  fw::ParameterStore& store = g_store.emplace(g_flash);
+#if BALLWHEEL_EMULATOR_RUN
+  ballwheel::hal::FlashSectors& flash = g_flash;
+#else
+  // Never while the amplifier is on: an erase masks every interrupt for 1-2 s.
+  ballwheel::hal::FlashSectors& flash =
+      g_internal_flash.emplace(kBoard, clocks, g_board);
+#endif
+  fw::ParameterStore& store = g_store.emplace(flash);
   boot.parameters = store.load();
   const ballwheel::hal::BoardDescription board = kBoard.description();
   fw::ControlLoop& loop = g_loop.emplace(g_board, app::loop_config_for(boot.parameters.settings, board, kAdjust));

@@ -17,9 +17,16 @@ ENTRY(Reset_Handler)
 
 MEMORY
 {
-  FLASH (rx)  : ORIGIN = 0x08000000, LENGTH = 1024K
-  RAM   (rwx) : ORIGIN = 0x20000000, LENGTH = 128K
+  /* Sectors 0-9 (16, 16, 16, 16, 64, 5 x 128 KiB): the image. */
+  FLASH  (rx)  : ORIGIN = 0x08000000, LENGTH = 768K
+  /* Sectors 10 and 11: the parameter store's two slots (hal/stm32f4/flash.hpp,
+   * board_stm32f4.hpp param_*). Nothing is linked here: an image that
+   * outgrows FLASH fails to link instead of landing in a sector a save erases. */
+  PARAMS (r)   : ORIGIN = 0x080C0000, LENGTH = 256K
+  RAM    (rwx) : ORIGIN = 0x20000000, LENGTH = 128K
 }
+_sparams = ORIGIN(PARAMS);
+_eparams = ORIGIN(PARAMS) + LENGTH(PARAMS);
 
 _stack_size = 8K;
 _guard_size = 1024;
@@ -84,6 +91,9 @@ SECTIONS
   {
     . = ALIGN(4);
     _sdata = .;
+    /* Code that must run while the flash is busy (hal/stm32f4/flash.cpp):
+     * copied to RAM with .data by the start-up code. */
+    *(.ramfunc .ramfunc.*)
     *(.data .data.*)
     . = ALIGN(4);
     _edata = .;
@@ -127,3 +137,6 @@ SECTIONS
 ASSERT(_sguard == ORIGIN(RAM), "the stack guard must be at the bottom of SRAM")
 ASSERT(_sstack == _eguard, "the stack must start right above its guard")
 ASSERT(_guard_size == 1024, "fault.cpp's MPU region is 1 KiB")
+ASSERT(ORIGIN(PARAMS) == 0x080C0000 && LENGTH(PARAMS) == 256K,
+       "the parameter sectors are 10 and 11 (board_stm32f4.hpp param_*)")
+ASSERT(ORIGIN(FLASH) + LENGTH(FLASH) == ORIGIN(PARAMS), "the image ends where the parameter sectors begin")

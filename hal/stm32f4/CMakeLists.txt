@@ -4,6 +4,7 @@ add_library(ballwheel_hal_stm32f4 STATIC
   board_peripherals.cpp
   clock.cpp
   fault.cpp
+  flash.cpp
   power.cpp
   tick_timer.cpp
   uart.cpp

@@ -170,6 +170,22 @@ struct Stm32f4Board {
     return static_cast<std::uint32_t>(static_cast<std::uint64_t>(diff) * 1'000'000U / uart_baud);
   }
 
+  // The parameter store's two flash sectors (firmware::ParameterStore; RM0090
+  // §3.3 Table 5): sectors 10 and 11, the last two 128 KB sectors of the 1 MB
+  // STM32F405/407, which the linker script (firmware/target/stm32f405_407.ld,
+  // region PARAMS) keeps out of the image. stm32f4/flash.hpp erases with
+  // PSIZE x32 (1-2 s per sector; the PVD guarantees VDD >= 2.8 V while the
+  // board runs) and programs bytes (x8).
+  std::uint32_t param_first_sector = 10;
+  std::uint32_t param_sector_count = 2;
+  std::uint32_t param_sector_bytes = 128U * 1024U;
+  std::uint32_t param_base_address = 0x080C'0000U;  ///< sector 10
+  /// Bounds of the flash operations' waits [us at the 168 MHz core clock]:
+  /// a 128 KB erase at x32 takes 1-2 s (datasheet tERASE128KB), a byte 16 us
+  /// at most (tPROG). Past them the driver gives up and reports an error.
+  std::uint32_t flash_erase_timeout_ms = 4'000;
+  std::uint32_t flash_program_timeout_us = 100;
+
   // Independent watchdog (LSI 32 kHz nominal, 17..47 kHz: datasheet 6.3.8):
   // prescaler /4 (PR = 0), reload 160 -> 20 ms nominal, 13.6..37.6 ms.
   std::uint32_t iwdg_prescaler_code = 0;

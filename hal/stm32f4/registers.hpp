@@ -53,7 +53,32 @@ inline constexpr std::uint32_t kLatencyMask = 0x7U;  ///< LATENCY[2:0], wait sta
 inline constexpr std::uint32_t kPrften = 1U << 8;    ///< prefetch
 inline constexpr std::uint32_t kIcen = 1U << 9;      ///< instruction cache
 inline constexpr std::uint32_t kDcen = 1U << 10;     ///< data cache
+inline constexpr std::uint32_t kIcrst = 1U << 11;    ///< instruction cache reset (ICEN = 0 first)
+inline constexpr std::uint32_t kDcrst = 1U << 12;    ///< data cache reset (DCEN = 0 first)
 }  // namespace flash_acr
+namespace flash_key {  // §3.9.2 FLASH_KEYR: the unlock sequence of FLASH_CR
+inline constexpr std::uint32_t kKey1 = 0x4567'0123U;
+inline constexpr std::uint32_t kKey2 = 0xCDEF'89ABU;
+}  // namespace flash_key
+namespace flash_sr {  // §3.9.4 FLASH_SR (error bits rc_w1)
+inline constexpr std::uint32_t kEop = 1U << 0;
+inline constexpr std::uint32_t kOperr = 1U << 1;
+inline constexpr std::uint32_t kWrperr = 1U << 4;  ///< write protection
+inline constexpr std::uint32_t kPgaerr = 1U << 5;  ///< alignment
+inline constexpr std::uint32_t kPgperr = 1U << 6;  ///< parallelism (PSIZE vs access width)
+inline constexpr std::uint32_t kPgserr = 1U << 7;  ///< sequence
+inline constexpr std::uint32_t kBsy = 1U << 16;
+inline constexpr std::uint32_t kErrors = kOperr | kWrperr | kPgaerr | kPgperr | kPgserr;
+}  // namespace flash_sr
+namespace flash_cr {  // §3.9.5 FLASH_CR
+inline constexpr std::uint32_t kPg = 1U << 0;
+inline constexpr std::uint32_t kSer = 1U << 1;
+inline constexpr std::uint32_t kSnbShift = 3;        ///< SNB[3:0]: the sector to erase
+inline constexpr std::uint32_t kPsizeX8 = 0U << 8;   ///< byte access: any VDD (1.8-3.6 V)
+inline constexpr std::uint32_t kPsizeX32 = 2U << 8;  ///< word parallelism: VDD 2.7-3.6 V
+inline constexpr std::uint32_t kStrt = 1U << 16;
+inline constexpr std::uint32_t kLock = 1U << 31;
+}  // namespace flash_cr
 
 // ---------------------------------------------------------------------------
 // Power controller: RM0090 §5.4.1 PWR_CR (F405/407: VOS is the single bit 14).

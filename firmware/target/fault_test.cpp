@@ -59,7 +59,9 @@ bool g_inject = false;  ///< this boot injects the fault (the first boot only)
 [[gnu::section(".noinit")]] std::uint32_t g_injected;
 std::atomic<std::uint32_t> g_tick{0};
 std::atomic<std::uint32_t> g_first_stall_fault_tick{0};
-volatile std::uintptr_t g_null_address = 4;  // volatile: the compiler may not see the null
+volatile std::uintptr_t g_null_address = 4;
+std::atomic<std::uint32_t> g_isr_max{0};      ///< the whole tick interrupt, any tick [SysTick counts]
+std::atomic<std::uint32_t> g_isr_law_max{0};  ///< ... ticks that ended balancing (the law ran)  // volatile: the compiler may not see the null
 
 bool is_fault(Kind k) {
   return k != Kind::kNone && k != Kind::kMainStall && k != Kind::kBoardAdcTrigger;
@@ -127,6 +129,13 @@ void in_tick(const Telemetry& t) {
   }
 }
 
+void after_tick(const Telemetry& t, std::uint32_t cycles) {
+  if (cycles > g_isr_max.load(std::memory_order_relaxed)) g_isr_max.store(cycles, std::memory_order_relaxed);
+  if (t.mode == Mode::kBalancing && cycles > g_isr_law_max.load(std::memory_order_relaxed)) {
+    g_isr_law_max.store(cycles, std::memory_order_relaxed);
+  }
+}
+
 void in_main_loop(const MainLoopView& v) {
   static std::uint32_t stalls = 0;
   // Below the 100-tick bound first (at tick 200), then beyond it (at 400).
@@ -136,9 +145,11 @@ void in_main_loop(const MainLoopView& v) {
     return;
   }
   if (v.tick >= kExitTick && v.tx_idle) {
-    TextLine<128> l;
+    TextLine<192> l;
     l.text("BW end ticks=").u32(v.tick).text(" stale_samples=").u32(v.stale_samples);
-    l.text(" rx_overruns=").u32(v.rx_overruns).text("\n");
+    l.text(" rx_overruns=").u32(v.rx_overruns);
+    l.text(" isr_max_cycles=").u32(g_isr_max.load(std::memory_order_relaxed));
+    l.text(" isr_law_max_cycles=").u32(g_isr_law_max.load(std::memory_order_relaxed)).text("\n");
     bw::semihosting_write(l.c_str());
     bw::semihosting_exit(true);
   }

@@ -48,6 +48,9 @@ inline constexpr std::uint32_t kExitTick = 800;
 void begin();
 [[nodiscard]] hal::stm32f4::SampleTrigger sample_trigger(hal::stm32f4::SampleTrigger normal);
 void in_tick(const Telemetry& t);
+/// The tick interrupt's whole cost [SysTick counts], from its entry to after
+/// the link's tick_end(), for the end line's maxima (tests/target `cost`).
+void after_tick(const Telemetry& t, std::uint32_t cycles);
 void in_main_loop(const MainLoopView& v);
 #else
 inline void begin() {}
@@ -55,6 +58,7 @@ inline void begin() {}
   return normal;
 }
 inline void in_tick(const Telemetry& /*t*/) {}
+inline void after_tick(const Telemetry& /*t*/, std::uint32_t /*cycles*/) {}
 inline void in_main_loop(const MainLoopView& /*v*/) {}
 #endif
 

@@ -171,6 +171,7 @@ extern "C" void TIM2_IRQHandler() {
   fw::target::fault_test::in_tick(t);
   update_leds(t);
   g_link->tick_end(bw::cycles::since(entry));
+  fw::target::fault_test::after_tick(t, bw::cycles::since(entry));  // empty but in the fault-test image
 }
 
 extern "C" void USART1_IRQHandler() { g_uart.on_interrupt(); }

@@ -7,11 +7,18 @@
 #   target.no_double             no double-precision helper in either image
 #   target.no_double_check_bites the check rejects an image with a double
 #   target.malloc_link_fails     an image calling malloc does not link
-#   target.emulator_run          the emulator image in QEMU: boot line, 2000 ticks, status lines
-#   target.tick_cost             instructions per tick under -icount vs the 1 % budget
-#   target.board_image_boots     the board image in QEMU: idle until commanded, commands work
+#   target.link.hello            the emulator image in QEMU over the link (docs/link.md): Hello's
+#                                fields, the set hash, replayed and corrupted frames
+#   target.link.params           params list (= docs/link.md's table), get, set (out of range:
+#                                nack with the bound), arm refused on QEMU's sensors with its
+#                                reason, granted once the window is opened through the link, save
+#   target.link.telemetry        2000 telemetry frames: consecutive, none dropped, each field checked
+#   target.link.commands         a burst of 50 commands: all acknowledged, in order
+#   target.tick_cost             instructions per tick with telemetry on, under -icount
+#   target.board_image_boots     the board image in QEMU: idle until commanded, commands work,
+#                                the flash driver meets QEMU's missing flash interface
 #   target.fault.<kind>          the fault-test image with one fault: motor-off stores before any
-#                                stack use, no lockup, the record at the next boot
+#                                stack use, no lockup, the record in the next boot's Hello
 #   target.main_loop_stall       ... with main() stalled: main_loop_stalled at the 101st tick
 #   target.adc_trigger_ignored   ... with the board's ADC trigger: every sample stale, sensor_timeout
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
@@ -52,8 +59,12 @@ ballwheel_target_test(malloc_link_fails TIMEOUT 300 ARGS malloc-canary)
 # The canaries build into the fixture's tree: not at the same time.
 set_tests_properties(target.no_double_check_bites target.malloc_link_fails PROPERTIES RESOURCE_LOCK stm32f4_image_dir)
 # QEMU runs: a few seconds each; the time-outs bound a hung emulator.
-ballwheel_target_test(emulator_run TIMEOUT 120 ARGS emulator --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --lines 20 --shift 3 --timeout 60)
-ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 60)
+foreach(check hello params telemetry commands)
+  ballwheel_target_test(link.${check} TIMEOUT 120 ARGS link --check ${check}
+    --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 60)
+endforeach()
+ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
+  --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)
 # The fault-test image (firmware/target/fault_test.hpp): one QEMU run per
 # fault, each booting twice (the fault, then the record).

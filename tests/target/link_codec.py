@@ -235,8 +235,8 @@ NACK_REASONS = {1: "unknown_message", 2: "malformed", 3: "wrong_version", 4: "re
                 14: "flash_error", 15: "bad_value"}
 
 
-def request(name: str, sequence: int, **values) -> bytes:
-    msg_id, fields = REQUESTS[name]
+def request(_name: str, sequence: int, **values) -> bytes:
+    msg_id, fields = REQUESTS[_name]
     return encode_frame(msg_id, sequence, encode_fields(fields, values))
 
 

@@ -7,15 +7,19 @@
   no-double   no double-precision helper is linked into either image
   double-canary   ... and that check rejects an image that does use a double
   malloc-canary   an image calling malloc does not link
-  emulator    boot the emulator image in QEMU (netduinoplus2 = STM32F405) and
-              check what it prints on USART1 (docs/emulator.md)
-  board       boot the board image in QEMU: it stays idle with the amplifier
-              off, the UART commands reach the loop, and 'a' is refused on
-              QEMU's synthetic sensor (outside the arming window)
-  cost        the instruction count of a tick under -icount against the budget
+  link        the emulator image in QEMU (netduinoplus2 = STM32F405) over the
+              link on USART1 (docs/link.md), --check hello | params | telemetry
+              | commands: Hello's fields; params list/get/set/save and a
+              parameter that changes what the image does; N telemetry frames,
+              consecutive, each field against its independent value; a burst
+              of 50 commands, all acknowledged in order
+  board       boot the board image in QEMU: it stays idle at 0 V, the link's
+              commands reach the loop, arm is refused on QEMU's synthetic
+              sensor (outside the arming window), a save meets no flash
+  cost        the instruction count of a tick with telemetry on, under -icount
   fault       the fault-test image with one fault (--kind): the fault path stops
               the motor before it touches the stack, records, resets; the next
-              boot prints the record (docs/emulator.md, docs/safety.md)
+              boot's Hello carries the record (docs/emulator.md, docs/safety.md)
   stall       the fault-test image with main() stalled: the loop's watch on it
   adc-trigger the fault-test image with the board's hardware ADC trigger, which
               QEMU ignores: every sample stale, the loop's sensor_timeout
@@ -27,10 +31,12 @@ import argparse
 import math
 import os
 import re
+import struct
 import subprocess
 import sys
 import threading
 import time
+import zlib
 
 failures = []
 
@@ -116,6 +122,23 @@ def cmd_malloc_canary(a):
 
 
 # -------------------------------------------------------------------- QEMU
+# The image speaks only the link on USART1 (QEMU's serial0, here stdio):
+# binary frames, decoded by link_codec.py, written from docs/link.md
+# independently of the C++. The fault-test image's reports (stalls, its end
+# line) come through semihosting on QEMU's stderr.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import link_codec as lc  # noqa: E402
+
+# Numbers from docs/hardware.md and the paper (Table 1), not from the image:
+ADC_VOLTS_PER_CODE = 3.0 / 4096       # 12-bit ADC, 3.0 V reference
+ADC_ZERO_V = 1.5                      # conditioning offset at theta1 = 0
+BALL_RAD_PER_ADC_V = 1.0 / (0.1507 * 9.2)  # conditioning gain x Fig. 3's 9.2 V/rad
+BALL_MASS_KG, GRAVITY, WHEEL_R_M, BALL_R_M = 0.042, 9.81, 0.075, 0.011
+ZERO_VOLT_DAC_CODE = 2048             # 1.50 V of 3.0 V: 0 V at the amplifier
+TICK_BUDGET_INSNS = 0.01 * 168e6 * 1e-3   # 1 % of the 1 ms period at 168 MHz
+TICK_LIMIT_INSNS = 1.3 * 884              # issue 14: 1.3 x the 884 before issue 10
+
+
 def qemu_cmd(a, elf, shift, arg=None, extra=()):
     semi = "enable=on,target=native" + (f",arg={arg}" if arg else "")
     return [a.qemu, "-M", "netduinoplus2", "-nographic", "-monitor", "none", "-serial", "stdio",
@@ -123,184 +146,465 @@ def qemu_cmd(a, elf, shift, arg=None, extra=()):
             "-icount", f"shift={shift},align=off,sleep=off", *extra, "-kernel", elf]
 
 
-def run_to_exit(a, elf, shift, timeout, arg=None, extra=(), want_stderr=False):
-    """Runs an image that exits by itself; returns (status, lines[, stderr])."""
+def f32(x):
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+class Board:
+    """A QEMU run of an image, talked to over the link: frames out on stdin,
+    frames in from stdout (a reader thread), semihosting text on stderr."""
+
+    def __init__(self, a, elf, arg=None, extra=()):
+        cmd = qemu_cmd(a, elf, a.shift, arg, extra)
+        print("$ " + " ".join(cmd), flush=True)
+        self.p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.deframer = lc.Deframer()
+        self.messages = []      # (name, fields) in arrival order
+        self.undecodable = []
+        self.stderr = []
+        self.cv = threading.Condition()
+        self.seq = 0
+        self.killer = threading.Timer(a.timeout, self.p.kill)
+        self.killer.start()
+        threading.Thread(target=self._read, daemon=True).start()
+        threading.Thread(target=self._read_err, daemon=True).start()
+
+    def _read(self):
+        while True:
+            chunk = os.read(self.p.stdout.fileno(), 65536)
+            if not chunk:
+                break
+            frames = self.deframer.feed(chunk)
+            with self.cv:
+                for f in frames:
+                    try:
+                        self.messages.append(lc.decode(f))
+                    except lc.DecodeError as e:
+                        self.undecodable.append((f, str(e)))
+                self.cv.notify_all()
+        with self.cv:
+            self.cv.notify_all()
+
+    def _read_err(self):
+        for raw in self.p.stderr:
+            line = raw.decode(errors="replace").rstrip("\n")
+            print("! " + line, flush=True)
+            with self.cv:
+                self.stderr.append(line)
+                self.cv.notify_all()
+
+    def write(self, data):
+        self.p.stdin.write(data)
+        self.p.stdin.flush()
+
+    def send(self, _request, **fields):
+        """Sends a request with the next sequence number; returns that number."""
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.write(lc.request(_request, self.seq, **fields))
+        return self.seq
+
+    def wait(self, pred, timeout=20.0, start=0):
+        """The first message from index `start` on for which pred(name, fields) holds, or None."""
+        end = time.time() + timeout
+        with self.cv:
+            i = start
+            while True:
+                while i < len(self.messages):
+                    if pred(*self.messages[i]):
+                        return self.messages[i]
+                    i += 1
+                left = end - time.time()
+                if left <= 0 or self.p.poll() is not None and i >= len(self.messages):
+                    return None
+                self.cv.wait(min(left, 0.2))
+
+    def ask(self, _request, answers, timeout=20.0, **fields):
+        """Sends a request; its answer (a message named in `answers` carrying its
+        sequence number, if that message has one, or a Nack that does), or None."""
+        mark = len(self.messages)
+        seq = self.send(_request, **fields)
+        return self.wait(lambda n, m: (n in answers or n == "Nack") and m.get("request_sequence", seq) == seq,
+                         timeout, mark)
+
+    def hello(self, timeout=20.0):
+        mark = len(self.messages)
+        self.write(b"\x00" + lc.request("HelloRequest", 0))  # exempt from the replay check
+        return self.wait(lambda n, m: n == "Hello", timeout, mark)
+
+    def telemetry(self, count, timeout=60.0, start=None):
+        """`count` Telemetry messages from `start` (default: now) on."""
+        mark = len(self.messages) if start is None else start
+        end = time.time() + timeout
+        with self.cv:
+            while time.time() < end and self.p.poll() is None:
+                t = [m for n, m in self.messages[mark:] if n == "Telemetry"]
+                if len(t) >= count:
+                    return t[:count]
+                self.cv.wait(0.2)
+            return [m for n, m in self.messages[mark:] if n == "Telemetry"][:count]
+
+    def exit_status(self, timeout):
+        try:
+            return self.p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def close(self):
+        self.killer.cancel()
+        if self.p.poll() is None:
+            self.p.kill()
+        self.p.wait()
+
+
+def docs_parameter_table(source):
+    """The parameter table of docs/link.md: [(id, name, unit, type, min, max, default)]."""
+    rows = []
+    text = open(os.path.join(source, "docs", "link.md"), encoding="utf-8").read()
+    block = text.split("<!-- generated: parameters")[1].split("<!-- end: parameters -->")[0]
+    for line in block.splitlines():
+        m = re.match(r"^\| (\d+) \| `([^`]+)` \| ([^|]+) \| (\w+) \| ([^|]+) \| ([^|]+) \| ([^|]+) \|", line)
+        if m:
+            rows.append((int(m.group(1)), m.group(2), m.group(3).strip(), m.group(4),
+                         float(m.group(5)), float(m.group(6)), float(m.group(7))))
+    return rows
+
+
+def set_hash(values):
+    """docs/link.md: CRC-32/ISO-HDLC over every row in table order, its id (u16)
+    and its value (float bits, +0 for zero), little-endian."""
+    data = b"".join(struct.pack("<Hf", pid, v if v != 0 else 0.0) for pid, v in values)
+    return zlib.crc32(data) & 0xFFFFFFFF
+
+
+def close(x, y, rel=1e-5, abs_=1e-6):
+    return math.isfinite(x) and abs(x - y) <= max(abs_, rel * abs(y))
+
+
+def check_hello(h, image, build_suffix=""):
+    """Hello's fields against what the image must say about itself under QEMU."""
+    if not check(h is not None, "a Hello arrives"):
+        return
+    check(h["protocol_version"] == lc.PROTOCOL_VERSION, f"protocol version {lc.PROTOCOL_VERSION}")
+    check(h["image_name"] == image, f"image name {h['image_name']!r}")
+    check(h["build_type"] == "Release" + build_suffix, f"build type {h['build_type']!r}")
+    check(re.fullmatch(r"[0-9a-f]{7,40}(\+dirty)?|[0-9a-f]{7,34}\+dirty|unknown", h["git_hash"]) is not None,
+          f"git hash {h['git_hash']!r}")
+    # QEMU models no RCC: no reset flag is ever set.
+    check(h["reset_cause"] == "none", f"reset cause {h['reset_cause']!r} (QEMU sets no RCC_CSR flag)")
+    check(h["tick_period_us"] == 1000, "tick period 1000 us (1 kHz)")
+
+
+def link_session(a, elf=None):
+    b = Board(a, elf or a.elf)
+    boot = b.wait(lambda n, m: n == "Hello", 20)
+    return b, boot
+
+
+def cmd_link(a):
+    """The emulator image over the link (docs/link.md): --check hello | params | telemetry | commands."""
+    b, boot = link_session(a)
     try:
-        r = run(qemu_cmd(a, elf, shift, arg, extra), timeout, stdin=subprocess.DEVNULL)
-    except subprocess.TimeoutExpired:
-        check(False, f"QEMU exits within {timeout} s")
-        return (None, [], "") if want_stderr else (None, [])
-    lines = r.stdout.replace("\r", "").splitlines()
-    for l in lines:
-        print("| " + l)
-    if r.stderr.strip():
-        print(r.stderr)
-    return (r.returncode, lines, r.stderr) if want_stderr else (r.returncode, lines)
-
-
-def fields(line):
-    return dict(kv.split("=", 1) for kv in line.split()[1:] if "=" in kv)
-
-
-def status_lines(lines):
-    return [fields(l) for l in lines if l.startswith("BW t=")]
-
-
-def check_boot(lines):
-    boot = [fields(l) for l in lines if l.startswith("BW boot ")]
-    if not check(len(boot) == 1, "one boot line"):
-        return None
-    b = boot[0]
-    # QEMU does not emulate the RCC (its registers read 0): the crystal and PLL
-    # time-outs must expire and the image must carry on from the 16 MHz HSI.
-    check(b.get("hse") == "timeout" and b.get("pll") == "timeout" and b.get("clk") == "hsi",
-          "RCC not emulated: HSE and PLL time out, fallback to the HSI")
-    check(b.get("sysclk_hz") == "16000000" and b.get("flash_ws") == "0",
-          "on the HSI: 16 MHz and 0 flash wait states")
-    # TIM2 at 1 kHz from a 16 MHz timer clock: PSC = 16 MHz / 1 MHz - 1, ARR = 1000 - 1.
-    check(b.get("tick_psc") == "15" and b.get("tick_arr") == "999", "tick timer PSC 15, ARR 999")
-    # 16 MHz / 115200 baud = 138.9 -> BRR 139 (RM0090 §30.3.4, OVER8 = 0).
-    check(b.get("uart_brr") == "139", "USART1 BRR 139 for 115200 baud at 16 MHz")
-    # The ADC's trigger: TIM2's CC2 at ARR + 1 - lead. On the HSI PCLK2 is
-    # 16 MHz, the ADC clock PCLK2 / 4 = 4 MHz (ADCPRE = 01), a conversion
-    # 15 + 12 cycles = 6.75 us -> 7 us, plus the 3 us margin: 10 us = 10 counts
-    # before the update at 1000 (RM0090 §13.5, docs/hardware.md). Read back
-    # from the register QEMU stores.
-    lead_us = math.ceil((15 + 12) / (16e6 / 4) * 1e6) + 3
-    check(b.get("adc_ccr") == str(1000 - lead_us), f"TIM2 CCR2 {1000 - lead_us}: the conversion starts {lead_us} us before the tick")
-    return b
-
-
-def cmd_emulator(a):
-    n = a.lines
-    period = 100
-    status, lines = run_to_exit(a, a.elf, a.shift, a.timeout)
-    check(status == 0, "QEMU exits with status 0 (semihosting exit after the last line)")
-    check_boot(lines)
-    st = status_lines(lines)
-    check(len(st) == n, f"{n} status lines")
-    check([int(s.get("t", -1)) for s in st] == [period * (k + 1) for k in range(n)],
-          f"status lines at ticks {period}, {2 * period}, ..., {n * period}: the 1 kHz interrupt ran {n * period} times")
-    check(all(s.get("ticks") == str(period) for s in st),
-          f"each status window counted exactly {period} interrupts")
-    # The interrupt is periodic: successive entries are the same number of
-    # SysTick counts apart, to one instruction (1.344 counts at shift 3: QEMU
-    # takes the interrupt at its deadline when the core sleeps in WFI, at the
-    # next instruction boundary when it runs) plus one count of the read's
-    # quantization.
-    pmin = min(int(s["per_min"]) for s in st)
-    pmax = max(int(s["per_max"]) for s in st)
-    check(pmin > 0 and pmax - pmin <= 2, f"constant interrupt period ({pmin}..{pmax} SysTick counts)")
-    check(all(s.get("ovr") == "0" for s in st), "no overrun")
-    # The emulator image starts each conversion by software (QEMU ignores the
-    # board's TIM2 trigger and never sets EOC): no sample is stale, the
-    # amplifier follows the loop (on while balancing, off in a fault).
-    check(all(s.get("adc_to") == "0" for s in st), "no stale ball sample (the emulator's software start)")
-    check(all((s.get("amp") == "on") == (s.get("mode") == "balancing") for s in st),
-          "the amplifier is on exactly when the loop is balancing")
-    check(all(s.get("origin") == "counter" for s in st), "no zero, no index under QEMU: the counter's origin")
-    check(sum(int(s.get("law_ticks", 0)) for s in st) > 0, "the law's branch ran (balancing ticks)")
-    modes = {s.get("mode") for s in st}
-    check(modes <= {"balancing", "fault"}, f"the emulator image arms itself (modes {sorted(modes)})")
-    end = [fields(l) for l in lines if l.startswith("BW end ")]
-    check(len(end) == 1 and end[0].get("lines") == str(n) and end[0].get("ticks") == str(n * period),
-          f"end line: {n} lines, {n * period} ticks")
-    check(len(end) == 1 and end[0].get("uart_dropped") == "0" and end[0].get("snapshots_dropped") == "0",
-          "no status byte or snapshot dropped")
+        if not check(boot is not None, "the image announces itself: an unsolicited Hello at boot"):
+            return done()
+        {"hello": link_hello, "params": link_params, "telemetry": link_telemetry,
+         "commands": link_commands}[a.check](a, b, boot[1])
+        check(not b.undecodable, f"every frame from the board decodes ({b.undecodable[:3]})")
+        check(all(v == 0 for v in b.deframer.bad.values()), f"no bad frame from the board ({b.deframer.bad})")
+    finally:
+        b.close()
     return done()
 
 
+def link_hello(a, b, boot):
+    table = docs_parameter_table(a.source)
+    check_hello(boot, "ballwheel_stm32f4_emulator", "+RAMflash")
+    check(boot["_sequence"] == 0 and boot["uptime_ticks"] <= 1, "the boot Hello is the board's first frame, before the first tick")
+    check(boot["param_count"] == len(table) == 31, f"{len(table)} parameters, as docs/link.md lists")
+    check(boot["param_source"] == 0 and boot["param_load_detail"] == 0 and boot["param_generation"] == 0,
+          "parameters: the defaults (the emulator's RAM-backed sectors start erased: no valid slot)")
+    want = set_hash([(r[0], f32(r[6])) for r in table])
+    check(boot["param_set_hash"] == want,
+          f"the set hash 0x{boot['param_set_hash']:08x} is the CRC-32 of docs/link.md's defaults (0x{want:08x})")
+    check(not boot["fault_valid"], "no previous fault recorded on a cold boot")
+    check(boot["log_decimation"] == 0, "telemetry off until asked for")
+    h = b.hello()
+    check(h is not None and h[1]["uptime_ticks"] >= boot["uptime_ticks"] and h[1]["_sequence"] == 1,
+          f"a HelloRequest is answered: uptime counting, the board's second frame ({h})")
+    # Sequence numbers: a request newer than the last accepted one is taken, a
+    # replayed one refused (Nack replayed) and never applied.
+    b.seq = 40
+    ack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["disarm"], arg=0)
+    check(ack is not None and ack[0] == "CommandAck", "a command at sequence 41 is applied")
+    h = b.hello()
+    check(h is not None and h[1]["next_rx_sequence"] == 42, "Hello says the board takes 42 next")
+    b.seq = 40
+    nack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["disarm"], arg=0)
+    check(nack is not None and nack[0] == "Nack" and lc.NACK_REASONS.get(nack[1]["reason"]) == "replayed",
+          f"the same sequence again is refused as replayed ({nack})")
+    # A corrupted frame (one bit of its CRC flipped) is counted, never answered.
+    b.seq = 50
+    body = struct.pack("<BBHBH", lc.PROTOCOL_VERSION, 0x02, 51, lc.COMMANDS["arm"], 0)
+    body += struct.pack("<H", lc.crc16_ccitt_false(body) ^ 0x0100)
+    b.write(lc.cobs_encode(body) + b"\x00")
+    c = b.ask("CountersRequest", ("Counters",))
+    check(c is not None and c[0] == "Counters" and c[1]["crc_errors"] == 1,
+          f"the corrupted frame counted as a CRC error ({c[1] if c else None})")
+    check(c is not None and c[1]["commands_received"] == 1 and c[1]["commands_applied"] == 1,
+          "and not applied: one command received and applied in all")
+    check(c is not None and c[1]["rx_overruns"] == 0, "no received byte lost")
+
+
+def link_params(a, b, boot):
+    table = docs_parameter_table(a.source)
+    mark = len(b.messages)
+    seq = b.send("ParamListRequest")
+    end = b.wait(lambda n, m: n == "ParamListEnd" and m["request_sequence"] == seq, 30, mark)
+    infos = [m for n, m in b.messages[mark:] if n == "ParamInfo" and m["request_sequence"] == seq]
+    if not check(end is not None and len(infos) == len(table), f"params list: {len(infos)} ParamInfo, then ParamListEnd"):
+        return
+    check(end[1]["count"] == len(table) and end[1]["param_set_hash"] == boot["param_set_hash"],
+          "ParamListEnd: the count and the set's hash")
+    kinds = {0: "float", 1: "integer", 2: "sign", 3: "bool", 4: "enum"}
+    mismatches = []
+    for i, (info, row) in enumerate(zip(infos, table)):
+        pid, name, unit, typ, lo, hi, default = row
+        ok = (info["index"] == i and info["count"] == len(table) and info["id"] == pid and info["name"] == name
+              and info["unit"] == unit and kinds.get(info["type"]) == typ
+              and close(info["minimum"], lo, 1e-4) and close(info["maximum"], hi, 1e-4)
+              and close(info["default_value"], default, 1e-4) and close(info["value"], default, 1e-4))
+        if not ok:
+            mismatches.append((row, info))
+    check(not mismatches, f"every ParamInfo matches docs/link.md's row (id, name, unit, type, range, default) {mismatches[:2]}")
+
+    # Out of range: refused with the bound, nothing changed.
+    nack = b.ask("ParamSetRequest", ("ParamSetAck",), values=[{"id": 0, "name": "controller.saturation_v", "value": 25.0}])
+    check(nack is not None and nack[0] == "Nack" and lc.NACK_REASONS.get(nack[1]["reason"]) == "above_maximum"
+          and nack[1]["param_id"] == 5 and nack[1]["bound_kind"] == 2 and nack[1]["bound"] == 20.0,
+          f"saturation 25 V refused: above the maximum, bound 20 V ({nack})")
+    got = b.ask("ParamGetRequest", ("ParamInfo",), id=5, name="")
+    check(got is not None and got[0] == "ParamInfo" and got[1]["value"] == 20.0, "and still 20 V")
+
+    # Arming on QEMU's synthetic ball sensor (a ramp of +7 codes per sample:
+    # 3.7 rad/s) with the default window (0.15 rad, 0.5 rad/s): refused.
+    b.send("LogControl", decimation=1)
+    ack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+    refused = ack is not None and ack[0] == "CommandAck" and lc.ARM.get(ack[1]["arm"], "?").startswith("refused")
+    check(refused, f"arm refused with the defaults ({lc.ARM.get(ack[1]['arm']) if ack and ack[0] == 'CommandAck' else ack})")
+    if refused:
+        t = b.wait(lambda n, m: n == "Telemetry" and m["tick"] == ack[1]["tick"], 10)
+        if check(t is not None, "the telemetry of the arm's tick"):
+            t = t[1]
+            why = "refused_theta1" if abs(t["theta1_rad"]) > f32(0.15) else "refused_rate" if abs(t["theta1_dot_rad_s"]) > f32(0.5) else "armed"
+            check(lc.ARM[ack[1]["arm"]] == why and t["mode"] == 0 and t["dac_code"] == ZERO_VOLT_DAC_CODE,
+                  f"the reason is that tick's measurement (|theta1| {abs(t['theta1_rad']):.3f} rad, "
+                  f"|theta1_dot| {abs(t['theta1_dot_rad_s']):.2f} rad/s: {why}); still idle at 0 V")
+
+    # The arming window opened through the link changes what the image does.
+    values = [{"id": 0, "name": "controller.arm_max_abs_theta1_rad", "value": 1.5},
+              {"id": 9, "name": "", "value": 20.0}]
+    sack = b.ask("ParamSetRequest", ("ParamSetAck",), values=values)
+    new = [(r[0], f32(1.5) if r[0] == 8 else f32(20.0) if r[0] == 9 else f32(r[6])) for r in table]
+    check(sack is not None and sack[0] == "ParamSetAck" and sack[1]["count"] == 2 and sack[1]["param_set_hash"] == set_hash(new),
+          f"params set: both values taken, the new set's hash (0x{set_hash(new):08x}) ({sack})")
+    got = b.ask("ParamGetRequest", ("ParamInfo",), id=0, name="controller.arm_max_abs_theta1_dot_rad_s")
+    check(got is not None and got[0] == "ParamInfo" and got[1]["value"] == 20.0 and got[1]["id"] == 9, "params get by name: 20 rad/s")
+    # Granted, the loop balances while |theta1| < 0.9 rad (controller.max_abs_theta1_rad)
+    # and faults theta1_out_of_range beyond: QEMU's ramp crosses both, so re-arm until a
+    # grant lands inside.
+    granted, balancing = [], None
+    for _ in range(60):
+        b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
+        ack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+        if ack is None or ack[0] != "CommandAck" or lc.ARM.get(ack[1]["arm"]) != "armed":
+            continue
+        t = b.wait(lambda n, m: n == "Telemetry" and m["tick"] == ack[1]["tick"], 10)
+        if t is None:
+            continue
+        granted.append(t[1])
+        if t[1]["mode"] == 1:
+            balancing = t[1]
+            break
+    check(granted and all(lc.MODES[m["mode"]] == "balancing" or (lc.FAULTS[m["fault"]] == "theta1_out_of_range"
+                                                                  and abs(m["theta1_rad"]) > f32(0.9))
+                          for m in granted),
+          f"with the window opened, arm is granted: balancing at once, or theta1_out_of_range where |theta1| > 0.9 rad "
+          f"({[(m['tick'], m['mode'], m['fault'], round(m['theta1_rad'], 3)) for m in granted][:4]})")
+    check(balancing is not None and balancing["law_flags"] != 0 or balancing is not None and balancing["law_v"] != 0.0,
+          f"telemetry shows the loop balancing, the law evaluated: the parameter changed what the image does ({balancing})")
+    b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["disarm"], arg=0)
+    save = b.ask("ParamSaveRequest", ("ParamSaveAck",))
+    check(save is not None and save[0] == "ParamSaveAck" and save[1]["slot"] == 0 and save[1]["generation"] == 1
+          and save[1]["param_set_hash"] == set_hash(new),
+          f"params save into the RAM-backed sectors: slot 0, generation 1, the set's hash ({save})")
+
+
+def link_telemetry(a, b, boot):
+    n = a.frames
+    ack = b.ask("LogControl", ("LogAck",), decimation=1)
+    if not check(ack is not None and ack[0] == "LogAck" and ack[1]["decimation"] == 1, "LogControl 1: every tick"):
+        return
+    t = b.telemetry(n, timeout=a.timeout - 10, start=0)
+    check(len(t) == n, f"{n} telemetry frames ({len(t)})")
+    if not t:
+        return
+    seqs = [m["_sequence"] for m in t]
+    ticks = [m["tick"] for m in t]
+    check(all((y - x) & 0xFFFF == 1 for x, y in zip(seqs, seqs[1:])), "consecutive sequence numbers: no frame lost")
+    check(all(y - x == 1 for x, y in zip(ticks, ticks[1:])), "consecutive ticks: every tick logged, none dropped")
+    check(ticks[0] == ack[1]["tick"], "the first logged tick is the one LogAck names")
+    c = b.ask("CountersRequest", ("Counters",))
+    check(c is not None and c[0] == "Counters" and c[1]["telemetry_dropped"] == 0 and c[1]["rx_overruns"] == 0,
+          f"the board dropped no telemetry and lost no byte ({c[1] if c else None})")
+    # Each field against its independent value (idle: the law does not run).
+    bad = []
+    for m in t:
+        theta1 = (m["adc_code"] * ADC_VOLTS_PER_CODE - ADC_ZERO_V) * BALL_RAD_PER_ADC_V
+        n16 = BALL_MASS_KG * GRAVITY * math.cos(m["theta1_rad"]) - \
+            BALL_MASS_KG * (WHEEL_R_M + BALL_R_M) * m["theta1_dot_rad_s"] ** 2
+        ok = (m["mode"] == 0 and m["fault"] == 0 and m["law_v"] == 0.0 and m["commanded_v"] == 0.0
+              and m["dac_code"] == ZERO_VOLT_DAC_CODE and close(m["theta1_rad"], theta1, 1e-5, 2e-6)
+              and close(m["normal_force_n"], n16, 1e-4, 1e-5) and 0 < m["tick_cycles"] < 0x1000000)
+        if not ok:
+            bad.append(m)
+    check(not bad, "every frame: idle at the 0 V DAC code; theta1 is the ADC code through docs/hardware.md's "
+                   f"conversion; N is (16) of theta1 and its rate; the tick's cost is counted ({bad[:1]})")
+    # QEMU's ball 'sensor' is a ramp of +7 codes per conversion.
+    steps = [(y["adc_code"] - x["adc_code"]) % 4096 for x, y in zip(t, t[1:])]
+    check(sum(1 for s in steps if s == 7) > 0.9 * len(steps), "the ADC codes follow QEMU's +7 ramp, tick by tick")
+    bytes_per_frame = len(lc.encode_frame(0x43, 0, lc.encode_fields(lc.TELEMETRY, t[0])))
+    print(f"telemetry frame: {bytes_per_frame} B on the wire; at 1 kHz {bytes_per_frame * 1000} B/s = "
+          f"{100.0 * bytes_per_frame * 1000 / 92160:.1f} % of 921600 baud 8N1")
+    check(bytes_per_frame <= 60, f"a telemetry frame is at most 60 B ({bytes_per_frame})")
+
+
+def link_commands(a, b, boot):
+    """A burst of 50 commands written at once: all acknowledged, in order."""
+    kinds = ["disarm", "reset", "zero"]
+    burst = bytearray()
+    first = b.seq + 1
+    sent = []
+    for i in range(50):
+        b.seq += 1
+        cmd = lc.COMMANDS[kinds[i % 3]]
+        sent.append((b.seq, cmd))
+        burst += lc.request("CommandRequest", b.seq, command=cmd, arg=0)
+    mark = len(b.messages)
+    b.write(bytes(burst))
+    last = b.wait(lambda n, m: n in ("CommandAck", "Nack") and m.get("request_sequence") == first + 49, 30, mark)
+    acks = [(n, m) for n, m in b.messages[mark:] if n in ("CommandAck", "Nack")]
+    check(last is not None and len(acks) == 50, f"50 answers to the burst of {len(burst)} B ({len(acks)})")
+    check(all(n == "CommandAck" and m["status"] == 0 for n, m in acks), "every one a CommandAck, applied")
+    check([(m["request_sequence"], m["command"]) for n, m in acks] == sent, "in the order sent, each its command")
+    # QEMU's chardev hands the bytes over at the host's pace, so the burst
+    # spreads over more ticks than on a wire; per tick the board applies at
+    # most Application::kMaxRequestsPerTick (8).
+    ticks = [m["tick"] for n, m in acks]
+    per_tick = max((ticks.count(x) for x in set(ticks)), default=0)
+    check(all(y >= x for x, y in zip(ticks, ticks[1:])) and per_tick <= 8,
+          f"applied in tick order, at most 8 per tick (ticks {ticks[0] if ticks else None}..{ticks[-1] if ticks else None}, "
+          f"{per_tick} at most in one)")
+    c = b.ask("CountersRequest", ("Counters",))
+    check(c is not None and c[0] == "Counters" and c[1]["commands_received"] == 50 and c[1]["commands_applied"] == 50
+          and c[1]["rx_overruns"] == 0 and c[1]["crc_errors"] == 0,
+          f"the board counted 50 commands received and applied, no byte lost ({c[1] if c else None})")
+
+
 def cmd_cost(a):
-    status, lines = run_to_exit(a, a.elf, a.shift, a.timeout)
-    st = [s for s in status_lines(lines) if int(s.get("law_ticks", 0)) > 0]
-    if not check(status == 0 and len(st) > 0, "emulator run with balancing ticks"):
-        return done()
-    # Under -icount shift=S every instruction advances virtual time by 2^S ns;
-    # QEMU's SysTick counts that time at the netduinoplus2's 168 MHz.
+    """The tick's cost with telemetry on, in instructions under -icount.
+
+    Under -icount shift=S every instruction advances virtual time by 2^S ns;
+    QEMU's SysTick counts that time at the netduinoplus2's 168 MHz. Two
+    measurements: the emulator image's own Telemetry::tick_cycles (the
+    interrupt up to the link's tick_end()) while the test arms it through the
+    link, and the fault-test image's end line, which times the whole interrupt
+    (tick_end() included) with the loop armed at every tick."""
     counts_per_insn = 0.168 * (2 ** a.shift)
-    law_ticks = sum(int(s["law_ticks"]) for s in st)
-    law_avg = sum(int(s["law_avg"]) * int(s["law_ticks"]) for s in st) / law_ticks / counts_per_insn
-    law_max = max(int(s["law_max"]) for s in st) / counts_per_insn
-    all_max = max(int(s["cyc_max"]) for s in status_lines(lines)) / counts_per_insn
-    budget = 0.01 * 168e6 * 1e-3
-    print(f"tick cost over {law_ticks} balancing ticks: {law_avg:.0f} instructions on average, "
-          f"{law_max:.0f} at most; any tick at most {all_max:.0f}; "
-          f"budget 1 % of 1 ms at 168 MHz = {budget:.0f} cycles")
+    b, boot = link_session(a)
+    try:
+        if not check(boot is not None, "the emulator image boots"):
+            return done()
+        b.ask("ParamSetRequest", ("ParamSetAck",),
+              values=[{"id": 8, "name": "", "value": 1.5}, {"id": 9, "name": "", "value": 20.0}])
+        b.ask("LogControl", ("LogAck",), decimation=1)
+        mark = len(b.messages)
+        end = time.time() + 25
+        while time.time() < end and sum(1 for n, m in b.messages[mark:] if n == "Telemetry" and m["mode"] == 1) < 2000:
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+            b.wait(lambda n, m: n == "Telemetry" and m["mode"] != 1, 2, len(b.messages))
+        t = [m for n, m in b.messages[mark:] if n == "Telemetry"]
+    finally:
+        b.close()
+    law = [m["tick_cycles"] for m in t if m["mode"] == 1]
+    if not check(len(law) > 100, f"balancing ticks logged ({len(law)} of {len(t)})"):
+        return done()
+    law_avg = sum(law) / len(law) / counts_per_insn
+    law_max = max(law) / counts_per_insn
+    all_max = max(m["tick_cycles"] for m in t) / counts_per_insn
+    print(f"telemetry tick_cycles over {len(law)} balancing ticks: {law_avg:.0f} instructions on average, "
+          f"{law_max:.0f} at most; any of {len(t)} ticks at most {all_max:.0f}")
+    status, fb = run_fault_image(a, None, telemetry=True, elf=a.fault_elf)
+    logged = sum(1 for n, m in fb.messages if n == "Telemetry")
+    check(logged > 500, f"the fault-test image logged its ticks ({logged} telemetry frames)")
+    endl = [dict(kv.split("=", 1) for kv in l.split()[2:]) for l in fb.stderr if l.startswith("BW end ")]
+    if check(status == 0 and len(endl) == 1, "the fault-test image (armed every tick) runs to its end line"):
+        isr = int(endl[0]["isr_law_max_cycles"]) / counts_per_insn
+        isr_all = int(endl[0]["isr_max_cycles"]) / counts_per_insn
+        print(f"whole tick interrupt (tick_end included): {isr:.0f} instructions at most while balancing, "
+              f"{isr_all:.0f} for any tick; limit 1.3 x 884 = {TICK_LIMIT_INSNS:.0f}; "
+              f"budget 1 % of 1 ms at 168 MHz = {TICK_BUDGET_INSNS:.0f} cycles")
+        check(isr <= TICK_LIMIT_INSNS and isr_all <= TICK_LIMIT_INSNS,
+              f"the whole tick, telemetry on, within 1.3 x 884 = {TICK_LIMIT_INSNS:.0f} instructions ({isr_all:.0f})")
     # The Cortex-M4 issues at most one instruction per cycle, so a tick of more
-    # instructions than the budget has cycles certainly exceeds it (cycles =
-    # instructions + wait states and multi-cycle instructions, docs/performance.md).
-    check(law_max < budget, f"a balancing tick executes fewer than {budget:.0f} instructions ({law_max:.0f})")
-    check(all_max < budget, f"every tick executes fewer than {budget:.0f} instructions ({all_max:.0f})")
+    # instructions than the budget has cycles certainly exceeds it.
+    check(law_max < TICK_BUDGET_INSNS and all_max < TICK_BUDGET_INSNS,
+          f"every logged tick executes fewer than {TICK_BUDGET_INSNS:.0f} instructions ({all_max:.0f})")
     return done()
 
 
 def cmd_board(a):
-    """Interactive: reads lines while writing commands, then stops QEMU."""
-    p = subprocess.Popen(qemu_cmd(a, a.elf, a.shift), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True, bufsize=1)
-    lines = []
-    timer = threading.Timer(a.timeout, p.kill)
-    timer.start()
-
-    def next_status():
-        for raw in p.stdout:
-            l = raw.replace("\r", "").rstrip("\n")
-            lines.append(l)
-            print("| " + l, flush=True)
-            if l.startswith("BW t="):
-                return fields(l)
-        return None
-
-    def send(c):
-        print(f"> {c}", flush=True)
-        p.stdin.write(c)
-        p.stdin.flush()
-
-    def until(pred, limit):
-        for _ in range(limit):
-            s = next_status()
-            if s is None:
-                return None
-            if pred(s):
-                return s
-        return None
-
+    """The board image under QEMU: idle until commanded; the link's commands
+    reach the loop; the real flash driver finds no flash interface."""
+    b, boot = link_session(a)
     try:
-        first = [next_status() for _ in range(3)]
-        check(all(s is not None for s in first), "three status lines")
-        check_boot(lines)
-        first = [s for s in first if s]
-        # Zero volts is the DAC code of 1.5 V at a 3.0 V reference: 4096 / 2 = 2048.
-        check(all(s.get("mode") == "idle" and s.get("amp") == "off" and s.get("dac") == "2048"
-                  for s in first), "the board image starts idle: amplifier off, DAC at the 0 V code")
-        check(all(s.get("arm") == "none" for s in first), "no arm request before the first 'a'")
+        if not check(boot is not None, "the board image announces itself: Hello at boot"):
+            return done()
+        check_hello(boot[1], "ballwheel_stm32f4")
+        # QEMU's flash reads 0 in the parameter sectors: no valid slot.
+        check(boot[1]["param_source"] == 0 and boot[1]["param_load_detail"] == 0,
+              "parameters: the defaults (no valid slot in sectors 10 and 11)")
+        b.ask("LogControl", ("LogAck",), decimation=10)
+        first = b.telemetry(5, 20)
+        check(len(first) == 5 and all(m["mode"] == 0 and m["dac_code"] == ZERO_VOLT_DAC_CODE
+                                      and m["commanded_v"] == 0.0 for m in first),
+              "the board image starts idle: DAC at the 0 V code")
+        check(all(m["arm"] == 0 for m in first), "no arm result before the first arm")
         # The board image's ADC is started by TIM2's compare event, which QEMU
-        # does not model: no conversion ever completes, every sample is stale
-        # (the HAL counts one per tick) and the data register reads 0
-        # (hw/adc/stm32f2xx_adc.c returns a value only with SWSTART set), i.e.
-        # theta1 = -1.08 rad, outside the arming window (|theta1| <= 0.15 rad):
-        # the command must reach the loop and be refused, with the reason on
-        # the status line, the amplifier staying off.
-        check(all(int(s.get("adc_to", -1)) == int(s.get("t", 0)) for s in first),
-              "every tick's sample stale under QEMU (adc_to = t)")
-        send("a")
-        answered = until(lambda s: s.get("arm") != "none", 100)
-        check(answered is not None and answered.get("arm") == "refused_theta1",
-              "the 'a' command reaches the loop, which refuses to arm outside its window "
-              f"(arm={answered.get('arm') if answered else None})")
-        check(answered is not None and answered.get("mode") == "idle" and answered.get("amp") == "off"
-              and answered.get("dac") == "2048", "refused: still idle, amplifier off, 0 V")
-        send("d")
-        until(lambda s: True, 3)
-        send("r")
-        idle = until(lambda s: s.get("mode") == "idle", 100)
-        check(idle is not None, "'d' then 'r' bring it back to idle")
-        check(idle is not None and idle.get("amp") == "off" and idle.get("dac") == "2048",
-              "idle again: amplifier off, 0 V")
+        # does not model: the data register reads 0 (hw/adc/stm32f2xx_adc.c
+        # returns a value only with SWSTART set), theta1 = -1.08 rad, outside
+        # the arming window (|theta1| <= 0.15 rad).
+        theta1 = (0 - ADC_ZERO_V / ADC_VOLTS_PER_CODE) * ADC_VOLTS_PER_CODE * BALL_RAD_PER_ADC_V
+        check(all(m["adc_code"] == 0 and close(m["theta1_rad"], theta1) for m in first),
+              f"ADC code 0 under QEMU: theta1 = {theta1:.3f} rad")
+        ack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+        check(ack is not None and ack[0] == "CommandAck" and lc.ARM.get(ack[1]["arm"]) == "refused_theta1",
+              f"arm reaches the loop, which refuses outside its window ({ack})")
+        after = b.telemetry(3, 20)
+        check(len(after) == 3 and all(m["mode"] == 0 and m["dac_code"] == ZERO_VOLT_DAC_CODE for m in after),
+              "refused: still idle, 0 V")
+        for c in ("disarm", "reset"):
+            r = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS[c], arg=0)
+            check(r is not None and r[0] == "CommandAck" and r[1]["status"] == 0, f"{c} acknowledged")
+        # The real driver against QEMU's missing flash interface: the erase
+        # 'succeeds' (FLASH_SR reads 0), the bytes do not take (the sectors are
+        # ROM to QEMU), the read-back catches it: a flash error, no crash.
+        save = b.ask("ParamSaveRequest", ("ParamSaveAck",), timeout=30)
+        check(save is not None and save[0] == "Nack" and lc.NACK_REASONS.get(save[1]["reason"]) == "flash_error",
+              f"params save: refused with flash_error, since QEMU has no flash interface ({save})")
+        h = b.hello()
+        check(h is not None and h[1]["uptime_ticks"] > boot[1]["uptime_ticks"], "the board carries on")
     finally:
-        timer.cancel()
-        p.kill()
-        p.wait()
+        b.close()
     return done()
 
 
@@ -345,18 +649,27 @@ STOP_BSRR = (1 << (16 + 10)) | (1 << (16 + 13)) | (1 << 14)
 
 
 def fault_boots(a, kind, extra=()):
-    status, lines, err = run_to_exit(a, a.elf, a.shift, a.timeout, arg=kind, extra=extra, want_stderr=True)
+    """The fault-test image with one fault: two boots, each announced by a
+    Hello; the second carries the first's fault record. Returns the record."""
+    b = Board(a, a.elf, arg=kind, extra=extra)
+    try:
+        status = b.exit_status(a.timeout)
+        b.wait(lambda n, m: False, 0.5)  # the reader's last frames
+    finally:
+        b.close()
+    err = "\n".join(b.stderr)
     check(status == 0, "QEMU exits with status 0: the fault reset the machine and the next boot ran to its end")
     check("Lockup" not in err and "fatal" not in err, "no CPU lockup, no QEMU fatal error")
-    boots = [fields(l) for l in lines if l.startswith("BW boot ")]
-    check(len(boots) == 2, "two boots: the fault's reset in between")
+    boots = [m for n, m in b.messages if n == "Hello"]
+    check(len(boots) == 2, f"two boots, two Hellos: the fault's reset in between ({len(boots)})")
     if len(boots) != 2:
         return None
-    check(boots[0].get("last_fault") == "none", "first boot: no fault recorded")
-    check(len([l for l in lines if l.startswith("BW end ")]) == 1, "the second boot runs to its end (no second fault)")
-    rec = boots[1]
-    check(rec.get("stop") == "1", "the record says the handler got past its motor-off stores (stop=1)")
-    return {k: int(v, 16) if v.startswith("0x") else v for k, v in rec.items()}
+    check(not boots[0]["fault_valid"], "first boot: no fault recorded")
+    check(len([l for l in b.stderr if l.startswith("BW end ")]) == 1, "the second boot runs to its end (no second fault)")
+    rec = {k[len("fault_"):]: v for k, v in boots[1].items() if k.startswith("fault_")}
+    check(rec["valid"], "the second boot's Hello carries the fault record")
+    check(rec["flags"] & 1 == 1, "the record says the handler got past its motor-off stores (flags bit 0)")
+    return rec
 
 
 def check_stop_stores(a, log_path):
@@ -393,7 +706,7 @@ def cmd_fault(a):
     r = fault_boots(a, k, extra)
     if r is None:
         return done()
-    exc, cfsr = int(r.get("last_fault", "exc0")[3:]), r.get("cfsr", 0)
+    exc, cfsr = r.get("exception", 0), r.get("cfsr", 0)
 
     def pc_in(name):
         addr, size = syms[name]
@@ -443,10 +756,24 @@ def cmd_fault(a):
     return done()
 
 
+def run_fault_image(a, arg, telemetry=False, elf=None):
+    """The fault-test image with `arg`, to its exit; optionally with telemetry at every tick."""
+    b = Board(a, elf or a.elf, arg=arg)
+    try:
+        if telemetry:
+            b.wait(lambda n, m: n == "Hello", 20)
+            b.send("LogControl", decimation=1)
+        status = b.exit_status(a.timeout)
+        b.wait(lambda n, m: False, 0.5)
+    finally:
+        b.close()
+    return status, b
+
+
 def cmd_stall(a):
-    status, lines = run_to_exit(a, a.elf, a.shift, a.timeout, arg="main_stall")
+    status, b = run_fault_image(a, "main_stall")
     check(status == 0, "QEMU exits with status 0")
-    stalls = [fields(l) for l in lines if l.startswith("BW stall ")]
+    stalls = [dict(kv.split("=", 1) for kv in l.split()[2:]) for l in b.stderr if l.startswith("BW stall ")]
     if not check(len(stalls) == 2, "two stalls of main()"):
         return done()
     short, long_ = stalls
@@ -461,28 +788,32 @@ def cmd_stall(a):
 
 
 def cmd_adc_trigger(a):
-    status, lines = run_to_exit(a, a.elf, a.shift, a.timeout, arg="board_adc_trigger")
+    status, b = run_fault_image(a, "board_adc_trigger", telemetry=True)
     check(status == 0, "QEMU exits with status 0")
-    check_boot(lines)
-    st = status_lines(lines)
-    if not check(len(st) == 3, "three status lines"):
+    t = [m for n, m in b.messages if n == "Telemetry"]
+    if not check(len(t) > 100, f"telemetry from the run ({len(t)} frames)"):
         return done()
     # QEMU's ADC ignores EXTEN/EXTSEL and the timer has no compare event: no
     # conversion ever completes, so every tick's sample is stale; the loop,
-    # armed by the emulator image at every tick, faults sensor_timeout in that
-    # tick, and the law never runs; reset_fault() clears it (the next tick arms).
-    check(all(s.get("mode") == "fault" and s.get("fault") == "sensor_timeout" for s in st),
-          "every status line: fault=sensor_timeout")
-    check([s.get("adc_to") for s in st] == ["100", "200", "300"], "one stale sample per tick, counted by the HAL")
-    check(all(s.get("law_ticks") == "0" and s.get("amp") == "off" and s.get("dac") == "2048" for s in st),
-          "the law never runs: 0 V, amplifier off")
+    # armed by the fault-test image at every tick, faults sensor_timeout in
+    # that tick, and the law never runs; the next tick resets and re-arms.
+    check(all(lc.MODES[m["mode"]] == "fault" and lc.FAULTS.get(m["fault"]) == "sensor_timeout" for m in t),
+          "every tick: fault=sensor_timeout")
+    check(all(m["law_v"] == 0.0 and m["commanded_v"] == 0.0 and m["dac_code"] == ZERO_VOLT_DAC_CODE for m in t),
+          "the law never runs: 0 V at the DAC")
+    endl = [dict(kv.split("=", 1) for kv in l.split()[2:]) for l in b.stderr if l.startswith("BW end ")]
+    check(len(endl) == 1 and int(endl[0]["ticks"]) - 1 <= int(endl[0]["stale_samples"]) <= int(endl[0]["ticks"]),
+          f"one stale sample per tick, counted by the HAL ({endl})")
     return done()
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=["build", "no-double", "double-canary", "malloc-canary",
-                                        "emulator", "cost", "board", "fault", "stall", "adc-trigger"])
+                                        "link", "cost", "board", "fault", "stall", "adc-trigger"])
+    ap.add_argument("--check", choices=["hello", "params", "telemetry", "commands"], default="hello")
+    ap.add_argument("--frames", type=int, default=2000)
+    ap.add_argument("--fault-elf")
     ap.add_argument("--kind")
     ap.add_argument("--work-dir")
     ap.add_argument("--source")
@@ -492,15 +823,14 @@ def main():
     ap.add_argument("--objdump", default="arm-none-eabi-objdump")
     ap.add_argument("--qemu", default="qemu-system-arm")
     ap.add_argument("--elf")
-    ap.add_argument("--lines", type=int, default=20)
     ap.add_argument("--shift", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=60)
     a = ap.parse_args()
-    if a.command in ("emulator", "cost", "board", "fault", "stall", "adc-trigger") and not (a.elf and os.path.isfile(a.elf)):
+    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger") and not (a.elf and os.path.isfile(a.elf)):
         print(f"error: --elf: no such image: {a.elf}", file=sys.stderr)
         return 2
     return {"build": cmd_build, "no-double": cmd_no_double, "double-canary": cmd_double_canary,
-            "malloc-canary": cmd_malloc_canary, "emulator": cmd_emulator, "cost": cmd_cost,
+            "malloc-canary": cmd_malloc_canary, "link": cmd_link, "cost": cmd_cost,
             "board": cmd_board, "fault": cmd_fault, "stall": cmd_stall,
             "adc-trigger": cmd_adc_trigger}[a.command](a)
 

@@ -42,7 +42,8 @@ import struct
 import subprocess
 import sys
 
-FLASH = (0x0800_0000, 1024 * 1024)
+# The image's flash: sectors 0-9; sectors 10 and 11 hold the parameters (stm32f405_407.ld).
+FLASH = (0x0800_0000, 768 * 1024)
 RAM = (0x2000_0000, 128 * 1024)
 EXCEPTION_FRAME_BYTES = 108
 

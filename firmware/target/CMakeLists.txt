@@ -8,17 +8,18 @@ set(image_libs ballwheel::app ballwheel::firmware ballwheel::hal_stm32f4)
 # The board image: flash this one.
 ballwheel_stm32f4_image(ballwheel_stm32f4 SOURCES ${image_sources} LIBS ${image_libs})
 
-# The emulator image (docs/emulator.md): the same code, plus arming at boot,
-# re-arming after faults, and a semihosting exit after a fixed number of
-# status lines, so that a QEMU run ends by itself.
-set(BALLWHEEL_EMULATOR_STATUS_LINES 20 CACHE STRING "Status lines the emulator image prints before it exits")
+# The emulator image (docs/emulator.md): the same code, with the ball's
+# conversion started by software, the two checks QEMU's timers trip turned off,
+# and its parameters in RAM (QEMU has no flash interface). It runs until QEMU
+# is stopped and never arms by itself.
 ballwheel_stm32f4_image(ballwheel_stm32f4_emulator SOURCES ${image_sources} LIBS ${image_libs}
-  DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_EMULATOR_STATUS_LINES=${BALLWHEEL_EMULATOR_STATUS_LINES})
+  DEFINITIONS BALLWHEEL_EMULATOR_RUN=1)
 
 # The fault-test image (fault_test.hpp, docs/emulator.md): the emulator image
-# plus one fault or stall chosen by QEMU's command line; tests/target runs it.
+# plus arming at every tick and one fault or stall chosen by QEMU's command
+# line; it exits QEMU at tick 800 of a boot. tests/target runs it.
 ballwheel_stm32f4_image(ballwheel_stm32f4_fault_test SOURCES ${image_sources} fault_test.cpp LIBS ${image_libs}
-  DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_EMULATOR_STATUS_LINES=3 BALLWHEEL_FAULT_TEST=1)
+  DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_FAULT_TEST=1)
 
 # `cmake --build --preset stm32f4 --target flash`: writes the board image over
 # ST-LINK with OpenOCD's STM32F4-Discovery configuration, verifies, resets.

@@ -36,6 +36,8 @@ BALLWHEEL_RAMFUNC std::uint32_t ram_operation(std::uint32_t cr, std::uintptr_t a
   __asm volatile("mrs %0, primask\n cpsid i" : "=r"(primask)::"memory");
   if ((flash->CR & reg::flash_cr::kLock) != 0U) {
     flash->KEYR = reg::flash_key::kKey1;
+    // A volatile register: each key write is a separate bus access the interface acts on.
+    // cppcheck-suppress redundantAssignment
     flash->KEYR = reg::flash_key::kKey2;
   }
   flash->SR = reg::flash_sr::kErrors | reg::flash_sr::kEop;  // rc_w1: stale flags off
@@ -59,7 +61,10 @@ BALLWHEEL_RAMFUNC std::uint32_t ram_operation(std::uint32_t cr, std::uintptr_t a
     }
   }
   result |= flash->SR & reg::flash_sr::kErrors;
+  // SER/PG off first, then LOCK: each a bus access the interface acts on.
+  // cppcheck-suppress redundantAssignment
   flash->CR = 0;
+  // cppcheck-suppress redundantAssignment
   flash->CR = reg::flash_cr::kLock;
   __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
   return result;
@@ -70,9 +75,14 @@ BALLWHEEL_RAMFUNC std::uint32_t ram_operation(std::uint32_t cr, std::uintptr_t a
 void reset_caches() {
   reg::Flash& f = reg::flash();
   const std::uint32_t acr = f.ACR;
-  f.ACR = acr & ~(reg::flash_acr::kIcen | reg::flash_acr::kDcen);
-  f.ACR = (acr & ~(reg::flash_acr::kIcen | reg::flash_acr::kDcen)) | reg::flash_acr::kIcrst | reg::flash_acr::kDcrst;
-  f.ACR = acr & ~(reg::flash_acr::kIcen | reg::flash_acr::kDcen);
+  const std::uint32_t off = acr & ~(reg::flash_acr::kIcen | reg::flash_acr::kDcen);
+  // Four bus accesses to a volatile register, each acted on: off, reset, release, on.
+  f.ACR = off;
+  // cppcheck-suppress redundantAssignment
+  f.ACR = off | reg::flash_acr::kIcrst | reg::flash_acr::kDcrst;
+  // cppcheck-suppress redundantAssignment
+  f.ACR = off;
+  // cppcheck-suppress redundantAssignment
   f.ACR = acr;
 }
 
@@ -113,8 +123,8 @@ bool InternalFlash::do_program(std::size_t sector, std::size_t offset, std::span
   if (!layout_ok_ || peripherals_.amplifier_enabled()) return false;
   std::uint32_t result = 0;
   for (std::size_t i = 0; i < bytes.size() && result == 0U; ++i) {
-    result = ram_operation(reg::flash_cr::kPg | reg::flash_cr::kPsizeX8, address(sector, offset + i), bytes[i],
-                           program_timeout_counts_);
+    static_assert(reg::flash_cr::kPsizeX8 == 0U, "PSIZE = 00: byte parallelism, PG alone selects it");
+    result = ram_operation(reg::flash_cr::kPg, address(sector, offset + i), bytes[i], program_timeout_counts_);
   }
   if (!finish(result)) return false;
   // A bit that had to go from 0 to 1 did not: the byte holds the AND.

@@ -45,7 +45,7 @@
 
 namespace ballwheel::hal::stm32f4 {
 
-class InternalFlash final : public hal::FlashSectors {
+class InternalFlash final : public hal::FlashSectors {  // NOLINT(cppcoreguidelines-virtual-class-destructor): final, never deleted through the base
  public:
   /// `clocks` gives the core clock the waits are timed with; `peripherals`
   /// says whether the amplifier is on (then every write is refused).

@@ -23,7 +23,7 @@
 
 namespace ballwheel::hal::stm32f4 {
 
-class RamFlash final : public hal::FlashSectors {
+class RamFlash final : public hal::FlashSectors {  // NOLINT(cppcoreguidelines-virtual-class-destructor): final, static, never deleted
  public:
   static constexpr std::size_t kSectorBytes = 1024;  ///< >= the store's largest record (404 B)
   static constexpr std::size_t kSectors = 2;

@@ -51,7 +51,7 @@ struct UartSetup {
   bool baud_ok = false;            ///< error_ppm <= board.uart_max_baud_error_ppm
 };
 
-class Uart final : public hal::SerialPort {
+class Uart final : public hal::SerialPort {  // NOLINT(cppcoreguidelines-virtual-class-destructor): final, static, never deleted
  public:
   static constexpr std::size_t kRxCapacity = 1024;
   static constexpr std::size_t kTxCapacity = 2048;

@@ -3,6 +3,7 @@
 // __aeabi_f2d, __aeabi_d2f). The test target.no_double_check_bites expects
 // stm32f4_report.py no-double to reject this image.
 extern "C" void TIM2_IRQHandler() {}
+extern "C" void USART1_IRQHandler() {}
 
 volatile float g_input = 1.5F;
 volatile float g_output = 0.0F;

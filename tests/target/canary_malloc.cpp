@@ -4,6 +4,7 @@
 #include <cstdlib>
 
 extern "C" void TIM2_IRQHandler() {}
+extern "C" void USART1_IRQHandler() {}
 
 int main() {
   void* volatile p = std::malloc(16);

@@ -32,11 +32,12 @@ void put(std::string& out, unsigned long v) {
 struct Column {
   const char* name;
   std::function<void(std::string&, const Row&)> write;
+  bool board = false;  ///< the board knows it (its telemetry carries it): ColumnSet::kBoard
 };
 
 const std::vector<Column>& columns() {
   static const std::vector<Column> cols = {
-      {"t_s", [](std::string& o, const Row& r) { put(o, r.t_s); }},
+      {"t_s", [](std::string& o, const Row& r) { put(o, r.t_s); }, true},
       {"theta1_rad", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta1]); }},
       {"theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta1Dot]); }},
       {"theta2_rad", [](std::string& o, const Row& r) { put(o, r.x[model::kTheta2]); }},
@@ -45,22 +46,22 @@ const std::vector<Column>& columns() {
       {"N_N", [](std::string& o, const Row& r) { put(o, r.normal_force_n); }},
       {"amp_on", [](std::string& o, const Row& r) { put(o, r.amplifier_on ? 1UL : 0UL); }},
       {"i_A", [](std::string& o, const Row& r) { put(o, r.current_a); }},
-      {"meas_theta1_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta1_rad); }},
-      {"meas_theta2_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta2_rad); }},
-      {"est_theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta1_dot_rad_s); }},
-      {"est_theta2dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta2_dot_rad_s); }},
-      {"est_N_N", [](std::string& o, const Row& r) { put(o, r.est_normal_force_n); }},
-      {"law_V", [](std::string& o, const Row& r) { put(o, r.law_v); }},
-      {"cmd_V", [](std::string& o, const Row& r) { put(o, r.commanded_v); }},
-      {"dac_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.dac_code)); }},
+      {"meas_theta1_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta1_rad); }, true},
+      {"meas_theta2_rad", [](std::string& o, const Row& r) { put(o, r.meas_theta2_rad); }, true},
+      {"est_theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta1_dot_rad_s); }, true},
+      {"est_theta2dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta2_dot_rad_s); }, true},
+      {"est_N_N", [](std::string& o, const Row& r) { put(o, r.est_normal_force_n); }, true},
+      {"law_V", [](std::string& o, const Row& r) { put(o, r.law_v); }, true},
+      {"cmd_V", [](std::string& o, const Row& r) { put(o, r.commanded_v); }, true},
+      {"dac_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.dac_code)); }, true},
       {"encoder_count",
-       [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.encoder_count)); }},
-      {"adc_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.adc_code)); }},
+       [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.encoder_count)); }, true},
+      {"adc_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.adc_code)); }, true},
       {"ball_noise_rad", [](std::string& o, const Row& r) { put(o, r.ball_noise_rad); }},
-      {"mode", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.mode)); }},
-      {"fault", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.fault)); }},
-      {"law_flags", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.law_flags)); }},
-      {"tick", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.tick)); }},
+      {"mode", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.mode)); }, true},
+      {"fault", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.fault)); }, true},
+      {"law_flags", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.law_flags)); }, true},
+      {"tick", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.tick)); }, true},
       {"event", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.event)); }},
       {"i_demand_A", [](std::string& o, const Row& r) { put(o, r.current_demand_a); }},
       {"i_limited", [](std::string& o, const Row& r) { put(o, r.current_limited ? 1UL : 0UL); }},
@@ -68,10 +69,14 @@ const std::vector<Column>& columns() {
   return cols;
 }
 
-int column_index(const char* name) {  // 1-based, for gnuplot
-  const auto& cols = columns();
-  for (std::size_t i = 0; i < cols.size(); ++i) {
-    if (std::string_view(cols[i].name) == name) return static_cast<int>(i) + 1;
+bool in_set(const Column& c, ColumnSet set) { return set == ColumnSet::kSimulation || c.board; }
+
+int column_index(const char* name, ColumnSet set = ColumnSet::kSimulation) {  // 1-based, for gnuplot
+  int i = 0;
+  for (const Column& c : columns()) {
+    if (!in_set(c, set)) continue;
+    ++i;
+    if (std::string_view(c.name) == name) return i;
   }
   return 0;
 }
@@ -326,39 +331,56 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   return j;
 }
 
-std::string csv_header() {
+std::string csv_header(ColumnSet set, const ExtraColumns* extra) {
   std::string h;
   for (const Column& c : columns()) {
+    if (!in_set(c, set)) continue;
     if (!h.empty()) h += ',';
     h += c.name;
+  }
+  if (extra != nullptr) {
+    for (const std::string& name : extra->names) h += ',' + name;
   }
   return h;
 }
 
-void write_csv(std::ostream& os, const RunResult& r) {
+void write_csv(std::ostream& os, const RunResult& r, ColumnSet set, const ExtraColumns* extra) {
   std::string line;
   line.reserve(512);
-  os << csv_header() << '\n';
-  for (const Row& row : r.rows) {
+  os << csv_header(set, extra) << '\n';
+  for (std::size_t i = 0; i < r.rows.size(); ++i) {
     line.clear();
     bool first = true;
     for (const Column& c : columns()) {
+      if (!in_set(c, set)) continue;
       if (!first) line += ',';
       first = false;
-      c.write(line, row);
+      c.write(line, r.rows[i]);
     }
+    if (extra != nullptr && extra->write) extra->write(line, i);
     line += '\n';
     os << line;
   }
 }
 
-std::string gnuplot_script(const RunResult& r, const Summary& sm) {
+std::vector<std::string> csv_columns(ColumnSet set) {
+  std::vector<std::string> names;
+  for (const Column& c : columns()) {
+    if (in_set(c, set)) names.emplace_back(c.name);
+  }
+  return names;
+}
+
+std::string gnuplot_script(const RunResult& r, const Summary& sm, ColumnSet set) {
   const Scenario& s = r.scenario;
+  const bool board = set == ColumnSet::kBoard;  // a recorded run: only what the board measured
   const bool firmware = s.mode == Mode::kFirmware;
+  const auto col = [set](const char* name) { return column_index(name, set); };
   std::ostringstream g;
   g.precision(10);
-  const int t = column_index("t_s");
-  g << "# Written by ballwheel-sim; run `gnuplot plot.gp` in this directory to redraw.\n"
+  const int t = col("t_s");
+  g << "# Written by " << (board ? "ballwheel-link record" : "ballwheel-sim")
+    << "; run `gnuplot plot.gp` in this directory to redraw.\n"
     << "set terminal pngcairo size 900,540 enhanced font 'Sans,11'\n"
     << "set datafile separator ','\n"
     << "set datafile columnheaders\n"
@@ -372,31 +394,42 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm) {
     taps << "set arrow from " << tap.time_s << ", graph 0 to " << tap.time_s
          << ", graph 1 nohead dashtype 2 lc rgb 'gray40'\n";
   }
-  const std::string mode_note = std::string(" (") + to_string(s.mode) + " mode)";
+  const std::string mode_note = board ? std::string(" (recorded on the board)") : std::string(" (") + to_string(s.mode) + " mode)";
   auto figure = [&](const char* file, const char* title, const char* ylabel) {
     g << "\nunset arrow\n" << taps.str() << "set output '" << file << "'\n"
       << "set title " << quoted(std::string(title) + mode_note) << "\n"
       << "set ylabel " << quoted(ylabel) << "\n";
   };
   figure("theta1.png", "Angular position of the ball (cf. Fig. 6)", "theta_1 (rad)");
-  g << "plot 'trajectory.csv' using " << t << ":" << column_index("theta1_rad")
-    << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_1'";
-  if (firmware) {
-    g << ", '' using " << t << ":" << column_index("meas_theta1_rad")
-      << " with steps lw 1 lc rgb '#e08000' title 'measured by the loop'";
+  if (board) {
+    g << "plot 'trajectory.csv' using " << t << ":" << col("meas_theta1_rad")
+      << " with steps lw 1.5 lc rgb '#e08000' title 'measured by the loop'";
+  } else {
+    g << "plot 'trajectory.csv' using " << t << ":" << col("theta1_rad")
+      << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_1'";
+    if (firmware) {
+      g << ", '' using " << t << ":" << col("meas_theta1_rad")
+        << " with steps lw 1 lc rgb '#e08000' title 'measured by the loop'";
+    }
   }
   g << "\n";
   figure("theta2.png", "Angular position of the wheel (cf. Fig. 7)", "theta_2 (rad)");
-  g << "plot 'trajectory.csv' using " << t << ":" << column_index("theta2_rad")
-    << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_2'\n";
+  if (board) {
+    g << "plot 'trajectory.csv' using " << t << ":" << col("meas_theta2_rad")
+      << " with steps lw 1.5 lc rgb '#e08000' title 'measured by the loop'\n";
+  } else {
+    g << "plot 'trajectory.csv' using " << t << ":" << col("theta2_rad")
+      << " with lines lw 2 lc rgb '#1f5fbf' title 'plant theta_2'\n";
+  }
   figure("voltage.png", "Control voltage (cf. Fig. 8)", "u (V)");
   g << "set arrow from graph 0, first " << s.loop.saturation_v << " to graph 1, first " << s.loop.saturation_v
     << " nohead dashtype 3 lc rgb 'red'\n"
     << "set arrow from graph 0, first " << -s.loop.saturation_v << " to graph 1, first "
     << -s.loop.saturation_v << " nohead dashtype 3 lc rgb 'red'\n"
     << "set yrange [" << -1.1 * s.loop.saturation_v << ":" << 1.1 * s.loop.saturation_v << "]\n"
-    << "plot 'trajectory.csv' using " << t << ":" << column_index("u_V")
-    << " with steps lw 1.5 lc rgb '#1f5fbf' title 'applied u (saturation dotted)'\n"
+    << "plot 'trajectory.csv' using " << t << ":" << (board ? col("cmd_V") : col("u_V"))
+    << " with steps lw 1.5 lc rgb '#1f5fbf' title "
+    << (board ? "'commanded u (saturation dotted)'" : "'applied u (saturation dotted)'") << "\n"
     << "set autoscale y\n";
   figure("normal_force.png",
          r.separation ? "Normal force N; the ball leaves the wheel (cf. Fig. 10)"
@@ -409,8 +442,9 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm) {
       << r.separation->time_s << ", graph 0.1 offset 1,0 tc rgb 'red'\n";
   }
   g << "set yrange [" << std::min(0.0, sm.min_normal_force_n) << ":*]\n"
-    << "plot 'trajectory.csv' using " << t << ":" << column_index("N_N")
-    << " with lines lw 2 lc rgb '#1f5fbf' title 'N of (16)'\n";
+    << "plot 'trajectory.csv' using " << t << ":" << (board ? col("est_N_N") : col("N_N"))
+    << " with lines lw 2 lc rgb '#1f5fbf' title " << (board ? "'N of (16), estimated by the loop'" : "'N of (16)'")
+    << "\n";
   return g.str();
 }
 

@@ -12,9 +12,11 @@
 //
 // Host only.
 
+#include <functional>
 #include <iosfwd>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/simulator.hpp"
@@ -28,12 +30,31 @@ namespace ballwheel::sim {
 /// summary.json's content.
 [[nodiscard]] nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm);
 
-/// trajectory.csv's header line (without the newline) and the whole file.
-[[nodiscard]] std::string csv_header();
-void write_csv(std::ostream& os, const RunResult& r);
+/// Which of trajectory.csv's columns: all of the simulator's, or only those
+/// the board knows (its telemetry: meas_*, est_*, law_V, cmd_V, dac_code,
+/// encoder_count, adc_code, mode, fault, law_flags, tick, and t_s), for a run
+/// recorded on the rig by ballwheel-link (the same names, units and format).
+enum class ColumnSet { kSimulation, kBoard };
 
-/// The gnuplot script that draws the four PNGs from trajectory.csv in its own directory.
-[[nodiscard]] std::string gnuplot_script(const RunResult& r, const Summary& sm);
+/// Columns appended after the set's (a recorded run's board-only values):
+/// their names, and a writer that appends ",v1,v2,..." for row i.
+struct ExtraColumns {
+  std::vector<std::string> names;
+  std::function<void(std::string& line, std::size_t row)> write;
+};
+
+/// trajectory.csv's header line (without the newline) and the whole file.
+[[nodiscard]] std::string csv_header(ColumnSet set = ColumnSet::kSimulation, const ExtraColumns* extra = nullptr);
+void write_csv(std::ostream& os, const RunResult& r, ColumnSet set = ColumnSet::kSimulation,
+               const ExtraColumns* extra = nullptr);
+/// The names of a set's columns, in order.
+[[nodiscard]] std::vector<std::string> csv_columns(ColumnSet set);
+
+/// The gnuplot script that draws the four PNGs from trajectory.csv in its own
+/// directory. kBoard: the same figures from the measured and estimated
+/// columns (meas_theta1_rad, meas_theta2_rad, cmd_V, est_N_N).
+[[nodiscard]] std::string gnuplot_script(const RunResult& r, const Summary& sm,
+                                         ColumnSet set = ColumnSet::kSimulation);
 
 struct WriteOptions {
   bool plots = true;

@@ -3,6 +3,8 @@
 #                   ticks, the real loop at the ticks), summary and output; the
 #                   batch runs (worker pool, sweep, Monte Carlo)
 #   ballwheel-sim   the thin command-line tool over it
+#   ballwheel-link  the host's end of the board's link (serial or TCP):
+#                   hello, params, commands, record (docs/link.md)
 #   paper-experiment  runs ballwheel-sim on scenarios/paper_experiment.toml
 find_package(CLI11 REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
@@ -18,6 +20,9 @@ add_library(ballwheel_sim STATIC
   src/identify.cpp
   src/identify_log.cpp
   src/input_checks.cpp
+  src/link_client.cpp
+  src/link_record.cpp
+  src/link_transport.cpp
   src/montecarlo.cpp
   src/output.cpp
   src/plant_integrator.cpp
@@ -33,7 +38,7 @@ add_library(ballwheel::sim ALIAS ballwheel_sim)
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
-  PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
+  PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
   PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads Boost::headers
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
@@ -44,13 +49,18 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   set_source_files_properties(src/batch.cpp src/input_checks.cpp src/montecarlo.cpp src/progress.cpp src/result_dir.cpp
                               src/scenario.cpp src/output.cpp
                               src/sweep.cpp src/main.cpp src/compare.cpp src/csv_table.cpp src/identify.cpp
-                              src/identify_log.cpp
+                              src/identify_log.cpp src/link_client.cpp src/link_record.cpp src/link_transport.cpp
+                              src/link_main.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)
 endif()
 
 add_executable(ballwheel-sim src/main.cpp)
 target_link_libraries(ballwheel-sim PRIVATE ballwheel::sim CLI11::CLI11)
 ballwheel_warnings(ballwheel-sim)
+
+add_executable(ballwheel-link src/link_main.cpp)
+target_link_libraries(ballwheel-link PRIVATE ballwheel::sim CLI11::CLI11)
+ballwheel_warnings(ballwheel-link)
 
 add_custom_target(paper-experiment
   COMMAND $<TARGET_FILE:ballwheel-sim> run ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/paper_experiment.toml

@@ -1,0 +1,313 @@
+#include "ballwheel/sim/link_client.hpp"
+
+#include <array>
+#include <sstream>
+
+#include "ballwheel/firmware/control_loop.hpp"
+#include "ballwheel/firmware/parameters.hpp"
+
+namespace ballwheel::sim {
+
+namespace {
+
+using link::MessageId;
+
+/// Whether the payload is exactly a valid message of its (board -> host) id;
+/// nullopt: an id the board does not send.
+std::optional<bool> payload_valid(const link::FrameView& f) {
+  const auto ok = [&f](auto m) { return link::decode_payload(f, m); };
+  switch (static_cast<MessageId>(f.message_id)) {
+    case MessageId::kHello: return ok(link::Hello{});
+    case MessageId::kCommandAck: return ok(link::CommandAck{});
+    case MessageId::kTelemetry: {
+      link::Telemetry t{};
+      // Field by field: the enumerations must be values this host knows.
+      return link::decode_payload(f, t) && t.mode <= static_cast<std::uint8_t>(firmware::Mode::kFault) &&
+             t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedRate);
+    }
+    case MessageId::kCounters: return ok(link::Counters{});
+    case MessageId::kNack: return ok(link::Nack{});
+    case MessageId::kLogAck: return ok(link::LogAck{});
+    case MessageId::kParamInfo: return ok(link::ParamInfo{});
+    case MessageId::kParamSetAck: return ok(link::ParamSetAck{});
+    case MessageId::kParamSaveAck: return ok(link::ParamSaveAck{});
+    case MessageId::kParamListEnd: return ok(link::ParamListEnd{});
+    default: return std::nullopt;
+  }
+}
+
+/// The request sequence an answer echoes (its first field, u16 LE), if it has one.
+std::optional<std::uint16_t> echoed_sequence(std::uint8_t id, const std::vector<std::uint8_t>& payload) {
+  switch (static_cast<MessageId>(id)) {
+    case MessageId::kCommandAck:
+    case MessageId::kNack:
+    case MessageId::kLogAck:
+    case MessageId::kParamInfo:
+    case MessageId::kParamSetAck:
+    case MessageId::kParamSaveAck:
+    case MessageId::kParamListEnd:
+      if (payload.size() < 2) return std::nullopt;
+      return static_cast<std::uint16_t>(payload[0] | (payload[1] << 8U));
+    default: return std::nullopt;
+  }
+}
+
+const char* nack_reason_text(std::uint8_t reason) {
+  switch (static_cast<link::NackReason>(reason)) {
+    case link::NackReason::kUnknownMessage: return "unknown message";
+    case link::NackReason::kMalformed: return "malformed request";
+    case link::NackReason::kWrongVersion: return "wrong protocol version";
+    case link::NackReason::kReplayed: return "replayed (sequence number not newer)";
+    case link::NackReason::kUnknownCommand: return "unknown command";
+    case link::NackReason::kUnknownParameter: return "unknown parameter";
+    case link::NackReason::kBelowMinimum: return "below the minimum";
+    case link::NackReason::kAboveMaximum: return "above the maximum";
+    case link::NackReason::kNotFinite: return "not a finite number";
+    case link::NackReason::kNotInteger: return "not a whole number";
+    case link::NackReason::kNotASign: return "not -1 or +1";
+    case link::NackReason::kUnstableGains: return "unstable gains (K1..K4 fail Routh-Hurwitz)";
+    case link::NackReason::kRefusedBalancing: return "refused while balancing (disarm first)";
+    case link::NackReason::kFlashError: return "flash error (the previous slot is intact)";
+    case link::NackReason::kBadValue: return "bad value";
+  }
+  return "unknown reason";
+}
+
+}  // namespace
+
+std::string HostLinkCounters::line() const {
+  std::ostringstream o;
+  o << "bad frames from the board: " << bad_frames();
+  const std::array<std::pair<const char*, std::uint64_t>, 8> kinds{{{"corrupted (CRC)", crc_errors},
+                                                                    {"truncated", too_short},
+                                                                    {"not COBS", cobs_errors},
+                                                                    {"oversized", oversized},
+                                                                    {"wrong version", wrong_version},
+                                                                    {"unknown id", unknown_message},
+                                                                    {"malformed", malformed},
+                                                                    {"replayed", replayed}}};
+  bool first = true;
+  for (const auto& [name, n] : kinds) {
+    if (n == 0) continue;
+    o << (first ? " (" : ", ") << n << ' ' << name;
+    first = false;
+  }
+  if (!first) o << ')';
+  o << "; frames lost on the way: " << lost_frames;
+  return o.str();
+}
+
+LinkClient::LinkClient(Transport& transport, std::chrono::milliseconds reply_timeout)
+    : transport_(transport), reply_timeout_(reply_timeout) {}
+
+void LinkClient::write_bytes(std::span<const std::uint8_t> bytes) { transport_.write(bytes, reply_timeout_); }
+
+link::Hello LinkClient::connect() {
+  const std::array<std::uint8_t, 1> sync{0};
+  write_bytes(sync);
+  (void)send(link::HelloRequest{});
+  const link::Hello h = await_hello();
+  next_sequence_ = h.next_rx_sequence;
+  return h;
+}
+
+void LinkClient::take(const link::FrameView& f) {
+  if (f.version != link::kProtocolVersion) {
+    ++counters_.wrong_version;
+    return;
+  }
+  const std::optional<bool> valid = payload_valid(f);
+  if (!valid) {
+    ++counters_.unknown_message;
+    return;
+  }
+  if (!*valid) {
+    ++counters_.malformed;
+    return;
+  }
+  const bool hello = f.message_id == static_cast<std::uint8_t>(MessageId::kHello);
+  if (have_rx_sequence_ && !hello) {
+    const auto ahead = static_cast<std::uint16_t>(f.sequence - last_rx_sequence_);
+    if (ahead == 0 || ahead >= 0x8000U) {  // not newer (modulo 2^16, within half the range)
+      ++counters_.replayed;
+      return;
+    }
+    counters_.lost_frames += ahead - 1U;
+  }
+  have_rx_sequence_ = true;
+  last_rx_sequence_ = f.sequence;
+  ++counters_.frames_ok;
+  if (f.message_id == static_cast<std::uint8_t>(MessageId::kTelemetry)) {
+    link::Telemetry t{};
+    (void)link::decode_payload(f, t);
+    if (telemetry_) telemetry_(t, f.sequence);
+    return;
+  }
+  constexpr std::size_t kMaxKept = 4096;  // answers nobody awaits are not kept for ever
+  if (answers_.size() >= kMaxKept) {
+    answers_.pop_front();
+    ++counters_.unmatched;
+  }
+  answers_.push_back({f.message_id, f.sequence, {f.payload.begin(), f.payload.end()}});
+}
+
+void LinkClient::pump(std::chrono::milliseconds timeout) {
+  std::array<std::uint8_t, 4096> buf{};
+  const std::size_t n = transport_.read(buf, timeout);
+  counters_.rx_bytes += n;
+  for (std::size_t i = 0; i < n; ++i) {
+    switch (deframer_.push(buf[i])) {
+      case link::DeframeStatus::kNone: break;
+      case link::DeframeStatus::kFrame: take(deframer_.frame()); break;
+      case link::DeframeStatus::kCobsError: ++counters_.cobs_errors; break;
+      case link::DeframeStatus::kTooShort: ++counters_.too_short; break;
+      case link::DeframeStatus::kCrcError: ++counters_.crc_errors; break;
+      case link::DeframeStatus::kOversized: ++counters_.oversized; break;
+    }
+  }
+}
+
+LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std::uint8_t id) {
+  const auto deadline = std::chrono::steady_clock::now() + reply_timeout_;
+  const auto nack = static_cast<std::uint8_t>(MessageId::kNack);
+  for (;;) {
+    for (auto it = answers_.begin(); it != answers_.end(); ++it) {
+      if (it->id != id && it->id != nack) continue;
+      if (echoed_sequence(it->id, it->payload) != request_sequence) continue;
+      Received r = std::move(*it);
+      answers_.erase(it);
+      return r;
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) {
+      throw LinkError(transport_.name() + ": no answer to request " + std::to_string(request_sequence) + " within " +
+                      std::to_string(reply_timeout_.count()) + " ms (is the board running this protocol?)");
+    }
+    pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));
+  }
+}
+
+LinkClient::Received LinkClient::await_id(std::uint8_t id) {
+  const auto deadline = std::chrono::steady_clock::now() + reply_timeout_;
+  for (;;) {
+    for (auto it = answers_.begin(); it != answers_.end(); ++it) {
+      if (it->id != id) continue;
+      Received r = std::move(*it);
+      answers_.erase(it);
+      return r;
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) {
+      throw LinkError(transport_.name() + ": no answer within " + std::to_string(reply_timeout_.count()) +
+                      " ms (is the board powered, at this baud, running this protocol?)");
+    }
+    pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));
+  }
+}
+
+link::Hello LinkClient::await_hello() {
+  // An unsolicited Hello (the board's boot) may be waiting: the newest one wins.
+  for (;;) {
+    const Received r = await_id(static_cast<std::uint8_t>(MessageId::kHello));
+    bool newer = false;
+    for (const Received& a : answers_) newer = newer || a.id == r.id;
+    if (!newer) return decode<link::Hello>(r);
+  }
+}
+
+std::vector<link::ParamInfo> LinkClient::list_parameters(link::ParamListEnd* end) {
+  const std::uint16_t seq = send(link::ParamListRequest{});
+  std::vector<link::ParamInfo> rows;
+  for (;;) {
+    const Received f = [&] {
+      // Each row and the end echo seq; take whichever comes first.
+      const auto deadline = std::chrono::steady_clock::now() + reply_timeout_;
+      for (;;) {
+        for (auto it = answers_.begin(); it != answers_.end(); ++it) {
+          const bool ours = (it->id == static_cast<std::uint8_t>(MessageId::kParamInfo) ||
+                             it->id == static_cast<std::uint8_t>(MessageId::kParamListEnd) ||
+                             it->id == static_cast<std::uint8_t>(MessageId::kNack)) &&
+                            echoed_sequence(it->id, it->payload) == seq;
+          if (!ours) continue;
+          Received r = std::move(*it);
+          answers_.erase(it);
+          return r;
+        }
+        const auto now = std::chrono::steady_clock::now();
+        if (now >= deadline) {
+          throw LinkError(transport_.name() + ": the parameter list stopped after " + std::to_string(rows.size()) +
+                          " rows (no answer within " + std::to_string(reply_timeout_.count()) + " ms)");
+        }
+        pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));
+      }
+    }();
+    if (f.id == static_cast<std::uint8_t>(MessageId::kNack)) {
+      throw LinkError(transport_.name() + ": the board refused the parameter list: " + nack_text(decode<link::Nack>(f)));
+    }
+    if (f.id == static_cast<std::uint8_t>(MessageId::kParamListEnd)) {
+      const auto e = decode<link::ParamListEnd>(f);
+      if (e.count != rows.size()) {
+        throw LinkError(transport_.name() + ": the parameter list ended after " + std::to_string(rows.size()) +
+                        " rows but says " + std::to_string(e.count));
+      }
+      if (end != nullptr) *end = e;
+      return rows;
+    }
+    const auto info = decode<link::ParamInfo>(f);
+    if (info.index != rows.size() || info.count > 1000) {
+      throw LinkError(transport_.name() + ": parameter row " + std::to_string(info.index) + " arrived out of order (expected " +
+                      std::to_string(rows.size()) + ")");
+    }
+    rows.push_back(info);
+  }
+}
+
+link::Counters LinkClient::board_counters() {
+  (void)send(link::CountersRequest{});
+  return decode<link::Counters>(await_id(static_cast<std::uint8_t>(MessageId::kCounters)));
+}
+
+std::string nack_text(const link::Nack& n) {
+  std::ostringstream o;
+  o << nack_reason_text(n.reason) << " (reason " << static_cast<int>(n.reason) << ")";
+  if (n.param_id != 0) {
+    const auto* row = firmware::find_parameter<float>(n.param_id);
+    o << ", parameter " << (row != nullptr ? std::string(row->name) : "id " + std::to_string(n.param_id));
+  }
+  const auto kind = static_cast<link::BoundKind>(n.bound_kind);
+  if (kind == link::BoundKind::kMinimum || kind == link::BoundKind::kMaximum) {
+    o << ", " << (kind == link::BoundKind::kMinimum ? "minimum " : "maximum ") << n.bound;
+  }
+  return o.str();
+}
+
+const char* command_name(link::Command c) {
+  switch (c) {
+    case link::Command::kArm: return "arm";
+    case link::Command::kDisarm: return "disarm";
+    case link::Command::kResetFault: return "reset";
+    case link::Command::kZeroWheel: return "zero";
+    case link::Command::kStartExperiment: return "start";
+  }
+  return "?";
+}
+
+const char* command_status_text(std::uint8_t status) {
+  switch (static_cast<link::CommandStatus>(status)) {
+    case link::CommandStatus::kApplied: return "applied";
+    case link::CommandStatus::kRefusedBalancing: return "refused while balancing";
+    case link::CommandStatus::kRefusedSaving: return "refused while the parameters are being saved";
+  }
+  return "unknown status";
+}
+
+const char* param_source_text(std::uint8_t source) {
+  switch (static_cast<link::ParamSource>(source)) {
+    case link::ParamSource::kDefaults: return "defaults";
+    case link::ParamSource::kSlot0: return "flash slot 0";
+    case link::ParamSource::kSlot1: return "flash slot 1";
+  }
+  return "unknown";
+}
+
+}  // namespace ballwheel::sim

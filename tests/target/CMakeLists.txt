@@ -14,6 +14,9 @@
 #                                reason, granted once the window is opened through the link, save
 #   target.link.telemetry        2000 telemetry frames: consecutive, none dropped, each field checked
 #   target.link.commands         a burst of 50 commands: all acknowledged, in order
+#   target.link_tool             the same image driven by ballwheel-link over QEMU's TCP serial (link_tool_e2e.py):
+#                                hello, params list/set/get, arm refused with its reason, a 2000-tick record in
+#                                sequence with nothing dropped, a burst of 50 commands acknowledged
 #   target.tick_cost             instructions per tick with telemetry on, under -icount
 #   target.board_image_boots     the board image in QEMU: idle until commanded, commands work,
 #                                the flash driver meets QEMU's missing flash interface
@@ -63,6 +66,12 @@ foreach(check hello params telemetry commands)
   ballwheel_target_test(link.${check} TIMEOUT 120 ARGS link --check ${check}
     --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 60)
 endforeach()
+# End to end: the emulator image with ballwheel-link over QEMU's TCP serial
+# (hello, params, arm refused, 2000 telemetry frames in sequence, a burst of 50).
+add_test(NAME target.link_tool
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/link_tool_e2e.py --qemu ${BALLWHEEL_QEMU_ARM}
+          --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --tool $<TARGET_FILE:ballwheel-link> --frames 2000 --timeout 100)
+set_tests_properties(target.link_tool PROPERTIES TIMEOUT 150 LABELS target FIXTURES_REQUIRED stm32f4_image)
 ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
   --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)

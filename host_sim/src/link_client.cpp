@@ -12,6 +12,13 @@ namespace {
 
 using link::MessageId;
 
+/// A Telemetry frame, field by field: exactly its layout, and the
+/// enumerations values this host knows.
+bool decode_telemetry(const link::FrameView& f, link::Telemetry& t) {
+  return link::decode_payload(f, t) && t.mode <= static_cast<std::uint8_t>(firmware::Mode::kFault) &&
+         t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedRate);
+}
+
 /// Whether the payload is exactly a valid message of its (board -> host) id;
 /// nullopt: an id the board does not send.
 std::optional<bool> payload_valid(const link::FrameView& f) {
@@ -21,9 +28,7 @@ std::optional<bool> payload_valid(const link::FrameView& f) {
     case MessageId::kCommandAck: return ok(link::CommandAck{});
     case MessageId::kTelemetry: {
       link::Telemetry t{};
-      // Field by field: the enumerations must be values this host knows.
-      return link::decode_payload(f, t) && t.mode <= static_cast<std::uint8_t>(firmware::Mode::kFault) &&
-             t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedRate);
+      return decode_telemetry(f, t);
     }
     case MessageId::kCounters: return ok(link::Counters{});
     case MessageId::kNack: return ok(link::Nack{});
@@ -116,7 +121,9 @@ void LinkClient::take(const link::FrameView& f) {
     ++counters_.wrong_version;
     return;
   }
-  const std::optional<bool> valid = payload_valid(f);
+  link::Telemetry telemetry{};
+  const bool is_telemetry = f.message_id == static_cast<std::uint8_t>(MessageId::kTelemetry);
+  const std::optional<bool> valid = is_telemetry ? std::optional<bool>(decode_telemetry(f, telemetry)) : payload_valid(f);
   if (!valid) {
     ++counters_.unknown_message;
     return;
@@ -137,10 +144,8 @@ void LinkClient::take(const link::FrameView& f) {
   have_rx_sequence_ = true;
   last_rx_sequence_ = f.sequence;
   ++counters_.frames_ok;
-  if (f.message_id == static_cast<std::uint8_t>(MessageId::kTelemetry)) {
-    link::Telemetry t{};
-    (void)link::decode_payload(f, t);
-    if (telemetry_) telemetry_(t, f.sequence);
+  if (is_telemetry) {
+    if (telemetry_) telemetry_(telemetry, f.sequence);
     return;
   }
   constexpr std::size_t kMaxKept = 4096;  // answers nobody awaits are not kept for ever

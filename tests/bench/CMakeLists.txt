@@ -2,10 +2,10 @@
 # ctest's pass/fail. docs/performance.md has the figures and the machine.
 #
 #   cmake --build --preset release --target bench
-#   build/release/tests/bench/ballwheel-bench        law, tick, simulator, sweep
+#   build/release/tests/bench/ballwheel-bench        law, tick, simulator, sweep, link decode
 #   cmake --build --preset release --target callgrind
 #                                                    instructions per tick, by library
-add_executable(ballwheel-bench EXCLUDE_FROM_ALL law_bench.cpp sim_bench.cpp)
+add_executable(ballwheel-bench EXCLUDE_FROM_ALL law_bench.cpp link_bench.cpp sim_bench.cpp)
 target_link_libraries(ballwheel-bench PRIVATE ballwheel::sim ballwheel::firmware benchmark::benchmark_main)
 target_compile_definitions(ballwheel-bench PRIVATE
   BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")

@@ -1,7 +1,7 @@
 // A board on the host behind a loopback TCP socket, for ballwheel-link's tests
 // (tests/link/CMakeLists.txt): the real app::Application, firmware::ControlLoop
 // and ParameterStore (on a simulated flash), hal/host's SimulatedPeripherals
-// for the sensors and the amplifier, and the paper's plant (14)-(17)
+// for the sensors (with the rig's ball-sensor noise) and the amplifier, and the paper's plant (14)-(17)
 // (model/plant.hpp) integrated between the ticks with RK4 (1 ms in 20 steps).
 // It runs in real time, 1 kHz, like the board; USART1 at 921600 baud is
 // UartLink (92 bytes per tick), so the link's real bandwidth applies.
@@ -128,7 +128,13 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  hal::host::SimulatedPeripherals hw(hal::kBoard, hal::host::SensorOptions{});
+  // The rig's ball-sensor noise (5e-4 rad, about one ADC code, as in
+  // tests/bench/bench_scenarios.hpp): a perfectly still reading would be the
+  // frozen sensor the loop's check looks for.
+  hal::host::SensorOptions sensors{};
+  sensors.ball_noise_std_rad = 5e-4;
+  sensors.seed = 7;
+  hal::host::SimulatedPeripherals hw(hal::kBoard, sensors);
   hal::host::SimulatedFlash flash(2, 1024);
   fw::ParameterStore store(flash);
   const fw::StoredParameters boot = store.load();

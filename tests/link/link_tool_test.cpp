@@ -363,8 +363,9 @@ TEST(LinkTool, ARecordHasTheSimulatorsColumnsAndSummaryKeys) {
     ASSERT_EQ(std::fmod(rec.rows[i][seq] - rec.rows[i - 1][seq] + 65536.0, 65536.0), 1.0) << i;
     ASSERT_NEAR(rec.rows[i][t], (rec.rows[i][tick] - rec.rows[0][tick]) * 1e-3, 1e-12);
   }
-  // The ball was held at 0.05 rad: the first sample measures it (the ADC's step is 0.5 mrad here), and the loop balances it.
-  EXPECT_NEAR(rec.rows[0][rec.col("meas_theta1_rad")], 0.05, 1e-3);
+  // The ball was held at 0.05 rad: the first sample measures it (the ADC's
+  // step is 0.5 mrad, the sensor's noise 0.5 mrad), and the loop balances it.
+  EXPECT_NEAR(rec.rows[0][rec.col("meas_theta1_rad")], 0.05, 3e-3);
   EXPECT_EQ(rec.rows.back()[rec.col("mode")], 1.0);  // balancing
 
   // The simulator's columns for the same quantities, in its order and with its names.

@@ -186,7 +186,8 @@ LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) {
       throw LinkError(transport_.name() + ": no answer to request " + std::to_string(request_sequence) + " within " +
-                      std::to_string(reply_timeout_.count()) + " ms (is the board running this protocol?)");
+                      std::to_string(reply_timeout_.count()) + " ms (is the board running this protocol?); " +
+                      counters_.line());
     }
     pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));
   }
@@ -204,7 +205,8 @@ LinkClient::Received LinkClient::await_id(std::uint8_t id) {
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) {
       throw LinkError(transport_.name() + ": no answer within " + std::to_string(reply_timeout_.count()) +
-                      " ms (is the board powered, at this baud, running this protocol?)");
+                      " ms (is the board powered, at this baud, running this protocol?); " + counters_.line() +
+                      "; " + std::to_string(counters_.rx_bytes) + " bytes received");
     }
     pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));
   }

@@ -16,7 +16,7 @@
 
 #include <cerrno>
 #include <charconv>
-#include <cstring>
+#include <system_error>
 #include <string_view>
 
 #include "ballwheel/sim/input_checks.hpp"
@@ -25,7 +25,7 @@ namespace ballwheel::sim {
 
 namespace {
 
-std::string errno_text(int e) { return std::strerror(e); }
+std::string errno_text(int e) { return std::generic_category().message(e); }  // thread-safe, unlike strerror
 
 /// A file descriptor, closed once.
 class Fd {

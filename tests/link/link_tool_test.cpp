@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 #include <pty.h>
 #include <sys/file.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <termios.h>
 
 #include <atomic>
@@ -348,10 +350,45 @@ std::set<std::string> keys_of(const nlohmann::json& j) {
   return k;
 }
 
+/// A UDP socket on 127.0.0.1 (PlotJuggler's end of --live-udp).
+class UdpSink {
+ public:
+  UdpSink() {
+    fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (::bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0 &&
+        ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len) == 0) {
+      port_ = ntohs(a.sin_port);
+    }
+  }
+  ~UdpSink() { ::close(fd_); }
+  UdpSink(const UdpSink&) = delete;
+  UdpSink& operator=(const UdpSink&) = delete;
+  [[nodiscard]] std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+  /// Every datagram that arrived.
+  std::vector<std::string> received() {
+    std::vector<std::string> out;
+    std::array<char, 65536> buf{};
+    for (;;) {
+      const ssize_t n = ::recv(fd_, buf.data(), buf.size(), MSG_DONTWAIT);
+      if (n <= 0) return out;
+      out.emplace_back(buf.data(), static_cast<std::size_t>(n));
+    }
+  }
+
+ private:
+  int fd_ = -1;
+  std::uint16_t port_ = 0;
+};
+
 TEST(LinkTool, ARecordHasTheSimulatorsColumnsAndSummaryKeys) {
   TestBoard b({"--theta1", "0.05"});
   ASSERT_BOARD(b);
-  const fs::path dir = record(b, "rec");
+  UdpSink udp;
+  const fs::path dir = record(b, "rec", {"--live-udp", udp.address()});
   const Csv rec = read_csv(dir / "trajectory.csv");
   // 1.5 s at 1 kHz, every tick, none missing.
   ASSERT_EQ(rec.rows.size(), 1500U);
@@ -409,6 +446,18 @@ TEST(LinkTool, ARecordHasTheSimulatorsColumnsAndSummaryKeys) {
   double min_n = 1e9;
   for (const auto& row : rec.rows) min_n = std::min(min_n, row[rec.col("est_N_N")]);
   EXPECT_NEAR(rs["min_normal_force_n"].get<double>(), min_n, 1e-6 * std::abs(min_n));
+
+  // The live scope: every 10th tick as one JSON datagram, its values those of the CSV's row.
+  const std::vector<std::string> live = udp.received();
+  EXPECT_EQ(live.size(), 150U);
+  for (const std::string& d : live) {
+    const nlohmann::json j = nlohmann::json::parse(d);
+    const auto i = static_cast<std::size_t>(std::lround(j["t_s"].get<double>() * 1000.0));
+    ASSERT_LT(i, rec.rows.size());
+    EXPECT_EQ(j["tick"].get<double>(), rec.rows[i][tick]);
+    EXPECT_NEAR(j["meas_theta1_rad"].get<double>(), rec.rows[i][rec.col("meas_theta1_rad")], 1e-6);
+    EXPECT_NEAR(j["cmd_V"].get<double>(), rec.rows[i][rec.col("cmd_V")], 1e-5);
+  }
 }
 
 TEST(LinkTool, ASetParameterChangesWhatTheBoardDoes) {

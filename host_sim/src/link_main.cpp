@@ -27,6 +27,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <charconv>
 #include <chrono>
@@ -149,14 +150,14 @@ std::string hex32(std::uint32_t v) {
   return o.str();
 }
 
+/// The shortest text that reads back to the same float (0.15, not 0.150000006).
 std::string value_text(float v, std::uint8_t type) {
-  std::ostringstream o;
-  if (type != static_cast<std::uint8_t>(fw::ParamType::kFloat) && std::isfinite(v)) {
-    o << static_cast<long>(v);
-  } else {
-    o << std::setprecision(9) << v;
+  if (type != static_cast<std::uint8_t>(fw::ParamType::kFloat) && std::isfinite(v) && std::abs(v) < 1e9F) {
+    return std::to_string(static_cast<long>(v));
   }
-  return o.str();
+  std::array<char, 32> buf{};
+  const auto res = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return {buf.data(), res.ptr};
 }
 
 // ---------------------------------------------------------------- hello

@@ -1,5 +1,6 @@
 #include "ballwheel/sim/link_client.hpp"
 
+#include <algorithm>
 #include <array>
 #include <sstream>
 
@@ -108,9 +109,32 @@ LinkClient::LinkClient(Transport& transport, std::chrono::milliseconds reply_tim
 void LinkClient::write_bytes(std::span<const std::uint8_t> bytes) { transport_.write(bytes, reply_timeout_); }
 
 link::Hello LinkClient::connect() {
-  const std::array<std::uint8_t, 1> sync{0};
-  write_bytes(sync);
-  (void)send(link::HelloRequest{});
+  // Bytes sent before the image has enabled USART1 are lost (a board just
+  // reset, QEMU during the clock set-up): ask again every 250 ms until a Hello
+  // comes (the unsolicited one of a boot counts) or the time-out passes.
+  // HelloRequest changes nothing on the board, so a repeat is harmless.
+  const auto hello_id = static_cast<std::uint8_t>(MessageId::kHello);
+  const auto deadline = std::chrono::steady_clock::now() + reply_timeout_;
+  const auto have_hello = [&] {
+    return std::any_of(answers_.begin(), answers_.end(), [&](const Received& r) { return r.id == hello_id; });
+  };
+  while (!have_hello()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) break;
+    const std::array<std::uint8_t, 1> sync{0};
+    write_bytes(sync);
+    (void)send(link::HelloRequest{});
+    const auto round_end = std::min(deadline, now + std::chrono::milliseconds(250));
+    while (!have_hello() && std::chrono::steady_clock::now() < round_end) {
+      pump(std::chrono::duration_cast<std::chrono::milliseconds>(round_end - std::chrono::steady_clock::now()) +
+           std::chrono::milliseconds(1));
+    }
+  }
+  if (!have_hello()) {
+    throw LinkError(transport_.name() + ": no answer within " + std::to_string(reply_timeout_.count()) +
+                    " ms (is the board powered, at this baud, running this protocol?); " + counters_.line() + "; " +
+                    std::to_string(counters_.rx_bytes) + " bytes received");
+  }
   const link::Hello h = await_hello();
   next_sequence_ = h.next_rx_sequence;
   return h;

@@ -66,7 +66,8 @@ class LinkClient {
   /// reply_timeout: how long any answer may take.
   LinkClient(Transport& transport, std::chrono::milliseconds reply_timeout);
 
-  /// Puts the board's deframer in step (a lone 0x00), asks for Hello and
+  /// Puts the board's deframer in step (a lone 0x00), asks for Hello (again
+  /// every 250 ms: a board that is still starting loses what it is sent) and
   /// continues from the sequence number it names. Throws LinkError if no
   /// Hello comes within the time-out.
   link::Hello connect();

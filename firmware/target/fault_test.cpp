@@ -59,7 +59,9 @@ bool g_inject = false;  ///< this boot injects the fault (the first boot only)
 [[gnu::section(".noinit")]] std::uint32_t g_injected;
 std::atomic<std::uint32_t> g_tick{0};
 std::atomic<std::uint32_t> g_first_stall_fault_tick{0};
-volatile std::uintptr_t g_null_address = 4;  // volatile: the compiler may not see the null
+volatile std::uintptr_t g_null_address = 4;
+std::atomic<std::uint32_t> g_isr_max{0};      ///< the whole tick interrupt, any tick [SysTick counts]
+std::atomic<std::uint32_t> g_isr_law_max{0};  ///< ... ticks that ended balancing (the law ran)  // volatile: the compiler may not see the null
 
 bool is_fault(Kind k) {
   return k != Kind::kNone && k != Kind::kMainStall && k != Kind::kBoardAdcTrigger;
@@ -84,17 +86,17 @@ bool is_fault(Kind k) {
   }
 }
 
-/// Main stalls (interrupts on) until n more ticks have run; prints what the
+/// Main stalls (interrupts on) until n more ticks have run; reports what the
 /// loop did meanwhile.
-void stall(std::uint32_t n, bw::Uart& uart) {
+void stall(std::uint32_t n) {
   g_first_stall_fault_tick.store(0, std::memory_order_relaxed);
   const std::uint32_t from = g_tick.load(std::memory_order_relaxed);
   while (g_tick.load(std::memory_order_relaxed) - from < n) {
   }
   TextLine<128> l;
   l.text("BW stall ticks=").u32(n).text(" from=").u32(from);
-  l.text(" fault_tick=").u32(g_first_stall_fault_tick.load(std::memory_order_relaxed));
-  (void)uart.write(l.end_line().view());
+  l.text(" fault_tick=").u32(g_first_stall_fault_tick.load(std::memory_order_relaxed)).text("\n");
+  bw::semihosting_write(l.c_str());
 }
 
 }  // namespace
@@ -127,12 +129,30 @@ void in_tick(const Telemetry& t) {
   }
 }
 
-void in_main_loop(std::uint32_t status_lines, bw::Uart& uart) {
-  static std::uint32_t stalled_after = 0;
-  if (g_kind != Kind::kMainStall || status_lines == stalled_after || status_lines > 2U) return;
-  stalled_after = status_lines;
-  // Below the 100-tick bound first, then beyond it.
-  stall(status_lines == 1U ? 60U : 150U, uart);
+void after_tick(const Telemetry& t, std::uint32_t cycles) {
+  if (cycles > g_isr_max.load(std::memory_order_relaxed)) g_isr_max.store(cycles, std::memory_order_relaxed);
+  if (t.mode == Mode::kBalancing && cycles > g_isr_law_max.load(std::memory_order_relaxed)) {
+    g_isr_law_max.store(cycles, std::memory_order_relaxed);
+  }
+}
+
+void in_main_loop(const MainLoopView& v) {
+  static std::uint32_t stalls = 0;
+  // Below the 100-tick bound first (at tick 200), then beyond it (at 400).
+  if (g_kind == Kind::kMainStall && stalls < 2U && v.tick >= (stalls == 0U ? 200U : 400U)) {
+    stall(stalls == 0U ? 60U : 150U);
+    ++stalls;
+    return;
+  }
+  if (v.tick >= kExitTick && v.tx_idle) {
+    TextLine<192> l;
+    l.text("BW end ticks=").u32(v.tick).text(" stale_samples=").u32(v.stale_samples);
+    l.text(" rx_overruns=").u32(v.rx_overruns);
+    l.text(" isr_max_cycles=").u32(g_isr_max.load(std::memory_order_relaxed));
+    l.text(" isr_law_max_cycles=").u32(g_isr_law_max.load(std::memory_order_relaxed)).text("\n");
+    bw::semihosting_write(l.c_str());
+    bw::semihosting_exit(true);
+  }
 }
 
 }  // namespace ballwheel::firmware::target::fault_test

@@ -114,7 +114,7 @@ template <typename T>
 [[nodiscard]] constexpr std::array<T, 2> sin_cos_of_cycle(T f) {
   if constexpr (std::is_same_v<T, float>) {
     const float u = 4.0F * f;                                 // quarter turns, [0, 4)
-    const auto q = static_cast<std::int32_t>(u + 0.5F);       // the nearest one, 0..4
+    const auto q = static_cast<std::int32_t>(u + 0.5F);  // NOLINT(bugprone-incorrect-roundings): u >= 0
     const float r = (u - static_cast<float>(q)) * (0.5F * std::numbers::pi_v<float>);  // [-pi/4, pi/4]
     const float r2 = r * r;
     const float sr =

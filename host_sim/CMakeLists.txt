@@ -28,7 +28,8 @@ add_library(ballwheel_sim STATIC
   src/simulator.cpp
   src/state_nvector.cpp
   src/summary.cpp
-  src/sweep.cpp)
+  src/sweep.cpp
+  src/tick_endpoints.cpp)
 add_library(ballwheel::sim ALIAS ballwheel_sim)
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

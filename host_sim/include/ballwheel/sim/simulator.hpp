@@ -1,6 +1,7 @@
 #pragma once
-// The simulator: the plant integrated between ticks, and at every tick either
-// the real firmware loop (Mode::kFirmware), a row of the exact law
+// The simulator: the plant integrated between ticks, and at every tick one
+// tick endpoint (tick_endpoint.hpp): the real firmware loop, local
+// (Mode::kFirmware) or remote (processor in the loop), a row of the exact law
 // (Mode::kIdeal), the exact law evaluated and held for the coming period
 // (Mode::kSampled), or the open-loop profile's voltage held (Mode::kOpenLoop).
 // One call, one run, no global state: runs on separate threads
@@ -34,6 +35,7 @@
 #include "ballwheel/sim/plant_integrator.hpp"
 #include "ballwheel/sim/plant_model.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "ballwheel/sim/tick_endpoint.hpp"
 
 namespace ballwheel::sim {
 
@@ -135,5 +137,11 @@ using RowSink = std::function<void(const Row&)>;
 /// rows stays empty, so memory does not grow with the duration (the batch
 /// commands keep only the summary, SummaryBuilder). Bit-identical rows.
 [[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink);
+
+/// The same run with the loop elsewhere (processor in the loop):
+/// remote != nullptr takes the local loop's place at every tick, on the same
+/// simulated sensors, faults and plant (firmware mode only). nullptr: the
+/// scenario's mode. Throws std::runtime_error when the remote loop fails.
+[[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote);
 
 }  // namespace ballwheel::sim

@@ -28,6 +28,13 @@ add_library(ballwheel::app ALIAS ballwheel_app)
 target_link_libraries(ballwheel_app PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal)
 ballwheel_target_code(ballwheel_app)
 
+# Processor in the loop (docs/pil.md): hal::Peripherals over the link and the
+# session's server, on top of the application layer.
+add_library(ballwheel_pil STATIC src/pil/pil_server.cpp)
+add_library(ballwheel::pil ALIAS ballwheel_pil)
+target_link_libraries(ballwheel_pil PUBLIC ballwheel::app ballwheel::firmware ballwheel::link ballwheel::hal)
+ballwheel_target_code(ballwheel_pil)
+
 if(CMAKE_CROSSCOMPILING AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/target/CMakeLists.txt)
   add_subdirectory(target)
 endif()

@@ -17,9 +17,11 @@ add_library(ballwheel_sim STATIC
   src/design.cpp
   src/identify.cpp
   src/identify_log.cpp
+  src/in_process_board.cpp
   src/input_checks.cpp
   src/montecarlo.cpp
   src/output.cpp
+  src/pil.cpp
   src/plant_integrator.cpp
   src/plant_model.cpp
   src/progress.cpp
@@ -34,8 +36,8 @@ add_library(ballwheel::sim ALIAS ballwheel_sim)
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
-  PUBLIC ballwheel::firmware ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
-  PRIVATE ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads Boost::headers
+  PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
+  PRIVATE ballwheel::pil ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads Boost::headers
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
 # GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for

@@ -33,6 +33,8 @@ const char* to_string(FaultReason r) {
     case FaultReason::kSaturationTooLong: return "saturation_too_long";
     case FaultReason::kSensorTimeout: return "sensor_timeout";
     case FaultReason::kMainLoopStalled: return "main_loop_stalled";
+    case FaultReason::kLinkTimeout: return "link_timeout";
+    case FaultReason::kLinkCorrupt: return "link_corrupt";
   }
   return "unknown";
 }
@@ -238,6 +240,10 @@ void ControlLoop::reset_fault() {
   }
 }
 
+void ControlLoop::report_fault(FaultReason reason) {
+  if (reason != FaultReason::kNone) reported_fault_ = reason;
+}
+
 void ControlLoop::latch_fault(FaultReason reason) {
   if (telemetry_.mode != Mode::kFault) {
     telemetry_.mode = Mode::kFault;
@@ -422,6 +428,12 @@ void ControlLoop::tick() {
 
   // 4. Arming: a pending request is decided on this tick's measurements.
   if (arm_requested_) update_arming(theta1, theta1_dot);
+
+  // A fault reported from outside (the PIL link), in any mode.
+  if (reported_fault_ != FaultReason::kNone) {
+    latch_fault(reported_fault_);
+    reported_fault_ = FaultReason::kNone;
+  }
 
   // 5. Checks, then the law: only while balancing. The first failing check
   // latches its reason; the output below is then 0 V, amplifier off.

@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
+#include "ballwheel/sim/pil.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/tick_endpoint.hpp"
 
@@ -153,6 +154,74 @@ class LocalLoop final : public LoopBackend {
   std::optional<firmware::ControlLoop> loop_;  // optional: a watchdog reset boots a new one
 };
 
+/// Processor in the loop: the loop is the board's, behind a RemoteLoop. The
+/// sensors it would read from the rig go out as a PilSensor, the DAC code and
+/// the amplifier's enable it wrote come back and drive the simulated rig.
+class RemoteBackend final : public LoopBackend {
+ public:
+  explicit RemoteBackend(RemoteLoop& remote) : remote_(remote) {}
+  void start(hal::host::SimulatedPeripherals& hw, const Scenario& s) override {
+    link::PilStart m{};
+    m.flags = link::kPilArm;
+    if (s.sensors.wheel_origin == hal::host::WheelOrigin::kZeroed) {
+      m.flags = static_cast<std::uint8_t>(m.flags | link::kPilWheelReference);
+      m.reference_count = hw.encoder_count_at(0.0);
+      m.reference_theta2_rad = 0.0F;
+    }
+    remote_.start(m);
+  }
+  void reboot(hal::host::SimulatedPeripherals& /*hw*/) override {
+    throw std::runtime_error("processor in the loop: the board's watchdog would reset it (not simulated over the link)");
+  }
+  void tick(hal::host::SimulatedPeripherals& hw) override {
+    // What the loop's hal::Peripherals calls would return on the rig, in one frame.
+    link::PilSensor in{};
+    in.tick = tick_++;
+    in.period_count = hw.tick_period_count();  // the loop's first read; kPilOverrun gives the second
+    in.encoder_count = hw.encoder_count();
+    in.adc_code = hw.ball_adc_code();
+    std::uint8_t flags = 0;
+    if (hw.ball_sample_fresh()) flags |= link::kPilSampleFresh;
+    std::uint16_t index_count = 0;
+    if (hw.encoder_index(index_count)) {
+      flags |= link::kPilIndexEdge;
+      in.index_count = index_count;
+    }
+    if (hw.main_loop_ran()) flags |= link::kPilMainLoopRan;
+    if (hw.faults().overrun) flags |= link::kPilOverrun;
+    in.flags = flags;
+    const link::PilActuator out = remote_.exchange(in);
+    hw.write_motor_dac(out.dac_code);
+    hw.set_amplifier_enabled(out.amplifier_enabled);
+    if ((out.flags & link::kPilTickCompleted) != 0U) hw.tick_completed();
+    const link::Telemetry& w = out.telemetry;
+    firmware::Telemetry& t = telemetry_;
+    t.tick = w.tick;
+    t.mode = static_cast<firmware::Mode>(w.mode);
+    t.fault = static_cast<firmware::FaultReason>(w.fault);
+    t.arm = static_cast<firmware::ArmResult>(w.arm);
+    t.law_flags = w.law_flags;
+    t.encoder_count = w.encoder_count;
+    t.adc_code = w.adc_code;
+    t.theta1_rad = w.theta1_rad;
+    t.theta2_rad = w.theta2_rad;
+    t.theta1_dot_rad_s = w.theta1_dot_rad_s;
+    t.theta2_dot_rad_s = w.theta2_dot_rad_s;
+    t.normal_force_n = w.normal_force_n;
+    t.normal_force_check_n = w.normal_force_check_n;
+    t.law_v = w.law_v;
+    t.commanded_v = w.commanded_v;
+    t.dac_code = w.dac_code;
+    t.skipped_periods = w.skipped_periods;
+  }
+  const firmware::Telemetry& telemetry() const override { return telemetry_; }
+
+ private:
+  RemoteLoop& remote_;
+  std::uint32_t tick_ = 0;
+  firmware::Telemetry telemetry_{};
+};
+
 /// The loop on the simulated rig's sensors and actuator: the scenario's
 /// faults, skipped ticks and overrun are the rig's; the loop is a LoopBackend.
 class SensedLoop final : public TickEndpoint {
@@ -256,7 +325,15 @@ std::unique_ptr<TickEndpoint> make_tick_endpoint(const Scenario& s, RemoteLoop* 
     case Mode::kOpenLoop: return std::make_unique<OpenLoop>(s);
     case Mode::kFirmware: break;
   }
-  if (remote != nullptr) throw std::logic_error("make_tick_endpoint: no remote loop in this build");
+  if (remote != nullptr) {
+    // What the link cannot carry (docs/pil.md): the exact-angle test seam, and
+    // the watchdog reset that skipped ticks may cause.
+    if (!s.sensors.quantize) throw ScenarioError("sensors.quantize", "processor in the loop needs quantized sensors (the link carries codes)");
+    if (s.faults.skip_ticks_time_s >= 0.0) {
+      throw ScenarioError("faults.skip_ticks_time_s", "not supported in processor in the loop (the board's watchdog reset is not simulated over the link)");
+    }
+    return std::make_unique<SensedLoop>(s, std::make_unique<RemoteBackend>(*remote));
+  }
   return std::make_unique<SensedLoop>(s, std::make_unique<LocalLoop>(s));
 }
 

@@ -73,7 +73,8 @@ TEST(LinkDocs, TheMessageTableIsTheCodes) {
   t += row<link::ParamSaveRequest>("ParamSaveRequest", "ParamSaveAck, or Nack (balancing, flash error)");
   t += row<link::ParamDefaultsRequest>("ParamDefaultsRequest", "ParamSetAck: every parameter to its default (in RAM)");
   t += row<link::PilSensor>("PilSensor",
-                            "reserved for issue 11: the host's sensors for one tick (answered by PilActuator)");
+                            "processor in the loop: the host's sensors for one tick -> PilActuator (docs/pil.md)");
+  t += row<link::PilStart>("PilStart", "processor in the loop: a new session (clock, time-out, wheel reference, arm) -> PilStartAck, or Nack");
   t += row<link::Hello>("Hello",
                         "the image, the parameters' source and hash, the next sequence number, the last fault");
   t += row<link::CommandAck>("CommandAck", "a command applied: the tick it was applied at, its status, an arm's result");
@@ -85,7 +86,8 @@ TEST(LinkDocs, TheMessageTableIsTheCodes) {
   t += row<link::ParamSetAck>("ParamSetAck", "the values changed, the tick they reached the loop, the set's hash");
   t += row<link::ParamSaveAck>("ParamSaveAck", "the slot written, its generation, the set's hash");
   t += row<link::ParamListEnd>("ParamListEnd", "the end of a list: the count and the set's hash");
-  t += row<link::PilActuator>("PilActuator", "reserved for issue 11: DAC code, amplifier enable and that tick's telemetry");
+  t += row<link::PilActuator>("PilActuator", "processor in the loop: the tick's DAC code, amplifier enable, late frames and telemetry");
+  t += row<link::PilStartAck>("PilStartAck", "processor in the loop: the session's clock and time-out, the parameters' hash");
   expect_section("messages", t);
 }
 

@@ -34,6 +34,7 @@ int decode_everything(const link::FrameView& f) {
   try_one(link::ParamSaveRequest{});
   try_one(link::ParamDefaultsRequest{});
   try_one(link::PilSensor{});
+  try_one(link::PilStart{});
   try_one(link::Hello{});
   try_one(link::CommandAck{});
   try_one(link::Telemetry{});
@@ -45,6 +46,7 @@ int decode_everything(const link::FrameView& f) {
   try_one(link::ParamSaveAck{});
   try_one(link::ParamListEnd{});
   try_one(link::PilActuator{});
+  try_one(link::PilStartAck{});
   return ok;
 }
 

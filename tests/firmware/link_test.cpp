@@ -271,6 +271,7 @@ TEST(LinkMessages, EveryMessageRoundTripsFieldByField) {
   expect_round_trip<link::ParamSaveRequest>(8);
   expect_round_trip<link::ParamDefaultsRequest>(9);
   expect_round_trip<link::PilSensor>(10);
+  expect_round_trip<link::PilStart>(21);
   expect_round_trip<link::Hello>(11);
   expect_round_trip<link::CommandAck>(12);
   expect_round_trip<link::Telemetry>(13);
@@ -282,6 +283,7 @@ TEST(LinkMessages, EveryMessageRoundTripsFieldByField) {
   expect_round_trip<link::ParamSaveAck>(19);
   expect_round_trip<link::ParamListEnd>(20);
   expect_round_trip<link::PilActuator>(0xFFFF);
+  expect_round_trip<link::PilStartAck>(22);
 }
 
 TEST(LinkMessages, APayloadMustBeExactlyItsMessage) {

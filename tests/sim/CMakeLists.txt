@@ -113,3 +113,11 @@ add_dependencies(sim_fuzz_test ballwheel-sim)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(sim_fuzz_test PRIVATE -Wno-restrict)  # GCC bug 105329, as above
 endif()
+
+# Processor in the loop on the host: the board's PIL server over an in-process
+# byte link against the local loop, tick by tick (docs/pil.md).
+ballwheel_add_test(sim_pil_test
+  SOURCES pil_test.cpp
+  LIBS ballwheel::sim)
+target_compile_definitions(sim_pil_test PRIVATE
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")

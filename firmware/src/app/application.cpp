@@ -291,13 +291,20 @@ void Application::poll() {
       counters_.rx_bytes += static_cast<std::uint32_t>(rx_size_);
       if (rx_size_ == 0) return;
     }
-    switch (deframer_.push(rx_[rx_pos_++])) {
+    const link::DeframeStatus status = deframer_.push(rx_[rx_pos_++]);
+    switch (status) {
       case link::DeframeStatus::kNone: break;
       case link::DeframeStatus::kFrame: frame_waiting_ = true; break;
       case link::DeframeStatus::kCobsError: ++counters_.cobs_errors; break;
       case link::DeframeStatus::kTooShort: ++counters_.too_short; break;
       case link::DeframeStatus::kCrcError: ++counters_.crc_errors; break;
       case link::DeframeStatus::kOversized: ++counters_.oversized; break;
+    }
+    if (extension_ != nullptr && (status == link::DeframeStatus::kCobsError ||
+                                  status == link::DeframeStatus::kTooShort ||
+                                  status == link::DeframeStatus::kCrcError ||
+                                  status == link::DeframeStatus::kOversized)) {
+      extension_->corrupt_frame();
     }
   }
 }
@@ -315,49 +322,54 @@ bool Application::handle(const link::FrameView& f) {
     return true;
   }
   bool taken = true;
-  switch (static_cast<MessageId>(f.message_id)) {
-    case MessageId::kHelloRequest: {
-      link::HelloRequest m{};
-      if (link::decode_payload(f, m)) {
-        reply(hello());
-      } else {
-        ++counters_.malformed;
-        nack(f, NackReason::kMalformed);
+  const bool pil = f.message_id >= 0x20U && f.message_id <= 0x2FU;  // issue 11's ids
+  if (pil && extension_ != nullptr) {
+    taken = extension_->handle(f);
+  } else {
+    switch (static_cast<MessageId>(f.message_id)) {
+      case MessageId::kHelloRequest: {
+        link::HelloRequest m{};
+        if (link::decode_payload(f, m)) {
+          reply(hello());
+        } else {
+          ++counters_.malformed;
+          nack(f, NackReason::kMalformed);
+        }
+        break;
       }
-      break;
-    }
-    case MessageId::kCommand: taken = handle_command(f); break;
-    case MessageId::kLogControl: taken = handle_log(f); break;
-    case MessageId::kCountersRequest: {
-      link::CountersRequest m{};
-      if (link::decode_payload(f, m)) {
-        reply(counters());
-      } else {
-        ++counters_.malformed;
-        nack(f, NackReason::kMalformed);
+      case MessageId::kCommand: taken = handle_command(f); break;
+      case MessageId::kLogControl: taken = handle_log(f); break;
+      case MessageId::kCountersRequest: {
+        link::CountersRequest m{};
+        if (link::decode_payload(f, m)) {
+          reply(counters());
+        } else {
+          ++counters_.malformed;
+          nack(f, NackReason::kMalformed);
+        }
+        break;
       }
-      break;
-    }
-    case MessageId::kParamList: {
-      link::ParamListRequest m{};
-      if (link::decode_payload(f, m)) {
-        listing_ = true;
-        list_index_ = 0;
-        list_sequence_ = f.sequence;
-      } else {
-        ++counters_.malformed;
-        nack(f, NackReason::kMalformed);
+      case MessageId::kParamList: {
+        link::ParamListRequest m{};
+        if (link::decode_payload(f, m)) {
+          listing_ = true;
+          list_index_ = 0;
+          list_sequence_ = f.sequence;
+        } else {
+          ++counters_.malformed;
+          nack(f, NackReason::kMalformed);
+        }
+        break;
       }
-      break;
+      case MessageId::kParamGet: handle_get(f); break;
+      case MessageId::kParamSet: taken = handle_set(f); break;
+      case MessageId::kParamSave: taken = handle_save(f); break;
+      case MessageId::kParamDefaults: taken = handle_defaults(f); break;
+      default:
+        ++counters_.unknown_message;
+        nack(f, NackReason::kUnknownMessage);
+        break;
     }
-    case MessageId::kParamGet: handle_get(f); break;
-    case MessageId::kParamSet: taken = handle_set(f); break;
-    case MessageId::kParamSave: taken = handle_save(f); break;
-    case MessageId::kParamDefaults: taken = handle_defaults(f); break;
-    default:
-      ++counters_.unknown_message;
-      nack(f, NackReason::kUnknownMessage);
-      break;
   }
   if (!taken) return false;
   ++counters_.frames_ok;

@@ -40,6 +40,7 @@
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <span>
 #include <string_view>
 
 #include "ballwheel/firmware/control_loop.hpp"
@@ -82,6 +83,25 @@ struct BootInfo {
 /// The Telemetry message of a tick: firmware::Telemetry plus the tick's cost.
 [[nodiscard]] link::Telemetry to_wire(const firmware::Telemetry& t, std::uint32_t tick_cycles);
 
+/// The frames of the processor-in-the-loop ids (0x20..0x2F) that passed the
+/// version and replay checks, and every corrupt frame: issue 11's PIL server
+/// (firmware/include/ballwheel/pil/pil_server.hpp) takes them. Thread mode
+/// (inside Application::poll()); each call is bounded, never blocks.
+class LinkExtension {
+ public:
+  LinkExtension(const LinkExtension&) = delete;
+  LinkExtension& operator=(const LinkExtension&) = delete;
+  /// A frame with an id 0x20..0x2F. false: it cannot be taken now (retried
+  /// at the next poll(), as the application's own requests are).
+  virtual bool handle(const link::FrameView& f) = 0;
+  /// The deframer dropped a frame (COBS error, truncated, bad CRC, oversized).
+  virtual void corrupt_frame() = 0;
+
+ protected:
+  LinkExtension() = default;
+  ~LinkExtension() = default;
+};
+
 class Application {
  public:
   static constexpr std::size_t kRequestQueue = 32;    ///< commands and changes queued for the tick
@@ -108,6 +128,24 @@ class Application {
   void poll();
   /// Queues an unsolicited Hello (at boot; sent by the next poll()).
   void announce();
+
+  /// The PIL server (nullptr: none; frames 0x20..0x2F get Nack kUnknownMessage).
+  /// Before the first poll().
+  void set_extension(LinkExtension* extension) { extension_ = extension; }
+  /// Thread mode: m as one frame with the board's next sequence number, if it
+  /// fits the port whole now; false (nothing written) if not.
+  template <class M>
+  bool send(const M& m) {
+    if (port_.write_space() < link::frame_size(link::max_payload_size<M>())) return false;
+    const std::size_t n = link::encode_frame(m, tx_sequence_++, frame_);
+    (void)port_.write(std::span<const std::uint8_t>(frame_.data(), n));
+    ++counters_.tx_frames;
+    return true;
+  }
+  /// Thread mode: a Nack for a frame the extension refuses.
+  void refuse(const link::FrameView& f, link::NackReason reason) { nack(f, reason); }
+  /// Thread mode: the extension counts a frame whose payload is not its message.
+  void count_malformed() { ++counters_.malformed; }
 
   [[nodiscard]] link::Counters counters() const;
   [[nodiscard]] const firmware::LoopSettings<float>& settings() const { return settings_; }
@@ -165,6 +203,7 @@ class Application {
   BootInfo boot_;
   ImageInfo image_;
   ConfigAdjust adjust_;
+  LinkExtension* extension_ = nullptr;
 
   // Between the contexts.
   firmware::SpscQueue<TickRequest, kRequestQueue> requests_{};

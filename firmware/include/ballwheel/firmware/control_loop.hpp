@@ -53,6 +53,8 @@ enum class FaultReason : std::uint8_t {
   kSaturationTooLong = 11, ///< the law's output held at saturation longer than the limit
   kSensorTimeout = 12,     ///< the ball sample was not converted in time for this tick (hal::Peripherals::ball_sample_fresh())
   kMainLoopStalled = 13,   ///< the board's thread-mode loop (telemetry, commands) has not run for longer than the bound
+  kLinkTimeout = 14,       ///< processor in the loop: no sensor frame within the session's time-out (report_fault())
+  kLinkCorrupt = 15,       ///< processor in the loop: a corrupt or out-of-order frame on the link (report_fault())
 };
 
 /// What became of the latest arm() request (telemetry and the status line).
@@ -253,6 +255,13 @@ class ControlLoop {
   /// Same calling context as arm(); a few flops.
   bool set_wheel_reference(std::uint16_t count, float theta2_rad);
 
+  /// A fault found outside the loop by whoever runs its ticks (the board's
+  /// processor-in-the-loop link: FaultReason::kLinkTimeout, kLinkCorrupt).
+  /// The next tick() latches it before its own checks, in any mode, and
+  /// writes 0 V with the amplifier off; the reason stays until reset_fault().
+  /// The loop does not know where it came from. Same calling context as
+  /// arm(); one store. kNone is ignored.
+  void report_fault(FaultReason reason);
   /// The 1 kHz step. Calling context: the timer interrupt on the board, the
   /// simulator's loop on the host. Budget: well under 1 % of the period
   /// (docs/performance.md has the measured instruction count).
@@ -286,6 +295,7 @@ class ControlLoop {
   bool primed_ = false;                 ///< first sample taken
   bool last_exact_ = false;             ///< the last sample came through the exact-angle seam
   bool arm_requested_ = false;
+  FaultReason reported_fault_ = FaultReason::kNone;  ///< report_fault(), latched by the next tick
   bool zero_requested_ = false;
   bool reference_requested_ = false;
   std::uint16_t reference_count_ = 0;    ///< set_wheel_reference(): the count ...

@@ -32,8 +32,9 @@ enum class MessageId : std::uint8_t {
   kParamSet = 0x12,        ///< -> ParamSetAck or Nack
   kParamSave = 0x13,       ///< -> ParamSaveAck or Nack
   kParamDefaults = 0x14,   ///< -> ParamSetAck or Nack
-  kPilSensor = 0x20,       ///< reserved for issue 11 (processor in the loop): -> PilActuator
-  // 0x21..0x2F: reserved for issue 11
+  kPilSensor = 0x20,       ///< processor in the loop: one tick's sensors -> PilActuator
+  kPilStart = 0x21,        ///< processor in the loop: a new session -> PilStartAck or Nack
+  // 0x22..0x2F: reserved for issue 11
   // board -> host
   kHello = 0x41,
   kCommandAck = 0x42,
@@ -45,8 +46,9 @@ enum class MessageId : std::uint8_t {
   kParamSetAck = 0x51,
   kParamSaveAck = 0x52,
   kParamListEnd = 0x53,
-  kPilActuator = 0x60,     ///< reserved for issue 11
-  // 0x61..0x6F: reserved for issue 11
+  kPilActuator = 0x60,     ///< processor in the loop: one tick's outputs and telemetry
+  kPilStartAck = 0x61,     ///< processor in the loop: the session started
+  // 0x62..0x6F: reserved for issue 11
 };
 
 /// Command codes of the Command message.
@@ -202,23 +204,67 @@ struct ParamDefaultsRequest {
   friend constexpr bool operator==(const ParamDefaultsRequest&, const ParamDefaultsRequest&) = default;
 };
 
-/// Reserved for issue 11 (processor in the loop): the host's simulated
-/// sensors for one tick. Not served by this image yet (Nack kUnknownMessage).
+/// PilSensor::flags.
+inline constexpr std::uint8_t kPilSampleFresh = 1U << 0U;  ///< hal::Peripherals::ball_sample_fresh()
+inline constexpr std::uint8_t kPilIndexEdge = 1U << 1U;  ///< hal::Peripherals::encoder_index() returns true with index_count
+inline constexpr std::uint8_t kPilMainLoopRan = 1U << 2U;  ///< hal::Peripherals::main_loop_ran() (the host's simulated main loop)
+inline constexpr std::uint8_t kPilOverrun = 1U << 3U;  ///< the tick's period ends while it runs (the period count's second read is +1)
+
+/// Processor in the loop (docs/pil.md): the host's simulated sensors for one
+/// tick, what hal::Peripherals would return on the rig: the board runs
+/// ControlLoop::tick() on them and answers with PilActuator.
 struct PilSensor {
   static constexpr MessageId kId = MessageId::kPilSensor;
-  std::uint32_t tick = 0;
-  std::uint16_t encoder_count = 0;
-  std::uint16_t adc_code = 0;
-  std::uint16_t period_count = 0;
+  std::uint32_t tick = 0;           ///< the host's tick number k (0 at the session's start), +1 per frame
+  std::uint16_t encoder_count = 0;  ///< raw 16-bit count
+  std::uint16_t adc_code = 0;       ///< raw 12-bit ball-sensor code
+  std::uint16_t period_count = 0;   ///< the simulated tick timer's period count (lockstep clock)
+  std::uint8_t flags = kPilSampleFresh | kPilMainLoopRan;  ///< kPil* sensor flags
+  std::uint16_t index_count = 0;    ///< the count latched at the index edge (with kPilIndexEdge)
   template <class S, class V>
   static constexpr void fields(S& s, V& v) {
     v(s.tick);
     v(s.encoder_count);
     v(s.adc_code);
     v(s.period_count);
+    v(s.flags);
+    v(s.index_count);
   }
   friend constexpr bool operator==(const PilSensor&, const PilSensor&) = default;
 };
+
+/// PilStart::clock.
+enum class PilClock : std::uint8_t {
+  kLockstep = 0,  ///< a tick runs when a sensor frame arrives (as fast as the link allows)
+  kRealTime = 1,  ///< TIM2 runs the tick every 1 ms on the latest frame; late frames are counted
+};
+/// PilStart::flags.
+inline constexpr std::uint8_t kPilWheelReference = 1U << 0U;  ///< ControlLoop::set_wheel_reference(reference_count, reference_theta2_rad)
+inline constexpr std::uint8_t kPilArm = 1U << 1U;  ///< ControlLoop::arm() before the first tick
+
+/// Processor in the loop: a new session. The board builds its loop anew from
+/// the parameters in use (as at boot: tick 0, estimators empty, idle), then
+/// applies the wheel's reference and the arm request before the session's
+/// first tick; the session's first PilSensor must have tick 0. Refused
+/// (Nack kRefusedBalancing) while the loop is balancing.
+struct PilStart {
+  static constexpr MessageId kId = MessageId::kPilStart;
+  std::uint8_t clock = 0;                  ///< PilClock
+  std::uint16_t timeout_ticks = 0;         ///< link time-out: kLinkTimeout after this many board periods without a sensor frame (1..10000)
+  std::uint8_t flags = 0;                  ///< kPilWheelReference, kPilArm
+  std::uint16_t reference_count = 0;       ///< with kPilWheelReference: the count ...
+  float reference_theta2_rad = 0.0F;       ///< ... at this wheel angle [rad]
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.clock);
+    v(s.timeout_ticks);
+    v(s.flags);
+    v(s.reference_count);
+    v(s.reference_theta2_rad);
+  }
+  friend constexpr bool operator==(const PilStart&, const PilStart&) = default;
+};
+inline constexpr std::uint16_t kMaxPilTimeoutTicks = 10000;
 
 // ---------------------------------------------------------------- board -> host
 
@@ -508,19 +554,48 @@ struct ParamListEnd {
   friend constexpr bool operator==(const ParamListEnd&, const ParamListEnd&) = default;
 };
 
-/// Reserved for issue 11: the image's answer to a PilSensor frame.
+/// PilActuator::flags.
+inline constexpr std::uint8_t kPilTickCompleted = 1U << 0U;  ///< hal::Peripherals::tick_completed() was called (the watchdog's refresh)
+inline constexpr std::uint8_t kPilUnsolicited = 1U << 1U;  ///< a tick the board ran without a new sensor frame (a link time-out)
+
+/// Processor in the loop: the board's answer to a PilSensor frame (or, with
+/// kPilUnsolicited, a tick it ran on its own clock): what the loop wrote to
+/// the DAC and the amplifier's enable in that tick, and the tick's telemetry.
 struct PilActuator {
   static constexpr MessageId kId = MessageId::kPilActuator;
   std::uint16_t dac_code = 0;
   bool amplifier_enabled = false;
+  std::uint32_t sensor_tick = 0;   ///< PilSensor::tick of the sensors the tick ran on
+  std::uint8_t flags = 0;          ///< kPilTickCompleted, kPilUnsolicited
+  std::uint16_t late_frames = 0;   ///< real-time clock: ticks since the session's start that ran without a new frame (saturates)
   Telemetry telemetry{};  ///< that tick's
   template <class S, class V>
   static constexpr void fields(S& s, V& v) {
     v(s.dac_code);
     v(s.amplifier_enabled);
+    v(s.sensor_tick);
+    v(s.flags);
+    v(s.late_frames);
     Telemetry::fields(s.telemetry, v);
   }
   friend constexpr bool operator==(const PilActuator&, const PilActuator&) = default;
+};
+
+/// The answer to PilStart: the session is set up (applied in the tick at `tick`).
+struct PilStartAck {
+  static constexpr MessageId kId = MessageId::kPilStartAck;
+  std::uint16_t request_sequence = 0;
+  std::uint8_t clock = 0;           ///< PilClock
+  std::uint16_t timeout_ticks = 0;
+  std::uint32_t param_set_hash = 0; ///< the parameters the new loop runs with
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.clock);
+    v(s.timeout_ticks);
+    v(s.param_set_hash);
+  }
+  friend constexpr bool operator==(const PilStartAck&, const PilStartAck&) = default;
 };
 
 static_assert(max_payload_size<Hello>() <= kMaxPayload);

@@ -138,7 +138,7 @@ using RowSink = std::function<void(const Row&)>;
 /// commands keep only the summary, SummaryBuilder). Bit-identical rows.
 [[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink);
 
-/// The same run with the loop elsewhere (processor in the loop):
+/// The same run with the loop elsewhere (processor in the loop, pil.hpp):
 /// remote != nullptr takes the local loop's place at every tick, on the same
 /// simulated sensors, faults and plant (firmware mode only). nullptr: the
 /// scenario's mode. Throws std::runtime_error when the remote loop fails.

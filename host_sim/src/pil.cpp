@@ -1,0 +1,160 @@
+#include "ballwheel/sim/pil.hpp"
+
+#include <bit>
+#include <cstring>
+
+namespace ballwheel::sim {
+
+namespace fw = ballwheel::firmware;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string nack_text(const link::Nack& n) {
+  return "Nack reason " + std::to_string(n.reason) + " (request id " + std::to_string(n.request_id) +
+         ", parameter " + std::to_string(n.param_id) + ", bound " + std::to_string(n.bound) + ")";
+}
+
+}  // namespace
+
+PilClient::PilClient(ByteStream& stream, const PilOptions& options)
+    : stream_(stream), options_(options), rx_(512) {
+  rx_.resize(0);
+}
+
+template <class M>
+void PilClient::send(const M& m) {
+  const std::size_t n = link::encode_frame(m, tx_sequence_++, frame_);
+  if (n == 0) throw PilError("PIL: a message does not fit a frame");
+  stream_.write(std::span<const std::uint8_t>(frame_.data(), n));
+  stats_.bytes_sent += n;
+}
+
+std::optional<link::FrameView> PilClient::next_frame(std::chrono::milliseconds timeout) {
+  const Clock::time_point deadline = Clock::now() + timeout;
+  for (;;) {
+    while (rx_pos_ < rx_.size()) {
+      if (deframer_.push(rx_[rx_pos_++]) == link::DeframeStatus::kFrame) {
+        const link::FrameView& f = deframer_.frame();
+        payload_.assign(f.payload.begin(), f.payload.end());
+        link::FrameView v = f;
+        v.payload = std::span<const std::uint8_t>(payload_.data(), payload_.size());
+        return v;
+      }
+    }
+    const Clock::time_point now = Clock::now();
+    if (now >= deadline) return std::nullopt;
+    rx_.resize(4096);
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) +
+                      std::chrono::milliseconds(1);
+    const std::size_t n = stream_.read(std::span<std::uint8_t>(rx_.data(), rx_.size()), left);
+    rx_.resize(n);
+    rx_pos_ = 0;
+    stats_.bytes_received += n;
+  }
+}
+
+template <class M>
+M PilClient::await(std::uint16_t sequence, const char* what) {
+  const Clock::time_point t0 = Clock::now();
+  const Clock::time_point deadline = t0 + options_.answer_timeout;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    const std::optional<link::FrameView> f =
+        left.count() > 0 ? next_frame(left) : std::optional<link::FrameView>{};
+    if (!f) {
+      throw PilError(std::string("PIL: no ") + what + " from the board within " +
+                     std::to_string(options_.answer_timeout.count()) + " ms");
+    }
+    if (f->version != link::kProtocolVersion) {
+      throw PilError("PIL: the board speaks protocol version " + std::to_string(f->version) + ", this tool " +
+                     std::to_string(link::kProtocolVersion));
+    }
+    if (f->message_id == static_cast<std::uint8_t>(link::MessageId::kNack)) {
+      link::Nack n{};
+      if (link::decode_payload(*f, n) && n.request_sequence == sequence) {
+        throw PilError(std::string("PIL: the board refused the ") + what + ": " + nack_text(n));
+      }
+      ++stats_.frames_skipped;
+      continue;
+    }
+    if (f->message_id == static_cast<std::uint8_t>(M::kId)) {
+      M m{};
+      if (!link::decode_payload(*f, m)) throw PilError(std::string("PIL: a malformed ") + what);
+      stats_.wait_s += std::chrono::duration<double>(Clock::now() - t0).count();
+      return m;
+    }
+    ++stats_.frames_skipped;  // telemetry, an unsolicited Hello, ...
+  }
+}
+
+link::Hello PilClient::hello() {
+  const std::uint16_t seq = tx_sequence_;
+  send(link::HelloRequest{});
+  const link::Hello h = await<link::Hello>(seq, "Hello");
+  tx_sequence_ = h.next_rx_sequence;
+  return h;
+}
+
+void PilClient::set_parameters(const fw::LoopSettings<float>& s) {
+  const auto& table = fw::kParameterTable<float>;
+  for (std::size_t i = 0; i < table.size(); i += 4) {
+    link::ParamSetRequest req{};
+    for (std::size_t j = i; j < table.size() && j < i + 4; ++j) {
+      link::ParamAssignment a{};
+      a.which.id = table[j].id;
+      a.value = table[j].get(s);
+      (void)req.values.push_back(a);
+    }
+    const std::uint16_t seq = tx_sequence_;
+    send(req);
+    (void)await<link::ParamSetAck>(seq, "parameter change");
+  }
+  for (const fw::ParamRow<float>& row : table) {
+    link::ParamGetRequest req{};
+    req.which.id = row.id;
+    const std::uint16_t seq = tx_sequence_;
+    send(req);
+    const link::ParamInfo info = await<link::ParamInfo>(seq, "parameter read-back");
+    const float want = row.get(s);
+    if (info.id != row.id || std::bit_cast<std::uint32_t>(info.value) != std::bit_cast<std::uint32_t>(want)) {
+      throw PilError(std::string("PIL: parameter ") + row.name + " reads back as " + std::to_string(info.value) +
+                     ", sent " + std::to_string(want));
+    }
+  }
+}
+
+void PilClient::start(const link::PilStart& start) {
+  link::PilStart m = start;
+  m.clock = static_cast<std::uint8_t>(options_.clock);
+  m.timeout_ticks = options_.timeout_ticks;
+  const std::uint16_t seq = tx_sequence_;
+  send(m);
+  const link::PilStartAck ack = await<link::PilStartAck>(seq, "PilStart acknowledgement");
+  if (ack.clock != m.clock || ack.timeout_ticks != m.timeout_ticks) {
+    throw PilError("PIL: the board acknowledged another session than asked for");
+  }
+}
+
+link::PilActuator PilClient::exchange(const link::PilSensor& s) {
+  const std::uint16_t seq = tx_sequence_;
+  send(s);
+  for (;;) {
+    const link::PilActuator a = await<link::PilActuator>(seq, "actuator frame");
+    if (a.sensor_tick == s.tick && (a.flags & link::kPilUnsolicited) == 0U) {
+      ++stats_.ticks;
+      stats_.late_frames = a.late_frames;
+      return a;
+    }
+    if ((a.flags & link::kPilUnsolicited) != 0U) {
+      // The board ran a tick on its own clock: its link time-out (0 V, the
+      // fault latched). Counted; the answer to this frame carries the fault.
+      ++stats_.board_timeouts;
+      continue;
+    }
+    ++stats_.frames_skipped;  // an answer to an earlier tick (real-time clock)
+  }
+}
+
+}  // namespace ballwheel::sim

@@ -42,14 +42,17 @@ import struct
 import subprocess
 import sys
 
-FLASH = (0x0800_0000, 1024 * 1024)
+# The image's flash: sectors 0-9; sectors 10 and 11 hold the parameters (stm32f405_407.ld).
+FLASH = (0x0800_0000, 768 * 1024)
 RAM = (0x2000_0000, 128 * 1024)
 EXCEPTION_FRAME_BYTES = 108
 
 # Preemption levels on the main stack, lowest first: thread mode, then the
-# tick interrupt (NVIC priority 1). See firmware/target/startup.cpp.
+# UART's interrupt (NVIC priority 2), then the tick interrupt (priority 1),
+# which preempts it. See firmware/target/startup.cpp.
 DEFAULT_LEVELS = [
     ["Reset_Handler"],
+    ["USART1_IRQHandler"],
     ["TIM2_IRQHandler"],
 ]
 # The fault path's entries: each runs on the fault stack (fault.cpp), the core
@@ -201,6 +204,11 @@ def disassemble(objdump, elf_path):
                 cur["calls"].add(t.group(1))
     for name, f in funcs.items():
         f["calls"].discard(name)
+        # A linker long-branch veneer (a BL from flash to a function in RAM,
+        # .ramfunc) jumps to its function: count that function's frame.
+        m = re.match(r"^__(.+)_veneer$", name)
+        if m:
+            f["calls"].add(m.group(1))
     return funcs
 
 

@@ -21,6 +21,12 @@ ballwheel_stm32f4_image(ballwheel_stm32f4_emulator SOURCES ${image_sources} LIBS
 ballwheel_stm32f4_image(ballwheel_stm32f4_fault_test SOURCES ${image_sources} fault_test.cpp LIBS ${image_libs}
   DEFINITIONS BALLWHEEL_EMULATOR_RUN=1 BALLWHEEL_FAULT_TEST=1)
 
+# The processor-in-the-loop image (docs/pil.md): the board image's loop and
+# link with pil::LinkPeripherals for its peripherals and pil::PilServer for
+# its tick; `ballwheel-sim run --loop qemu|pil` drives it.
+ballwheel_stm32f4_image(ballwheel_stm32f4_pil SOURCES startup.cpp main_pil.cpp
+  LIBS ballwheel::pil ballwheel::app ballwheel::firmware ballwheel::hal_stm32f4)
+
 # `cmake --build --preset stm32f4 --target flash`: writes the board image over
 # ST-LINK with OpenOCD's STM32F4-Discovery configuration, verifies, resets.
 # (docs/hardware.md also gives the st-flash command of stlink-tools.)

@@ -32,17 +32,13 @@ class QueuePort final : public hal::SerialPort {  // NOLINT(cppcoreguidelines-vi
   std::deque<std::uint8_t> tx;  ///< board -> host
 };
 
-/// The pended tick interrupt (one in-process board at a time per thread).
-thread_local bool t_tick_requested = false;
-void request_tick() { t_tick_requested = true; }
-
 }  // namespace
 
 struct InProcessBoard::Impl {
   Impl()
       : loop(std::in_place, hw, app::loop_config_for(boot.parameters.settings, hal::kBoard, nullptr)),
         application(*loop, port, nullptr, hal::kBoard, boot, image, nullptr),
-        server(loop, hw, application, &request_tick) {
+        server(loop, hw, application) {
     application.set_extension(&server);
   }
   QueuePort port;
@@ -61,10 +57,7 @@ void InProcessBoard::pump() {
   // The main loop's pass, the pended tick(s), the answers out.
   for (int pass = 0; pass < 4; ++pass) {
     impl_->application.poll();
-    while (t_tick_requested) {
-      t_tick_requested = false;
-      impl_->server.run_pending();
-    }
+    while (impl_->server.take_tick_request()) impl_->server.run_pending();  // the pended tick interrupt
     impl_->server.poll();
     impl_->application.poll();
   }

@@ -29,9 +29,12 @@ std::uint16_t LinkPeripherals::tick_period_count() {
   return late ? static_cast<std::uint16_t>(period_count_ + 1U) : period_count_;
 }
 
-PilServer::PilServer(std::optional<fw::ControlLoop>& loop, LinkPeripherals& hw, app::Application& app,
-                     RequestTick request_tick)
-    : loop_(loop), hw_(hw), app_(app), request_tick_(request_tick) {}
+PilServer::PilServer(std::optional<fw::ControlLoop>& loop, LinkPeripherals& hw, app::Application& app)
+    : loop_(loop), hw_(hw), app_(app) {}
+
+bool PilServer::take_tick_request() {
+  return tick_requested_.exchange(false, std::memory_order_acq_rel) || !sensors_.empty();
+}
 
 bool PilServer::handle(const link::FrameView& f) {
   switch (static_cast<link::MessageId>(f.message_id)) {
@@ -48,7 +51,7 @@ bool PilServer::handle(const link::FrameView& f) {
         return true;
       }
       if (!sensors_.push(s)) return false;  // the tick is behind: the bytes wait in the port
-      if (request_tick_ != nullptr) request_tick_();
+      tick_requested_.store(true, std::memory_order_release);
       return true;
     }
     case link::MessageId::kPilStart: {
@@ -67,13 +70,11 @@ bool PilServer::handle(const link::FrameView& f) {
         app_.refuse(f, link::NackReason::kRefusedBalancing);
         return true;
       }
-      if (start_pending_.load(std::memory_order_acquire)) return false;  // the previous one first
-      link::PilStartAck ack{};
-      ack.request_sequence = f.sequence;
-      ack.clock = m.clock;
-      ack.timeout_ticks = m.timeout_ticks;
-      ack.param_set_hash = fw::parameter_set_hash(app_.settings());
-      if (!app_.send(ack)) return false;  // retried when the port has room
+      if (start_pending_.load(std::memory_order_acquire) || ack_pending_) return false;  // the previous one first
+      ack_.request_sequence = f.sequence;
+      ack_.clock = m.clock;
+      ack_.timeout_ticks = m.timeout_ticks;
+      ack_pending_ = true;  // poll() adds the parameters' hash and sends it
       // A new session: its sensor frames may follow at once; the tick
       // applies the start before the first of them.
       start_ = m;
@@ -92,6 +93,11 @@ void PilServer::corrupt_frame() {
 }
 
 void PilServer::poll() {
+  if (ack_pending_) {
+    ack_.param_set_hash = fw::parameter_set_hash(app_.settings());
+    if (!app_.send(ack_)) return;
+    ack_pending_ = false;
+  }
   for (;;) {
     if (!have_answer_ && !answers_.pop(answer_)) return;
     have_answer_ = true;
@@ -158,8 +164,7 @@ void PilServer::run_pending() {
   timed_out_ = false;
   have_frame_ = true;
   latest_ = s;
-  run_tick(s, true, false);
-  if (!sensors_.empty() && request_tick_ != nullptr) request_tick_();
+  run_tick(s, true, false);  // more waiting: take_tick_request() says so
 }
 
 void PilServer::timer_period() {

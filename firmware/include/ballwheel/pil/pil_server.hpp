@@ -11,9 +11,9 @@
 //             <------------------------ PilActuator k (DAC code, enable, telemetry)
 //
 // Two clocks (PilStart::clock):
-//   lockstep   a tick runs when a sensor frame arrives: handle() queues it and
-//              calls request_tick() (the image pends the TIM2 interrupt, which
-//              calls run_pending()); the period count is the host's.
+//   lockstep   a tick runs when a sensor frame arrives: handle() queues it, the
+//              main loop sees take_tick_request() and pends the TIM2
+//              interrupt, which calls run_pending(); the period count is the host's.
 //   real time  TIM2's 1 kHz update runs the tick (timer_period()) on the latest
 //              frame; a tick without a new frame is late (counted, reported in
 //              every PilActuator); the period count is the board's own.
@@ -32,7 +32,8 @@
 // run_pending() in the tick interrupt (one priority: they never preempt each
 // other). Between them only SPSC queues and atomics. No heap, no exceptions,
 // float only; compiles for the host, where the tests run it over an
-// in-process byte link.
+// in-process byte link. handle() makes no indirect call (it only queues; the
+// answers go out from poll()), so the image's stack bound stays computable.
 
 #include <atomic>
 #include <cstdint>
@@ -92,20 +93,19 @@ class PilServer final : public app::LinkExtension {
   static constexpr std::size_t kSensorQueue = 8;    ///< frames waiting for their tick (lockstep)
   static constexpr std::size_t kActuatorQueue = 8;  ///< answers waiting for the port
 
-  /// Pends the tick interrupt (board: NVIC set-pending of TIM2; host tests: a
-  /// flag). Called from thread mode.
-  using RequestTick = void (*)();
-
   /// `loop` holds the ControlLoop on `hw` that `app` drives; a PilStart
   /// rebuilds it in place from its own configuration (the parameters in use).
-  PilServer(std::optional<firmware::ControlLoop>& loop, LinkPeripherals& hw, app::Application& app,
-            RequestTick request_tick);
+  PilServer(std::optional<firmware::ControlLoop>& loop, LinkPeripherals& hw, app::Application& app);
 
   // ---- thread mode ----
   bool handle(const link::FrameView& f) override;
   void corrupt_frame() override;
-  /// Sends the queued answers that fit the port (after Application::poll()).
+  /// Sends a PilStartAck and the queued answers that fit the port (after
+  /// Application::poll()).
   void poll();
+  /// Whether a sensor frame waits for its tick: the caller then pends the
+  /// tick interrupt (board: NVIC set-pending of TIM2). Clears the request.
+  [[nodiscard]] bool take_tick_request();
 
   // ---- tick interrupt ----
   /// Every period of the board's tick timer (TIM2 update, 1 ms): the link's
@@ -129,13 +129,13 @@ class PilServer final : public app::LinkExtension {
   std::optional<firmware::ControlLoop>& loop_;
   LinkPeripherals& hw_;
   app::Application& app_;
-  RequestTick request_tick_;
 
   // Thread mode -> tick.
   firmware::SpscQueue<link::PilSensor, kSensorQueue> sensors_{};
   link::PilStart start_{};  ///< written by thread mode only while start_pending_ is false
   std::atomic<bool> start_pending_{false};
   std::atomic<bool> corrupt_{false};  ///< a corrupt frame during the session
+  std::atomic<bool> tick_requested_{false};
   // Tick -> thread mode.
   firmware::SpscQueue<link::PilActuator, kActuatorQueue> answers_{};
   std::atomic<bool> active_{false};  ///< a session started (and the loop rebuilt)
@@ -147,6 +147,8 @@ class PilServer final : public app::LinkExtension {
   // Thread-mode state.
   link::PilActuator answer_{};  ///< popped, not yet written
   bool have_answer_ = false;
+  link::PilStartAck ack_{};     ///< to send (before any answer)
+  bool ack_pending_ = false;
 
   // Tick-interrupt state.
   link::PilClock clock_ = link::PilClock::kLockstep;

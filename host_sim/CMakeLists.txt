@@ -27,6 +27,7 @@ add_library(ballwheel_sim STATIC
   src/montecarlo.cpp
   src/output.cpp
   src/pil.cpp
+  src/pil_run.cpp
   src/plant_integrator.cpp
   src/plant_model.cpp
   src/progress.cpp
@@ -38,6 +39,9 @@ add_library(ballwheel_sim STATIC
   src/sweep.cpp
   src/tick_endpoints.cpp)
 add_library(ballwheel::sim ALIAS ballwheel_sim)
+# --loop qemu's default image: the one the stm32f4 preset builds in this tree.
+set_source_files_properties(src/pil_run.cpp PROPERTIES COMPILE_DEFINITIONS
+  BALLWHEEL_DEFAULT_PIL_IMAGE="${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil.elf")
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim

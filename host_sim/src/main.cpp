@@ -45,9 +45,11 @@
 #include "ballwheel/sim/identify_log.hpp"
 #include "ballwheel/sim/montecarlo.hpp"
 #include "ballwheel/sim/output.hpp"
+#include "ballwheel/sim/pil_run.hpp"
 #include "ballwheel/sim/progress.hpp"
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "ballwheel/sim/pil_run.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
 #include "ballwheel/sim/sweep.hpp"
@@ -128,6 +130,12 @@ struct RunOptions {
   std::string out_dir;
   bool no_plots = false;
   bool quiet = false;
+  std::string loop = "host";
+  std::string port;
+  std::string baud_text = "921600";
+  std::string image;
+  std::string clock = "lockstep";
+  std::string timeout_text;  ///< empty: PilOptions' default
 };
 
 CLI::App* add_run(CLI::App& app, RunOptions& o) {
@@ -137,23 +145,60 @@ CLI::App* add_run(CLI::App& app, RunOptions& o) {
   cmd->add_option("--out", o.out_dir, "result directory (replaced only if it is a previous result)")->required();
   cmd->add_flag("--no-plots", o.no_plots, "skip the PNG plots (same as --set output.plots=false)");
   cmd->add_flag("--quiet", o.quiet, "print nothing on success");
+  cmd->add_option("--loop", o.loop,
+                  "where the loop runs: host (SIL), pil (the board image behind --port), qemu (the PIL image "
+                  "under qemu-system-arm, started and stopped here), in_process (the image's PIL code on the host); "
+                  "docs/pil.md")
+      ->check(CLI::IsMember({"host", "pil", "qemu", "in_process"}));
+  cmd->add_option("--port", o.port, "--loop pil: tcp:HOST:PORT or a serial device (/dev/ttyACM0, /dev/ttyUSB0)");
+  cmd->add_option("--baud", o.baud_text, "--loop pil, serial device: baud (the image's USART1: 921600)");
+  cmd->add_option("--image", o.image, "--loop qemu: the PIL image (default: build/stm32f4/.../ballwheel_stm32f4_pil.elf)");
+  cmd->add_option("--clock", o.clock, "remote loop: lockstep (a tick per sensor frame) or real_time (TIM2 at 1 kHz)")
+      ->check(CLI::IsMember({"lockstep", "real_time"}));
+  cmd->add_option("--link-timeout-ticks", o.timeout_text,
+                  "remote loop: the board's link time-out in its periods, 1..10000 (default 500): fault link_timeout");
   return cmd;
+}
+
+LoopRunOptions loop_options(const RunOptions& o) {
+  LoopRunOptions l{};
+  if (o.loop == "pil") {
+    l.where = LoopWhere::kPort;
+    if (o.port.empty()) throw std::invalid_argument("--loop pil needs --port (tcp:HOST:PORT or a serial device)");
+  } else if (o.loop == "qemu") {
+    l.where = LoopWhere::kQemu;
+  } else if (o.loop == "in_process") {
+    l.where = LoopWhere::kInProcess;
+  }
+  if (l.where != LoopWhere::kPort && !o.port.empty()) throw std::invalid_argument("--port is for --loop pil");
+  l.port = o.port;
+  l.baud = static_cast<std::uint32_t>(parse_integer_option(o.baud_text, "--baud", 50, 4000000));
+  l.image = o.image;
+  l.link.clock = o.clock == "real_time" ? ballwheel::link::PilClock::kRealTime : ballwheel::link::PilClock::kLockstep;
+  if (!o.timeout_text.empty()) {
+    l.link.timeout_ticks = static_cast<std::uint16_t>(
+        parse_integer_option(o.timeout_text, "--link-timeout-ticks", 1, ballwheel::link::kMaxPilTimeoutTicks));
+  }
+  return l;
 }
 
 int run_run(const RunOptions& o) {
   Scenario s = load_scenario(o.scenario_path, o.overrides);
   if (o.no_plots) s.plots = false;
+  const LoopRunOptions where = loop_options(o);  // bad options before anything is made
   ResultDirectory out(o.out_dir, run_result_kind(), &std::cerr);
 
   const auto start = std::chrono::steady_clock::now();
-  const RunResult r = simulate(s);
+  const RunResult r = simulate_with_loop(s, where);
   const Summary sm = summarize(r);
   const auto simulated = std::chrono::steady_clock::now();
   write_result_directory(out, r, sm, WriteOptions{s.plots, &std::cerr});
   const auto written = std::chrono::steady_clock::now();
   if (o.quiet) return 0;
   const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
-  std::cout << "ballwheel-sim: " << to_string(s.mode) << " mode, " << sm.ticks << " ticks to t = " << sm.end_time_s
+  std::cout << "ballwheel-sim: " << to_string(s.mode) << " mode"
+            << (r.loop.where == "host" ? std::string() : ", loop " + r.loop.where + " (" + r.loop.board_image + ")")
+            << ", " << sm.ticks << " ticks to t = " << sm.end_time_s
             << " s" << (r.separation ? " (the ball left the wheel)" : "")
             << (r.fault ? std::string(" (loop fault: ") + ballwheel::firmware::to_string(r.fault->reason) + ")"
                         : std::string())

@@ -259,6 +259,25 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   const Scenario& s = r.scenario;
   nlohmann::ordered_json j;
   j["mode"] = to_string(s.mode);
+  {
+    const LoopLocation& l = r.loop;
+    nlohmann::ordered_json loop = {{"where", l.where}};
+    if (l.where != "host") {
+      loop["port"] = l.port;
+      if (!l.image.empty()) loop["image"] = l.image;
+      loop["board_image"] = l.board_image;
+      loop["clock"] = l.clock;
+      loop["ticks"] = l.ticks;
+      loop["wall_s"] = l.wall_s;
+      loop["real_time_factor"] = l.wall_s > 0.0 ? static_cast<double>(l.ticks) * r.tick_period_s / l.wall_s : 0.0;
+      loop["wait_s"] = l.wait_s;
+      loop["late_frames"] = l.late_frames;
+      loop["board_timeouts"] = l.board_timeouts;
+      loop["bytes_sent"] = l.bytes_sent;
+      loop["bytes_received"] = l.bytes_received;
+    }
+    j["loop"] = loop;
+  }
   j["tick_period_s"] = r.tick_period_s;
   j["ticks"] = sm.ticks;
   j["end_time_s"] = sm.end_time_s;

@@ -11,19 +11,13 @@
 #include "ballwheel/link/frame.hpp"
 #include "ballwheel/sim/in_process_board.hpp"
 #include "ballwheel/sim/pil.hpp"
+#include "ballwheel/sim/pil_run.hpp"
 #include "sim_helpers.hpp"
 
 namespace {
 
 using namespace ballwheel;
 using simtest::kScenarioDir;
-
-/// The scenario's loop settings as the board holds them (floats).
-firmware::LoopSettings<float> board_settings(const sim::Scenario& s) {
-  firmware::LoopSettings<double> st = s.loop;
-  st.encoder_index_theta2_rad = s.sensors.encoder_index_rad;
-  return firmware::settings_cast<float>(st);
-}
 
 struct PilRun {
   sim::RunResult result;
@@ -36,7 +30,7 @@ PilRun run_pil(const sim::Scenario& s, sim::RemoteLoop* wrap = nullptr, sim::InP
   sim::InProcessBoard& b = board != nullptr ? *board : own;
   sim::PilClient client(b, sim::PilOptions{});
   (void)client.hello();
-  client.set_parameters(board_settings(s));
+  client.set_parameters(sim::board_settings(s));
   PilRun out;
   out.result = sim::simulate(s, {}, wrap != nullptr ? wrap : &client);
   out.stats = client.stats();
@@ -150,7 +144,7 @@ void expect_link_fault(FaultyLink::Kind kind, std::uint32_t silence, firmware::F
   sim::PilOptions o{};
   sim::PilClient client(board, o);
   (void)client.hello();
-  client.set_parameters(board_settings(s));
+  client.set_parameters(sim::board_settings(s));
   FaultyLink link(client, board, kind, 800, silence);
   const sim::RunResult r = sim::simulate(s, {}, &link);
   ASSERT_TRUE(r.fault);
@@ -178,7 +172,7 @@ TEST(PilInProcess, SilenceUpToTheTimeoutIsNoFault) {
   sim::InProcessBoard board;
   sim::PilClient client(board, sim::PilOptions{});
   (void)client.hello();
-  client.set_parameters(board_settings(s));
+  client.set_parameters(sim::board_settings(s));
   FaultyLink link(client, board, FaultyLink::Kind::kSilence, 800, sim::PilOptions{}.timeout_ticks);
   const sim::RunResult r = sim::simulate(s, {}, &link);
   EXPECT_FALSE(r.fault);

@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "ballwheel/firmware/control_loop.hpp"
@@ -95,8 +96,25 @@ struct WatchdogReset {
   std::uint32_t tick = 0;
 };
 
+/// Where the loop ran (summary.json's "loop"; pil_run.hpp).
+struct LoopLocation {
+  std::string where = "host";  ///< host (SIL), pil (--port), qemu, in_process
+  std::string port;            ///< the link's port (pil, qemu)
+  std::string image;           ///< the image QEMU ran (qemu)
+  std::string board_image;     ///< the image's name from its Hello (remote)
+  std::string clock = "lockstep";  ///< remote: lockstep or real_time
+  std::uint64_t ticks = 0;     ///< ticks run
+  double wall_s = 0.0;         ///< wall time of the run [s]
+  double wait_s = 0.0;         ///< remote: of which waiting for the board's answers [s]
+  std::uint16_t late_frames = 0;      ///< remote, real-time clock: ticks the board ran without a new frame
+  std::uint64_t board_timeouts = 0;   ///< remote: the board's own link time-outs
+  std::uint64_t bytes_sent = 0;
+  std::uint64_t bytes_received = 0;
+};
+
 struct RunResult {
   Scenario scenario;
+  LoopLocation loop{};
   double tick_period_s = 0.001;
   std::vector<Row> rows;
   std::optional<Separation> separation;  ///< the ball left the wheel (N = 0)

@@ -4,7 +4,12 @@
 # ballwheel_warnings(<target>)      every compiled target of the project
 # ballwheel_target_code(<target>)   code that also runs on the Cortex-M4F:
 #                                   single precision only (-Wdouble-promotion),
-#                                   no exceptions, no RTTI
+#                                   no exceptions, no RTTI, and no contraction
+#                                   of a*b+c into a fused multiply-add
+#                                   (-ffp-contract=off): the M4F's VFMA rounds
+#                                   once where x86-64 without FMA rounds twice,
+#                                   so the image and the simulator computed
+#                                   different floats (docs/pil.md)
 function(ballwheel_warnings target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow
@@ -13,6 +18,6 @@ endfunction()
 
 function(ballwheel_target_code target)
   ballwheel_warnings(${target})
-  target_compile_options(${target} PRIVATE -Wdouble-promotion
+  target_compile_options(${target} PRIVATE -Wdouble-promotion -ffp-contract=off
     $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
 endfunction()

@@ -157,4 +157,21 @@ link::PilActuator PilClient::exchange(const link::PilSensor& s) {
   }
 }
 
+std::optional<link::PilActuator> PilClient::await_unsolicited(std::chrono::milliseconds timeout) {
+  const Clock::time_point deadline = Clock::now() + timeout;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    if (left.count() <= 0) return std::nullopt;
+    const std::optional<link::FrameView> f = next_frame(left);
+    if (!f) return std::nullopt;
+    link::PilActuator a{};
+    if (f->message_id == static_cast<std::uint8_t>(link::MessageId::kPilActuator) && link::decode_payload(*f, a) &&
+        (a.flags & link::kPilUnsolicited) != 0U) {
+      ++stats_.board_timeouts;
+      return a;
+    }
+    ++stats_.frames_skipped;
+  }
+}
+
 }  // namespace ballwheel::sim

@@ -72,6 +72,19 @@ add_test(NAME target.link_tool
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/link_tool_e2e.py --qemu ${BALLWHEEL_QEMU_ARM}
           --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --tool $<TARGET_FILE:ballwheel-link> --frames 2000 --timeout 100)
 set_tests_properties(target.link_tool PROPERTIES TIMEOUT 150 LABELS target FIXTURES_REQUIRED stm32f4_image)
+# Processor in the loop (docs/pil.md): the PIL image under QEMU against SIL,
+# tick by tick; each case starts and kills its own QEMU (about 15 s in all).
+add_executable(pil_qemu_test pil_qemu_test.cpp)
+target_link_libraries(pil_qemu_test PRIVATE ballwheel::sim GTest::gtest GTest::gtest_main)
+ballwheel_warnings(pil_qemu_test)
+target_compile_definitions(pil_qemu_test PRIVATE BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTripsAtTheSameTickAsSil
+             InjectedEncoderJumpTripsAtTheSameTickAsSil ASilentHostGetsLinkTimeoutWithinTheStatedTicks
+             ACorruptFrameGivesLinkCorruptAtTheNextTick)
+  add_test(NAME target.pil.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
+  set_tests_properties(target.pil.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
+    ENVIRONMENT "BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
+endforeach()
 ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
   --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)

@@ -98,6 +98,10 @@ class PilClient final : public RemoteLoop {
   void start(const link::PilStart& start) override;
   link::PilActuator exchange(const link::PilSensor& s) override;
 
+  /// Waits up to `timeout` for a tick the board ran on its own (its link
+  /// time-out, kPilUnsolicited) while the host sends nothing; nullopt if none came.
+  std::optional<link::PilActuator> await_unsolicited(std::chrono::milliseconds timeout);
+
   [[nodiscard]] const PilStats& stats() const { return stats_; }
   [[nodiscard]] const PilOptions& options() const { return options_; }
 

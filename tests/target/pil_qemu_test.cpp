@@ -1,0 +1,204 @@
+// Processor in the loop under QEMU (docs/pil.md): the cross-compiled PIL
+// image (ballwheel_stm32f4_pil.elf, the target.build fixture's) runs
+// -M netduinoplus2 and closes the loop with the host's SUNDIALS plant over
+// QEMU's serial0. The expectation is the same scenario in SIL (the loop's
+// very sources compiled for the host), tick by tick:
+//   - the paper experiment, 2 s: the DAC code at every tick identical; the
+//     telemetry identical except the law's voltage, within 4 ulp (newlib's
+//     sinf/cosf on the board against glibc's on the host; docs/pil.md);
+//   - Fig. 10 (0.8 rad): normal_force_low at the same tick;
+//   - an injected encoder jump: encoder_jump at the same tick;
+//   - link faults: a host that goes silent gets link_timeout (14) after the
+//     stated ticks, a corrupt frame link_corrupt (15) at the next tick, both
+//     with 0 V and the amplifier off.
+// No test can hang: every wait on the board has a time-out (PilOptions), and
+// QemuBoard kills QEMU whatever happens; ctest's TIMEOUT bounds the rest.
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+#include "ballwheel/hal/host/simulated_peripherals.hpp"
+#include "ballwheel/link/frame.hpp"
+#include "ballwheel/sim/pil.hpp"
+#include "ballwheel/sim/pil_run.hpp"
+#include "ballwheel/sim/scenario.hpp"
+#include "ballwheel/sim/simulator.hpp"
+
+namespace {
+
+using namespace ballwheel;
+
+const std::string kScenarioDir = BALLWHEEL_SCENARIO_DIR;
+
+std::string image() {
+  const char* e = std::getenv("BALLWHEEL_PIL_IMAGE");
+  return e != nullptr ? std::string(e) : sim::default_pil_image();
+}
+std::string qemu() {
+  const char* e = std::getenv("BALLWHEEL_QEMU");
+  return e != nullptr ? std::string(e) : std::string("qemu-system-arm");
+}
+
+sim::Scenario scenario(const std::string& file, const std::vector<std::string>& sets) {
+  return sim::load_scenario(kScenarioDir + "/" + file, sets);
+}
+
+sim::RunResult run_qemu(const sim::Scenario& s) {
+  sim::LoopRunOptions o{};
+  o.where = sim::LoopWhere::kQemu;
+  o.image = image();
+  o.qemu = qemu();
+  return sim::simulate_with_loop(s, o);
+}
+
+/// The distance of two floats in units in the last place (same sign).
+std::int64_t ulps(float a, float b) {
+  if (a == b) return 0;
+  if (std::signbit(a) != std::signbit(b)) return 1 << 30;
+  return std::llabs(static_cast<std::int64_t>(std::bit_cast<std::int32_t>(a)) -
+                    static_cast<std::int64_t>(std::bit_cast<std::int32_t>(b)));
+}
+
+/// The law's voltage may differ by this many ulp (docs/pil.md: libm's sinf/cosf).
+constexpr std::int64_t kLawUlps = 4;
+
+TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=2"});
+  const sim::RunResult sil = sim::simulate(s);
+  const sim::RunResult pil = run_qemu(s);
+  EXPECT_EQ(pil.loop.where, "qemu");
+  EXPECT_EQ(pil.loop.board_image, "ballwheel_stm32f4_pil");
+  ASSERT_EQ(sil.rows.size(), 2001U);
+  ASSERT_EQ(pil.rows.size(), sil.rows.size());
+  EXPECT_EQ(pil.arm, firmware::ArmResult::kArmed);
+  std::size_t law_differs = 0;
+  std::int64_t worst = 0;
+  for (std::size_t i = 0; i < sil.rows.size(); ++i) {
+    const sim::Row& a = sil.rows[i];
+    const sim::Row& b = pil.rows[i];
+    ASSERT_EQ(a.dac_code, b.dac_code) << "tick " << a.tick;
+    ASSERT_EQ(a.amplifier_on, b.amplifier_on) << "tick " << a.tick;
+    ASSERT_EQ(a.mode, b.mode) << "tick " << a.tick;
+    ASSERT_EQ(a.fault, b.fault) << "tick " << a.tick;
+    ASSERT_EQ(a.law_flags, b.law_flags) << "tick " << a.tick;
+    ASSERT_EQ(a.encoder_count, b.encoder_count) << "tick " << a.tick;
+    ASSERT_EQ(a.adc_code, b.adc_code) << "tick " << a.tick;
+    // The measurement, the estimates and N: the same float operations on both.
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta1_rad), std::bit_cast<std::uint32_t>(b.meas_theta1_rad)) << a.tick;
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta2_rad), std::bit_cast<std::uint32_t>(b.meas_theta2_rad)) << a.tick;
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.est_theta1_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta1_dot_rad_s))
+        << a.tick;
+    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.est_theta2_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta2_dot_rad_s))
+        << a.tick;
+    ASSERT_LE(ulps(a.est_normal_force_n, b.est_normal_force_n), kLawUlps) << a.tick;  // cosf
+    const std::int64_t d = ulps(a.law_v, b.law_v);
+    ASSERT_LE(d, kLawUlps) << "tick " << a.tick << ": law " << a.law_v << " V against " << b.law_v << " V";
+    ASSERT_LE(ulps(a.commanded_v, b.commanded_v), kLawUlps) << a.tick;
+    if (d != 0) ++law_differs;
+    worst = std::max(worst, d);
+  }
+  // Recorded for docs/pil.md (the bound is asserted above).
+  std::printf("law_V differs at %zu of %zu ticks, at most %lld ulp; real-time factor %.3f\n", law_differs,
+              sil.rows.size(), static_cast<long long>(worst),
+              static_cast<double>(pil.loop.ticks) * 1e-3 / pil.loop.wall_s);
+}
+
+TEST(PilQemu, Fig10NormalForceTripsAtTheSameTickAsSil) {
+  const sim::Scenario s = scenario("fig10_ball_leaves.toml", {"run.mode=firmware"});
+  const sim::RunResult sil = sim::simulate(s);
+  const sim::RunResult pil = run_qemu(s);
+  ASSERT_TRUE(sil.fault);
+  ASSERT_TRUE(pil.fault);
+  EXPECT_EQ(sil.fault->reason, firmware::FaultReason::kNormalForceLow);
+  EXPECT_EQ(pil.fault->reason, sil.fault->reason);
+  EXPECT_EQ(pil.fault->tick, sil.fault->tick);
+}
+
+TEST(PilQemu, InjectedEncoderJumpTripsAtTheSameTickAsSil) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.9", "faults.encoder_jump_time_s=0.8",
+                                                             "faults.encoder_jump_counts=600"});
+  const sim::RunResult sil = sim::simulate(s);
+  const sim::RunResult pil = run_qemu(s);
+  ASSERT_TRUE(sil.fault);
+  ASSERT_TRUE(pil.fault);
+  EXPECT_EQ(sil.fault->reason, firmware::FaultReason::kEncoderJump);
+  EXPECT_EQ(pil.fault->reason, sil.fault->reason);
+  EXPECT_EQ(pil.fault->tick, sil.fault->tick);
+  EXPECT_EQ(pil.fault->tick, 800U);
+}
+
+/// A session balancing the paper's start on the board; returns the client.
+struct Session {
+  sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000)};
+  sim::PilClient client{board.stream(), options_for()};
+  static sim::PilOptions options_for() {
+    sim::PilOptions o{};
+    // A few of the board's periods: under QEMU 7.2 a period is the programmed
+    // 1 ms plus the virtual time at which TIM2 was configured (docs/emulator.md),
+    // so the board's clock, not the host's, says when the link timed out.
+    o.timeout_ticks = 5;
+    return o;
+  }
+};
+
+/// Sensors for a ball at rest at the top, the wheel still (armable).
+link::PilSensor at_rest(std::uint32_t k) {
+  link::PilSensor s{};
+  s.tick = k;
+  s.period_count = static_cast<std::uint16_t>(k + 1U);
+  s.encoder_count = 0;
+  s.adc_code = hal::host::SimulatedPeripherals::adc_code_for(hal::kBoard, 0.0);
+  return s;
+}
+
+TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
+  Session t;
+  (void)t.client.hello();
+  t.client.set_parameters(firmware::LoopSettings<float>{});
+  link::PilStart start{};
+  start.flags = link::kPilArm;
+  t.client.start(start);
+  link::PilActuator a{};
+  for (std::uint32_t k = 0; k < 50; ++k) a = t.client.exchange(at_rest(k));
+  ASSERT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kBalancing));
+  ASSERT_TRUE(a.amplifier_enabled);
+  // Silence: the board runs one tick on its own after 5 of its periods, 0 V and the reason latched.
+  const std::optional<link::PilActuator> own = t.client.await_unsolicited(std::chrono::milliseconds(20000));
+  ASSERT_TRUE(own) << "the board did not report its link time-out within 20 s";
+  EXPECT_EQ(own->telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkTimeout));
+  EXPECT_FALSE(own->amplifier_enabled);
+  EXPECT_EQ(own->dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
+  EXPECT_EQ(own->sensor_tick, 49U);  // it ran on the last frame it had
+  // The host resumes: the fault stays latched.
+  a = t.client.exchange(at_rest(50));
+  EXPECT_EQ(t.client.stats().board_timeouts, 1U);
+  EXPECT_EQ(a.telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkTimeout));
+  EXPECT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kFault));
+  EXPECT_FALSE(a.amplifier_enabled);
+  EXPECT_EQ(a.dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
+}
+
+TEST(PilQemu, ACorruptFrameGivesLinkCorruptAtTheNextTick) {
+  Session t;
+  (void)t.client.hello();
+  t.client.set_parameters(firmware::LoopSettings<float>{});
+  link::PilStart start{};
+  start.flags = link::kPilArm;
+  t.client.start(start);
+  link::PilActuator a{};
+  for (std::uint32_t k = 0; k < 30; ++k) a = t.client.exchange(at_rest(k));
+  ASSERT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kBalancing));
+  link::FrameBuffer f{};
+  const std::size_t n = link::encode_frame(at_rest(30), 0x7000, f);
+  f[6] ^= 0x5AU;  // a flipped byte: the CRC fails
+  t.board.stream().write(std::span<const std::uint8_t>(f.data(), n));
+  a = t.client.exchange(at_rest(30));
+  EXPECT_EQ(a.telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkCorrupt));
+  EXPECT_FALSE(a.amplifier_enabled);
+  EXPECT_EQ(a.dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
+}
+
+}  // namespace

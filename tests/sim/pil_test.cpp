@@ -188,6 +188,54 @@ TEST(PilInProcess, ALostFrameLatchesLinkCorrupt) {
   expect_link_fault(FaultyLink::Kind::kLostFrame, 0, firmware::FaultReason::kLinkCorrupt);
 }
 
+/// Real-time clock: the board's timer runs the tick on the latest frame. One
+/// board period per frame gives the lockstep's rows; periods without a frame are late.
+class LateLink final : public sim::RemoteLoop {
+ public:
+  LateLink(sim::PilClient& client, sim::InProcessBoard& board, std::uint32_t at_tick, std::uint32_t periods)
+      : client_(client), board_(board), at_(at_tick), periods_(periods) {}
+  void start(const link::PilStart& m) override { client_.start(m); }
+  link::PilActuator exchange(const link::PilSensor& s) override {
+    if (s.tick == at_) board_.advance_periods(periods_);  // the board's clock runs on without a frame
+    return client_.exchange(s);
+  }
+
+ private:
+  sim::PilClient& client_;
+  sim::InProcessBoard& board_;
+  std::uint32_t at_;
+  std::uint32_t periods_;
+};
+
+TEST(PilInProcess, RealTimeClockOnePeriodPerFrameGivesTheLocalLoopsRows) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=1"});
+  const sim::RunResult sil = sim::simulate(s);
+  sim::InProcessBoard board;
+  sim::PilOptions o{};
+  o.clock = link::PilClock::kRealTime;
+  sim::PilClient client(board, o);
+  (void)client.hello();
+  client.set_parameters(sim::board_settings(s));
+  const sim::RunResult pil = sim::simulate(s, {}, &client);
+  expect_same_rows(sil, pil);
+  EXPECT_EQ(client.stats().late_frames, 0U);
+}
+
+TEST(PilInProcess, RealTimeClockCountsTicksThatFoundNoNewFrame) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.6"});
+  sim::InProcessBoard board;
+  sim::PilOptions o{};
+  o.clock = link::PilClock::kRealTime;
+  sim::PilClient client(board, o);
+  (void)client.hello();
+  client.set_parameters(sim::board_settings(s));
+  LateLink late(client, board, 300, 3);
+  const sim::RunResult pil = sim::simulate(s, {}, &late);
+  EXPECT_EQ(pil.rows.size(), 601U);
+  EXPECT_EQ(client.stats().late_frames, 3U);  // three board ticks ran on frame 299
+  EXPECT_EQ(client.stats().board_timeouts, 0U);
+}
+
 TEST(PilInProcess, ParametersAreReadBackAndABadOneIsRefusedByName) {
   sim::InProcessBoard board;
   sim::PilClient client(board, sim::PilOptions{});

@@ -33,7 +33,9 @@ PilServer::PilServer(std::optional<fw::ControlLoop>& loop, LinkPeripherals& hw, 
     : loop_(loop), hw_(hw), app_(app) {}
 
 bool PilServer::take_tick_request() {
-  return tick_requested_.exchange(false, std::memory_order_acq_rel) || !sensors_.empty();
+  // Lockstep only: with the real-time clock TIM2's update runs the tick.
+  const bool lockstep = lockstep_.load(std::memory_order_acquire);
+  return tick_requested_.exchange(false, std::memory_order_acq_rel) || (lockstep && !sensors_.empty());
 }
 
 bool PilServer::handle(const link::FrameView& f) {
@@ -51,7 +53,11 @@ bool PilServer::handle(const link::FrameView& f) {
         return true;
       }
       if (!sensors_.push(s)) return false;  // the tick is behind: the bytes wait in the port
-      tick_requested_.store(true, std::memory_order_release);
+      // Lockstep (or a start not yet applied, which is lockstep until then): a tick for it.
+      if (start_pending_.load(std::memory_order_acquire) ? start_.clock == static_cast<std::uint8_t>(link::PilClock::kLockstep)
+                                                           : lockstep_.load(std::memory_order_acquire)) {
+        tick_requested_.store(true, std::memory_order_release);
+      }
       return true;
     }
     case link::MessageId::kPilStart: {
@@ -117,6 +123,7 @@ void PilServer::apply_start() {
   }
   if ((m.flags & link::kPilArm) != 0U) loop_->arm();
   clock_ = static_cast<link::PilClock>(m.clock);
+  lockstep_.store(clock_ == link::PilClock::kLockstep, std::memory_order_release);
   timeout_ticks_ = m.timeout_ticks;
   silent_periods_ = 0;
   timed_out_ = false;

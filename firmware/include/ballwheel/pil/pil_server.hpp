@@ -88,7 +88,8 @@ class LinkPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguidel
   bool completed_ = false;
 };
 
-class PilServer final : public app::LinkExtension {
+// final, never deleted through app::LinkExtension (whose destructor is protected).
+class PilServer final : public app::LinkExtension {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
  public:
   static constexpr std::size_t kSensorQueue = 8;    ///< frames waiting for their tick (lockstep)
   static constexpr std::size_t kActuatorQueue = 8;  ///< answers waiting for the port
@@ -139,6 +140,7 @@ class PilServer final : public app::LinkExtension {
   // Tick -> thread mode.
   firmware::SpscQueue<link::PilActuator, kActuatorQueue> answers_{};
   std::atomic<bool> active_{false};  ///< a session started (and the loop rebuilt)
+  std::atomic<bool> lockstep_{true};  ///< the session's clock (mirror of clock_ for thread mode)
   std::atomic<bool> balancing_{false};
   std::atomic<std::uint32_t> late_{0};
   std::atomic<std::uint32_t> dropped_{0};

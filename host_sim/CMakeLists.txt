@@ -39,6 +39,9 @@ add_library(ballwheel_sim STATIC
   src/sweep.cpp
   src/tick_endpoints.cpp)
 add_library(ballwheel::sim ALIAS ballwheel_sim)
+# The board's PIL classes are compiled without RTTI (target code): UBSan's
+# vptr check would need their typeinfo here.
+set_source_files_properties(src/in_process_board.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
 # --loop qemu's default image: the one the stm32f4 preset builds in this tree.
 set_source_files_properties(src/pil_run.cpp PROPERTIES COMPILE_DEFINITIONS
   BALLWHEEL_DEFAULT_PIL_IMAGE="${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil.elf")

@@ -69,7 +69,7 @@ class Late {
   T* operator->() const { return object_; }
 
  private:
-  alignas(T) std::byte storage_[sizeof(T)];
+  alignas(T) std::byte storage_[sizeof(T)]{};
   T* object_ = nullptr;
 };
 

@@ -1,6 +1,7 @@
 #pragma once
-// The simulator: the plant integrated between ticks, and at every tick either
-// the real firmware loop (Mode::kFirmware), a row of the exact law
+// The simulator: the plant integrated between ticks, and at every tick one
+// tick endpoint (tick_endpoint.hpp): the real firmware loop, local
+// (Mode::kFirmware) or remote (processor in the loop), a row of the exact law
 // (Mode::kIdeal), the exact law evaluated and held for the coming period
 // (Mode::kSampled), or the open-loop profile's voltage held (Mode::kOpenLoop).
 // One call, one run, no global state: runs on separate threads
@@ -28,12 +29,14 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/sim/plant_integrator.hpp"
 #include "ballwheel/sim/plant_model.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "ballwheel/sim/tick_endpoint.hpp"
 
 namespace ballwheel::sim {
 
@@ -93,8 +96,25 @@ struct WatchdogReset {
   std::uint32_t tick = 0;
 };
 
+/// Where the loop ran (summary.json's "loop"; pil_run.hpp).
+struct LoopLocation {
+  std::string where = "host";  ///< host (SIL), pil (--port), qemu, in_process
+  std::string port;            ///< the link's port (pil, qemu)
+  std::string image;           ///< the image QEMU ran (qemu)
+  std::string board_image;     ///< the image's name from its Hello (remote)
+  std::string clock = "lockstep";  ///< remote: lockstep or real_time
+  std::uint64_t ticks = 0;     ///< ticks run
+  double wall_s = 0.0;         ///< wall time of the run [s]
+  double wait_s = 0.0;         ///< remote: of which waiting for the board's answers [s]
+  std::uint16_t late_frames = 0;      ///< remote, real-time clock: ticks the board ran without a new frame
+  std::uint64_t board_timeouts = 0;   ///< remote: the board's own link time-outs
+  std::uint64_t bytes_sent = 0;
+  std::uint64_t bytes_received = 0;
+};
+
 struct RunResult {
   Scenario scenario;
+  LoopLocation loop{};
   double tick_period_s = 0.001;
   std::vector<Row> rows;
   std::optional<Separation> separation;  ///< the ball left the wheel (N = 0)
@@ -135,5 +155,11 @@ using RowSink = std::function<void(const Row&)>;
 /// rows stays empty, so memory does not grow with the duration (the batch
 /// commands keep only the summary, SummaryBuilder). Bit-identical rows.
 [[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink);
+
+/// The same run with the loop elsewhere (processor in the loop, pil.hpp):
+/// remote != nullptr takes the local loop's place at every tick, on the same
+/// simulated sensors, faults and plant (firmware mode only). nullptr: the
+/// scenario's mode. Throws std::runtime_error when the remote loop fails.
+[[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote);
 
 }  // namespace ballwheel::sim

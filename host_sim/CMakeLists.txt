@@ -19,12 +19,15 @@ add_library(ballwheel_sim STATIC
   src/design.cpp
   src/identify.cpp
   src/identify_log.cpp
+  src/in_process_board.cpp
   src/input_checks.cpp
   src/link_client.cpp
   src/link_record.cpp
   src/link_transport.cpp
   src/montecarlo.cpp
   src/output.cpp
+  src/pil.cpp
+  src/pil_run.cpp
   src/plant_integrator.cpp
   src/plant_model.cpp
   src/progress.cpp
@@ -33,14 +36,21 @@ add_library(ballwheel_sim STATIC
   src/simulator.cpp
   src/state_nvector.cpp
   src/summary.cpp
-  src/sweep.cpp)
+  src/sweep.cpp
+  src/tick_endpoints.cpp)
 add_library(ballwheel::sim ALIAS ballwheel_sim)
+# The board's PIL classes are compiled without RTTI (target code): UBSan's
+# vptr check would need their typeinfo here.
+set_source_files_properties(src/in_process_board.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
+# --loop qemu's default image: the one the stm32f4 preset builds in this tree.
+set_source_files_properties(src/pil_run.cpp PROPERTIES COMPILE_DEFINITIONS
+  BALLWHEEL_DEFAULT_PIL_IMAGE="${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil.elf")
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
   PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal_host ballwheel::control
          ballwheel::control_design nlohmann_json::nlohmann_json
-  PRIVATE tomlplusplus::tomlplusplus Threads::Threads Boost::headers
+  PRIVATE ballwheel::pil tomlplusplus::tomlplusplus Threads::Threads Boost::headers
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
 # GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for

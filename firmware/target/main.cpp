@@ -37,6 +37,7 @@
 
 #include "ballwheel/app/application.hpp"
 #include "ballwheel/firmware/control_loop.hpp"
+#include "late.hpp"
 #include "ballwheel/firmware/parameter_store.hpp"
 #include "stm32f4/board_peripherals.hpp"
 #include "stm32f4/board_stm32f4.hpp"
@@ -77,23 +78,7 @@ using LinkFaultRecord = ballwheel::link::FaultRecord;
 
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 
-/// Static storage for an object constructed in main() (no heap): the loop and
-/// the link need the parameters the store loads at boot. Never destroyed.
-template <class T>
-class Late {
- public:
-  template <class... Args>
-  T& emplace(Args&&... args) {
-    object_ = new (storage_) T(std::forward<Args>(args)...);
-    return *object_;
-  }
-  T& operator*() const { return *object_; }
-  T* operator->() const { return object_; }
-
- private:
-  alignas(T) std::byte storage_[sizeof(T)]{};
-  T* object_ = nullptr;
-};
+using ballwheel::target::Late;  // late.hpp
 
 #if BALLWHEEL_EMULATOR_RUN
 /// The emulator image's research overrides, applied after every derivation

@@ -25,6 +25,7 @@
 
 #include "ballwheel/app/application.hpp"
 #include "ballwheel/firmware/control_loop.hpp"
+#include "late.hpp"
 #include "ballwheel/firmware/parameter_store.hpp"
 #include "ballwheel/pil/pil_server.hpp"
 #include "stm32f4/board_stm32f4.hpp"
@@ -56,22 +57,7 @@ namespace pil = ballwheel::pil;
 
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 
-/// Static storage for an object constructed in main() (no heap). Never destroyed.
-template <class T>
-class Late {
- public:
-  template <class... Args>
-  T& emplace(Args&&... args) {
-    object_ = new (storage_) T(std::forward<Args>(args)...);
-    return *object_;
-  }
-  T& operator*() const { return *object_; }
-  T* operator->() const { return object_; }
-
- private:
-  alignas(T) std::byte storage_[sizeof(T)]{};
-  T* object_ = nullptr;
-};
+using ballwheel::target::Late;  // late.hpp
 
 bw::Uart g_uart;
 bw::RamFlash g_flash;  // the parameters in RAM: the host sends them before each run

@@ -320,6 +320,21 @@ FaultReason ControlLoop::check_state(const model::State<float>& x) const {
   return FaultReason::kNone;
 }
 
+// The law on the reference's setpoint at the time since arming: the flat
+// parametrisation of y_ref (control/flat_reference.hpp), about 40 flops and
+// four sin/cos for a sinusoid. Balancing ticks only, from tick(), in its
+// time budget (target.tick_cost measures the tracking kinds).
+[[gnu::noinline]] control::LawOutput<float> ControlLoop::evaluate_tracking(const model::State<float>& x,
+                                                                            float tick_period_s) {
+  const float t_ref_s = static_cast<float>(reference_ticks_) * tick_period_s;
+  if (reference_ticks_ < 0xFFFF'FFFFU) ++reference_ticks_;
+  const control::Setpoint<float> setpoint =
+      control::setpoint(cfg_.law.coefficients, control::flat_output(cfg_.reference, t_ref_s));
+  telemetry_.ref_theta1_rad = setpoint.x[model::kTheta1];
+  telemetry_.ref_theta2_rad = setpoint.x[model::kTheta2];
+  return control::evaluate(cfg_.law, x, &setpoint);
+}
+
 void ControlLoop::tick() {
   const hal::BoardDescription& board = cfg_.board;
   Telemetry& t = telemetry_;
@@ -453,18 +468,12 @@ void ControlLoop::tick() {
     if (reason == FaultReason::kNone) reason = check_sensors(adc, encoder_step, frozen);
     if (reason == FaultReason::kNone) reason = check_state(x);
     if (reason == FaultReason::kNone) {
-      // The reference's setpoint at the time since arming (none: regulation).
-      control::Setpoint<float> setpoint{};
-      const control::Setpoint<float>* tracked = nullptr;
-      if (cfg_.reference.kind != control::ReferenceKind::kNone) {
-        const float t_ref_s = static_cast<float>(reference_ticks_) * board.tick_period_s;
-        setpoint = control::setpoint(cfg_.law.coefficients, control::flat_output(cfg_.reference, t_ref_s));
-        tracked = &setpoint;
-        t.ref_theta1_rad = setpoint.x[model::kTheta1];
-        t.ref_theta2_rad = setpoint.x[model::kTheta2];
-      }
-      if (reference_ticks_ < 0xFFFF'FFFFU) ++reference_ticks_;
-      const control::LawOutput<float> out = control::evaluate(cfg_.law, x, tracked);
+      // Regulation to x = 0 (the paper's (42)) or the reference's setpoint.
+      // The tracking path is out of line so that regulation costs what it
+      // cost before references existed (target.tick_cost).
+      const control::LawOutput<float> out = cfg_.reference.kind == control::ReferenceKind::kNone
+                                                ? control::evaluate(cfg_.law, x)
+                                                : evaluate_tracking(x, board.tick_period_s);
       t.law_flags = out.flags;
       t.law_v = out.unsaturated_v;
       t.saturated_ticks = (out.flags & control::kLawSaturated) != 0U ? t.saturated_ticks + 1U : 0U;

@@ -133,15 +133,13 @@ struct LawOutput {
   std::uint8_t flags{kLawOk};     ///< LawFlags
 };
 
-/// The selected law with saturation (and, for kLinearizing, the domain
-/// guard). x is the controller's estimate of the state [rad, rad/s, rad,
-/// rad/s]; setpoint, when not null, the reference to track at this instant
-/// (null: regulation to x = 0, the paper's (42)). The output is always finite:
-/// outside the domain or on non-finite data (a setpoint without an upright
-/// state included) it is 0 V with a flag, never a NaN.
-template <typename T>
-[[nodiscard]] constexpr LawOutput<T> evaluate(const LawConfig<T>& cfg, const State<T>& x,
-                                              const Setpoint<T>* setpoint = nullptr) {
+namespace detail {
+
+/// evaluate()'s body; kTracking is a template parameter so that regulation
+/// (the paper's (42), the default) carries no test of a setpoint.
+template <bool kTracking, typename T>
+[[nodiscard]] constexpr LawOutput<T> evaluate_law(const LawConfig<T>& cfg, const State<T>& x,
+                                                  const Setpoint<T>* setpoint) {
   using std::abs;
   using std::cos;
   using std::isfinite;
@@ -152,9 +150,11 @@ template <typename T>
       return out;
     }
   }
-  if (setpoint != nullptr && !setpoint->valid) {
-    out.flags = kLawNonFinite;
-    return out;
+  if constexpr (kTracking) {
+    if (!setpoint->valid) {
+      out.flags = kLawNonFinite;
+      return out;
+    }
   }
   T u{};
   switch (cfg.kind) {
@@ -166,7 +166,7 @@ template <typename T>
       }
       const Xi<T> xi = linearizing_coordinates(cfg.coefficients, x);
       T v{};
-      if (setpoint == nullptr) {
+      if constexpr (!kTracking) {
         v = outer_loop(cfg.gains, xi);
       } else {
         const Xi<T> e{xi[0] - setpoint->xi[0], xi[1] - setpoint->xi[1], xi[2] - setpoint->xi[2],
@@ -179,7 +179,7 @@ template <typename T>
     case LawKind::kPolePlacement:
     case LawKind::kLqr: {
       const StateGains<T>& K = cfg.state_gains;
-      if (setpoint == nullptr) {
+      if constexpr (!kTracking) {
         u = -(K[0] * x[0] + K[1] * x[1] + K[2] * x[2] + K[3] * x[3]);
       } else {
         const State<T>& r = setpoint->x;
@@ -207,6 +207,29 @@ template <typename T>
     out.voltage_v = u;
   }
   return out;
+}
+
+}  // namespace detail
+
+/// The selected law with saturation (and, for kLinearizing, the domain
+/// guard), regulating to x = 0 (the paper's (42)). x is the controller's
+/// estimate of the state [rad, rad/s, rad, rad/s]. The output is always
+/// finite: outside the domain or on non-finite data it is 0 V with a flag,
+/// never a NaN.
+template <typename T>
+[[nodiscard]] constexpr LawOutput<T> evaluate(const LawConfig<T>& cfg, const State<T>& x) {
+  return detail::evaluate_law<false>(cfg, x, static_cast<const Setpoint<T>*>(nullptr));
+}
+
+/// The same law tracking a setpoint (flat_reference.hpp's setpoint()):
+/// v = xi1_ref'''' - K (xi - xi_ref), or u = u_ref - K_x (x - x_ref). A null
+/// setpoint is regulation, as above; a setpoint without an upright state
+/// (valid false) gives 0 V with kLawNonFinite.
+template <typename T>
+[[nodiscard]] constexpr LawOutput<T> evaluate(const LawConfig<T>& cfg, const State<T>& x,
+                                              const Setpoint<T>* setpoint) {
+  return setpoint == nullptr ? detail::evaluate_law<false>(cfg, x, setpoint)
+                             : detail::evaluate_law<true>(cfg, x, setpoint);
 }
 
 }  // namespace ballwheel::control

@@ -289,6 +289,9 @@ class ControlLoop {
   [[nodiscard]] FaultReason check_sensors(std::uint16_t adc, std::int32_t encoder_step,
                                           bool frozen) const;
   [[nodiscard]] FaultReason check_state(const model::State<float>& x) const;
+  /// The law tracking LoopConfig::reference at this balancing tick; sets the
+  /// telemetry's ref_theta*_rad and advances the reference's clock.
+  [[nodiscard]] control::LawOutput<float> evaluate_tracking(const model::State<float>& x, float tick_period_s);
   [[nodiscard]] bool frozen_reading(float theta1, float theta2_dot);
   [[nodiscard]] std::int32_t counts_for_angle(float theta2_rad) const;
   void move_wheel_origin(std::uint16_t enc, std::uint16_t ref_count, std::int32_t ref_counts,

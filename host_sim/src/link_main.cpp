@@ -213,9 +213,21 @@ std::string param_name(const link::ParamSelector& sel) {
   return std::string(sel.name.view());
 }
 
+/// The value, with its name for an enum this host knows ("2 lqr").
+std::string enum_value_text(const link::ParamInfo& p) {
+  std::string text = value_text(p.value, p.type);
+  const auto* row = fw::find_parameter<float>(p.id);
+  if (row != nullptr && row->type == fw::ParamType::kEnum && row->choices != nullptr &&
+      p.type == static_cast<std::uint8_t>(fw::ParamType::kEnum) && p.value >= 0.0F && p.value <= row->maximum &&
+      p.value == std::floor(p.value)) {
+    text += std::string(" ") + row->choices[static_cast<int>(p.value)];
+  }
+  return text;
+}
+
 void print_info(const link::ParamInfo& p) {
   std::cout << std::setw(3) << p.id << "  " << std::left << std::setw(46) << printable_line(p.name.view()) << std::right
-            << " = " << std::setw(12) << value_text(p.value, p.type) << " " << std::left << std::setw(7)
+            << " = " << std::setw(12) << enum_value_text(p) << " " << std::left << std::setw(7)
             << printable_line(p.unit.view()) << std::right << "  [" << value_text(p.minimum, p.type) << " .. "
             << value_text(p.maximum, p.type) << "], default " << value_text(p.default_value, p.type) << "\n";
 }
@@ -227,13 +239,28 @@ link::ParamAssignment assignment(const std::string& text) {
   link::ParamAssignment a{};
   a.which = selector(text.substr(0, eq));
   const std::string value_text_in = text.substr(eq + 1);
+  const auto* row = a.which.id != 0 ? fw::find_parameter<float>(a.which.id) : fw::find_parameter<float>(a.which.name.view());
+  // An enum (controller.law, reference.kind) by its name, as the scenario key takes it.
+  if (row != nullptr && row->type == fw::ParamType::kEnum && row->choices != nullptr) {
+    for (int i = 0; i <= static_cast<int>(row->maximum); ++i) {
+      if (value_text_in == row->choices[i]) {
+        a.value = static_cast<float>(i);
+        return a;
+      }
+    }
+  }
   double v = 0.0;
   const auto [ptr, ec] = std::from_chars(value_text_in.data(), value_text_in.data() + value_text_in.size(), v);
   if (value_text_in.empty() || ec != std::errc() || ptr != value_text_in.data() + value_text_in.size() || !std::isfinite(v)) {
+    std::string names;
+    if (row != nullptr && row->type == fw::ParamType::kEnum && row->choices != nullptr) {
+      for (int i = 0; i <= static_cast<int>(row->maximum); ++i) names += std::string(names.empty() ? "" : ", ") + row->choices[i];
+      throw BadInput(quote_input(text) + ": " + std::string(row->name) + " is one of " + names + " (or its number 0.." +
+                     std::to_string(static_cast<int>(row->maximum)) + ")");
+    }
     throw BadInput(quote_input(text) + ": the value is not a finite number");
   }
   a.value = static_cast<float>(v);
-  const auto* row = a.which.id != 0 ? fw::find_parameter<float>(a.which.id) : fw::find_parameter<float>(a.which.name.view());
   if (row != nullptr) {
     const fw::ParamCheck<float> c = fw::check_value(*row, a.value);
     if (!c.ok()) {

@@ -290,6 +290,26 @@ TEST(LinkTool, ParametersListSetGetSaveAndRefusalsWithTheBound) {
   EXPECT_NE(r.out.find("=            3 V"), std::string::npos) << r.out;
 }
 
+// An enum parameter by the name its scenario key takes (docs/controllers.md's
+// `params set controller.law=lqr`), shown with its name; a wrong name lists
+// the right ones and sends nothing.
+TEST(LinkTool, TheLawIsChosenByName) {
+  TestBoard b;
+  ASSERT_BOARD(b);
+  ProcessResult r = b.tool({"params", "set", "controller.law=lqr"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = b.tool({"params", "get", "controller.law"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find(" 2 lqr -"), std::string::npos) << r.out;  // kLawNames[2], unit -
+  r = b.tool({"params", "set", "controller.law=1"});  // by number as before
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = b.tool({"params", "get", "controller.law"});
+  EXPECT_NE(r.out.find("pole_placement"), std::string::npos) << r.out;
+  r = b.tool({"params", "set", "controller.law=hinf_pid"});
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("one of linearizing, pole_placement, lqr"), std::string::npos) << r.err;
+}
+
 TEST(LinkTool, ArmDisarmAndTheArmingWindowsRefusal) {
   {
     TestBoard b({"--theta1", "0.05"});  // inside the arming window (0.15 rad)

@@ -143,6 +143,25 @@ TEST(Tracking, FirmwareModeFollowsAFeasibleMoveWithinTheEstimatorsLag) {
   }
 }
 
+// The shipped example, host_sim/scenarios/tracking_move.toml: half a turn in
+// 3 s through the loop, with the rig's sensor noise, for each law. Its peak
+// reference acceleration (max |s''| = 9.37 of the 9th-order rest-to-rest
+// polynomial, times pi / 3^2: 3.3 rad/s^2) is a quarter of one_turn's, so the
+// same 0.05 rad bound of the estimator's lag holds with room (measured
+// 0.009-0.013 rad); the wheel ends at pi within 0.01 rad.
+TEST(Tracking, TheShippedExampleFollowsHalfATurnWithEveryLaw) {
+  for (const char* law : kLaws) {
+    const sim::RunResult r = simtest::run_file("tracking_move.toml", {std::string("controller.law=") + law});
+    const sim::Summary sm = sim::summarize(r);
+    EXPECT_FALSE(r.fault.has_value()) << law;
+    ASSERT_TRUE(sm.tracking.active) << law;
+    EXPECT_LT(sm.tracking.max_abs_err_theta2_rad, 0.05) << law;
+    EXPECT_NEAR(r.rows.back().x[model::kTheta2], std::numbers::pi, 0.01) << law;
+    RecordProperty(std::string("example_max_abs_err_theta2_rad_") + law,
+                   ballwheel::test::sci(sm.tracking.max_abs_err_theta2_rad));
+  }
+}
+
 TEST(Tracking, AnInfeasibleReferenceIsRefusedBeforeTheRunWithItsNumbers) {
   // 1 rad in 0.3 s asks for 20.03 V nominally (tests/control), over 0.8 x 20 V.
   try {

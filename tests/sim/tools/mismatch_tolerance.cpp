@@ -26,12 +26,18 @@ using ballwheel::simtest::MismatchOutcome;
 
 std::vector<std::string> g_extra;  // --set KEY=VALUE
 
+// The range the scenario accepts for mismatch.*_fraction (host_sim's
+// scenario.cpp): the scan below stays inside it.
+constexpr double kFractionMin = -0.99;
+constexpr double kFractionMax = 10.0;
+
 MismatchOutcome run(const std::string& dir, const std::string& key, double fraction) {
   return ballwheel::simtest::run_mismatch(dir, key, fraction, g_extra);
 }
 
 /// Bisects between a balancing fraction and a failing one to 0.001.
-double bisect(const std::string& dir, const std::string& key, double ok, double bad, MismatchOutcome& at_bad) {
+double bisect(const std::string& dir, const std::string& key, double ok, double bad,
+              MismatchOutcome& at_bad) {
   at_bad = run(dir, key, bad);
   while (std::fabs(bad - ok) > 1e-3) {
     const double mid = 0.5 * (ok + bad);
@@ -51,13 +57,13 @@ double bisect(const std::string& dir, const std::string& key, double ok, double 
 /// still): scans 0.5 % steps from 10 % inside the bisected crossing to 10 %
 /// beyond it and returns the last fraction up to which every step balances
 /// and the first from which every step fails.
-void scan_band(const std::string& dir, const std::string& key, double crossing, int outward, double& last_ok,
-               double& first_bad) {
+void scan_band(const std::string& dir, const std::string& key, double crossing, int outward,
+               double& last_ok, double& first_bad) {
   std::vector<double> f;
   std::vector<bool> ok;
   for (int i = -20; i <= 20; ++i) {
     const double x = crossing + outward * 0.005 * i;
-    if (x <= -1.0 || x > 10.0) continue;
+    if (x < kFractionMin || x > kFractionMax) continue;
     f.push_back(x);
     ok.push_back(run(dir, key, x).balances);
   }
@@ -76,7 +82,9 @@ int main(int argc, char** argv) {
     if (a == "--set" && i + 1 < argc) {
       g_extra.emplace_back(argv[++i]);
     } else if (a.rfind("--", 0) == 0) {
-      std::fprintf(stderr, "ballwheel_mismatch_tolerance: unknown option %s ([SCENARIO_DIR] [--set KEY=VALUE ...])\n",
+      std::fprintf(stderr,
+                   "ballwheel_mismatch_tolerance: unknown option %s ([SCENARIO_DIR] [--set "
+                   "KEY=VALUE ...])\n",
                    a.c_str());
       return 2;
     } else {
@@ -98,54 +106,62 @@ int main(int argc, char** argv) {
                           {"armature_resistance_fraction", "R_a"},
                           {"ball_mass_fraction", "m_b"},
                           {"ball_radius_fraction", "r_b"}};
-  std::printf("| parameter | below: bisected | all balance to | all fail from | above: bisected | all balance to | all fail from | failure beyond |\n");
-  std::printf("|---|---|---|---|---|---|---|---|\n");
-  for (const Param& p : params) {
-    std::string cells[2][3];
-    std::string why;
-    const std::vector<double> sides[2] = {{-0.25, -0.5, -0.75, -0.9, -0.95, -0.99},
-                                          {0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 10.0}};
-    for (int side = 0; side < 2; ++side) {
-      const int outward = side == 0 ? -1 : 1;
-      double ok = 0.0;
-      bool found = false;
-      for (const double f : sides[side]) {
-        const MismatchOutcome o = run(dir, p.key, f);
-        if (!o.balances) {
-          MismatchOutcome at_bad;
-          const double bound = bisect(dir, p.key, ok, f, at_bad);
-          double last_ok = 0.0;
-          double first_bad = 0.0;
-          scan_band(dir, p.key, bound, outward, last_ok, first_bad);
-          char buf[64];
-          std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * bound);
-          cells[side][0] = buf;
-          std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * last_ok);
-          cells[side][1] = buf;
-          if (std::isnan(first_bad)) {
-            cells[side][2] = "mixed to the scan's end";
-          } else {
-            std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * first_bad);
-            cells[side][2] = buf;
+  try {
+    std::printf(
+        "| parameter | below: bisected | all balance to | all fail from | above: bisected | all "
+        "balance to | all fail from | failure beyond |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
+    for (const Param& p : params) {
+      std::string cells[2][3];
+      std::string why;
+      const std::vector<double> sides[2] = {{-0.25, -0.5, -0.75, -0.9, -0.95, -0.99},
+                                            {0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 10.0}};
+      for (int side = 0; side < 2; ++side) {
+        const int outward = side == 0 ? -1 : 1;
+        double ok = 0.0;
+        bool found = false;
+        for (const double f : sides[side]) {
+          const MismatchOutcome o = run(dir, p.key, f);
+          if (!o.balances) {
+            MismatchOutcome at_bad;
+            const double bound = bisect(dir, p.key, ok, f, at_bad);
+            double last_ok = 0.0;
+            double first_bad = 0.0;
+            scan_band(dir, p.key, bound, outward, last_ok, first_bad);
+            char buf[64];
+            std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * bound);
+            cells[side][0] = buf;
+            std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * last_ok);
+            cells[side][1] = buf;
+            if (std::isnan(first_bad)) {
+              cells[side][2] = "mixed to the scan's end";
+            } else {
+              std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * first_bad);
+              cells[side][2] = buf;
+            }
+            if (!why.empty()) why.append("; ");
+            why.append(side == 0 ? "below: " : "above: ");
+            why.append(at_bad.why);
+            found = true;
+            break;
           }
-          if (!why.empty()) why.append("; ");
-          why.append(side == 0 ? "below: " : "above: ");
-          why.append(at_bad.why);
-          found = true;
-          break;
+          ok = f;
         }
-        ok = f;
+        if (!found) {
+          char buf[64];
+          std::snprintf(buf, sizeof buf, "none to %+.0f %%", 100.0 * ok);
+          cells[side][0] = buf;
+          cells[side][1] = buf;
+          cells[side][2] = "-";
+        }
       }
-      if (!found) {
-        char buf[64];
-        std::snprintf(buf, sizeof buf, "none to %+.0f %%", 100.0 * ok);
-        cells[side][0] = buf;
-        cells[side][1] = buf;
-        cells[side][2] = "-";
-      }
+      std::printf("| %s | %s | %s | %s | %s | %s | %s | %s |\n", p.name, cells[0][0].c_str(),
+                  cells[0][1].c_str(), cells[0][2].c_str(), cells[1][0].c_str(),
+                  cells[1][1].c_str(), cells[1][2].c_str(), why.c_str());
     }
-    std::printf("| %s | %s | %s | %s | %s | %s | %s | %s |\n", p.name, cells[0][0].c_str(), cells[0][1].c_str(),
-                cells[0][2].c_str(), cells[1][0].c_str(), cells[1][1].c_str(), cells[1][2].c_str(), why.c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "ballwheel_mismatch_tolerance: %s\n", e.what());
+    return 2;
   }
   return 0;
 }

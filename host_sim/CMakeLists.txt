@@ -48,8 +48,9 @@ set_source_files_properties(src/pil_run.cpp PROPERTIES COMPILE_DEFINITIONS
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim
-  PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal_host ballwheel::control nlohmann_json::nlohmann_json
-  PRIVATE ballwheel::pil ballwheel::control_design tomlplusplus::tomlplusplus Threads::Threads Boost::headers
+  PUBLIC ballwheel::firmware ballwheel::link ballwheel::hal_host ballwheel::control
+         ballwheel::control_design nlohmann_json::nlohmann_json
+  PRIVATE ballwheel::pil tomlplusplus::tomlplusplus Threads::Threads Boost::headers
           SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared)
 ballwheel_warnings(ballwheel_sim)
 # GCC 12 at -O3 reports a false -Wrestrict inside std::string's operator+ for

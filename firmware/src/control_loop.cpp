@@ -266,6 +266,7 @@ void ControlLoop::update_arming(float theta1, float theta1_dot) {
       t.mode = Mode::kBalancing;
       t.arm = ArmResult::kArmed;
       t.saturated_ticks = 0;
+      reference_ticks_ = 0;  // the reference starts at this tick
     }
   }
 }
@@ -317,6 +318,21 @@ FaultReason ControlLoop::check_state(const model::State<float>& x) const {
   if (std::fabs(x[model::kTheta1]) > cfg_.max_abs_theta1_rad) return FaultReason::kTheta1OutOfRange;
   if (telemetry_.normal_force_check_n < cfg_.normal_force_margin_n) return FaultReason::kNormalForceLow;
   return FaultReason::kNone;
+}
+
+// The law on the reference's setpoint at the time since arming: the flat
+// parametrisation of y_ref (control/flat_reference.hpp), about 40 flops and
+// four sin/cos for a sinusoid. Balancing ticks only, from tick(), in its
+// time budget (target.tick_cost measures the tracking kinds).
+[[gnu::noinline]] control::LawOutput<float> ControlLoop::evaluate_tracking(const model::State<float>& x,
+                                                                            float tick_period_s) {
+  const float t_ref_s = static_cast<float>(reference_ticks_) * tick_period_s;
+  if (reference_ticks_ < 0xFFFF'FFFFU) ++reference_ticks_;
+  const control::Setpoint<float> setpoint =
+      control::setpoint(cfg_.law.coefficients, control::flat_output(cfg_.reference, t_ref_s));
+  telemetry_.ref_theta1_rad = setpoint.x[model::kTheta1];
+  telemetry_.ref_theta2_rad = setpoint.x[model::kTheta2];
+  return control::evaluate(cfg_.law, x, &setpoint);
 }
 
 void ControlLoop::tick() {
@@ -425,6 +441,8 @@ void ControlLoop::tick() {
   }
   t.law_v = 0.0F;
   t.law_flags = control::kLawOk;
+  t.ref_theta1_rad = 0.0F;
+  t.ref_theta2_rad = 0.0F;
 
   // 4. Arming: a pending request is decided on this tick's measurements.
   if (arm_requested_) update_arming(theta1, theta1_dot);
@@ -450,7 +468,12 @@ void ControlLoop::tick() {
     if (reason == FaultReason::kNone) reason = check_sensors(adc, encoder_step, frozen);
     if (reason == FaultReason::kNone) reason = check_state(x);
     if (reason == FaultReason::kNone) {
-      const control::LawOutput<float> out = control::evaluate(cfg_.law, x);
+      // Regulation to x = 0 (the paper's (42)) or the reference's setpoint.
+      // The tracking path is out of line so that regulation costs what it
+      // cost before references existed (target.tick_cost).
+      const control::LawOutput<float> out = cfg_.reference.kind == control::ReferenceKind::kNone
+                                                ? control::evaluate(cfg_.law, x)
+                                                : evaluate_tracking(x, board.tick_period_s);
       t.law_flags = out.flags;
       t.law_v = out.unsaturated_v;
       t.saturated_ticks = (out.flags & control::kLawSaturated) != 0U ? t.saturated_ticks + 1U : 0U;

@@ -75,6 +75,10 @@ const char* nack_reason_text(std::uint8_t reason) {
     case link::NackReason::kRefusedBalancing: return "refused while balancing (disarm first)";
     case link::NackReason::kFlashError: return "flash error (the previous slot is intact)";
     case link::NackReason::kBadValue: return "bad value";
+    case link::NackReason::kUnstableStateFeedback:
+      return "unstable state feedback (controller.lqr.k_* do not stabilize the board's model)";
+    case link::NackReason::kInfeasibleReference:
+      return "infeasible reference (it would exceed the limit given as the bound)";
   }
   return "unknown reason";
 }

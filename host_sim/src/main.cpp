@@ -221,7 +221,8 @@ struct DesignOptions {
 };
 
 CLI::App* add_design(CLI::App& app, DesignOptions& o) {
-  CLI::App* cmd = app.add_subcommand("design", "print a..r of (19), K of (42) and the closed-loop poles");
+  CLI::App* cmd = app.add_subcommand(
+      "design", "print a..r of (19), K of (42), the linear laws' K_x (pole placement, LQR) and their closed-loop poles");
   cmd->add_option("scenario", o.scenario_path, "scenario file for controller.model.* (optional)");
   cmd->add_option("--poles", o.poles_text, "four poles, comma-separated; write --poles=-1+14j,-1-14j,-2+2.5j,-2-2.5j");
   add_overrides(cmd, o.overrides);
@@ -232,7 +233,7 @@ int run_design(const DesignOptions& o) {
   std::vector<std::string> overrides = o.overrides;
   if (!o.poles_text.empty()) overrides.push_back("controller.poles=" + o.poles_text);
   const Scenario s = load_scenario(o.scenario_path, overrides);
-  std::cout << design_report(s.loop.model, s.feedback_gains());
+  std::cout << design_report(s.loop.model, s.feedback_gains()) << state_feedback_report(s);
   return 0;
 }
 

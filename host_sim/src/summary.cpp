@@ -9,6 +9,7 @@ SummaryBuilder::SummaryBuilder(const Scenario& s) : scenario_(&s) {
   for (const Tap& t : s.taps) tap_times_.push_back(t.time_s);  // sorted (load_scenario)
   std::sort(tap_times_.begin(), tap_times_.end());
   stretches_.push_back(Stretch{0.0, true});
+  tracking_.active = s.loop.reference_kind != 0.0;
 }
 
 void SummaryBuilder::close_stretch(double end_s) {
@@ -31,6 +32,18 @@ void SummaryBuilder::add(const Row& row) {
     if (std::fabs(row.u_v) > peak_abs_u_v_) {
       peak_abs_u_v_ = std::fabs(row.u_v);
       peak_abs_u_time_s_ = row.t_s;
+    }
+    // Tracking (issue 13): from the reference's start on (before it the loop regulates from the initial state).
+    if (tracking_.active && row.t_s >= scenario_->loop.reference_start_s - 1e-9) {
+      const double e = std::fabs(row.err_theta2_rad);
+      if (e > tracking_.max_abs_err_theta2_rad) {
+        tracking_.max_abs_err_theta2_rad = e;
+        tracking_.max_err_time_s = row.t_s;
+      }
+      err_sq_sum_ += e * e;
+      ++tracked_ticks_;
+      tracking_.final_abs_err_theta2_rad = e;
+      tracking_.peak_abs_ref_u_v = std::max(tracking_.peak_abs_ref_u_v, std::fabs(row.ref_u_v));
     }
     peak_abs_law_v_ = std::max(peak_abs_law_v_, static_cast<double>(std::fabs(row.law_v)));
     if ((row.law_flags & control::kLawSaturated) != 0U) {
@@ -100,6 +113,10 @@ Summary SummaryBuilder::finish(const RunResult& r) {
   sm.min_normal_force_time_s = min_normal_force_time_s_;
   sm.end_time_s = end_time_s_;
   sm.peak_abs_theta1_rad = peak_abs_theta1_;
+  sm.tracking = tracking_;
+  if (tracking_.active && tracked_ticks_ > 0) {
+    sm.tracking.rms_err_theta2_rad = std::sqrt(err_sq_sum_ / static_cast<double>(tracked_ticks_));
+  }
   // Ideal mode: the law is continuous in time; peaks between the rows count too.
   if (s.mode == Mode::kIdeal) {
     sm.peak_abs_law_v = std::max(sm.peak_abs_law_v, r.peak_abs_law_between_rows_v);

@@ -36,6 +36,15 @@ hal::host::InjectedFaults faults_at(const FaultSchedule& f, double t_s) {
   return a;
 }
 
+/// The law in double at time t on state x: tracking the scenario's reference
+/// when it has one (its setpoint at t since the start, the loop arming at t = 0).
+control::LawOutput<double> exact_law(const control::LawConfig<double>& law, const control::ReferenceSpec<double>& ref,
+                                     double t_s, const model::State<double>& x) {
+  if (ref.kind == control::ReferenceKind::kNone) return control::evaluate(law, x);
+  const control::Setpoint<double> sp = control::setpoint(law.coefficients, control::flat_output(ref, t_s));
+  return control::evaluate(law, x, &sp);
+}
+
 /// The loop's columns of a row from the exact state (the modes without sensors).
 void exact_measurements(const model::State<double>& x, Row& row) {
   row.meas_theta1_rad = static_cast<float>(x[model::kTheta1]);
@@ -70,12 +79,15 @@ class OpenLoop final : public TickEndpoint {
 
 // ------------------------------------------------- the exact law: ideal, sampled
 
-/// The law in double on the exact state: inside the right-hand side (ideal,
-/// the row shows its value at the tick) or evaluated at the tick and held (sampled).
+/// The law controller.law selects, in double on the exact state, tracking the
+/// scenario's reference (reference.*) if it has one: inside the right-hand side
+/// (ideal, the row shows its value at the tick) or evaluated at the tick and held (sampled).
 class ExactLaw final : public TickEndpoint {
  public:
   ExactLaw(const Scenario& s, bool held)
-      : law_(ideal_law_config(s)), board_(loop_config(s).board), held_(held), ball_on_wheel_(s.ball_on_wheel) {}
+      : law_(ideal_law_config(s)),
+        reference_(reference_spec(s)),
+        board_(loop_config(s).board), held_(held), ball_on_wheel_(s.ball_on_wheel) {}
 
   const control::LawConfig<double>* continuous_law() const override { return held_ ? nullptr : &law_; }
 
@@ -84,7 +96,7 @@ class ExactLaw final : public TickEndpoint {
     // law's sin in one sincos.
     const double n = model::normal_force_n(*c.plant_now, c.x[model::kTheta1], c.x[model::kTheta1Dot]);
     row.normal_force_n = ball_on_wheel_ ? n : 0.0;
-    const control::LawOutput<double> out = control::evaluate(law_, c.x);
+    const control::LawOutput<double> out = exact_law(law_, reference_, c.t_s, c.x);
     if (held_) plant.set_drive(hal::host::MotorDrive{out.voltage_v, true}, xs);
     row.u_v = out.voltage_v;
     row.amplifier_on = true;
@@ -99,7 +111,7 @@ class ExactLaw final : public TickEndpoint {
 
   void separation_row(Row& end) const override {
     if (held_) return;  // the held voltage of the last tick stays in the row
-    const control::LawOutput<double> out = control::evaluate(law_, end.x);
+    const control::LawOutput<double> out = exact_law(law_, reference_, end.t_s, end.x);
     end.u_v = out.voltage_v;
     end.law_v = static_cast<float>(out.unsaturated_v);
     end.commanded_v = static_cast<float>(out.voltage_v);
@@ -107,6 +119,7 @@ class ExactLaw final : public TickEndpoint {
 
  private:
   control::LawConfig<double> law_;
+  control::ReferenceSpec<double> reference_;
   hal::BoardDescription board_;
   bool held_;
   bool ball_on_wheel_;
@@ -291,6 +304,7 @@ class SensedLoop final : public TickEndpoint {
     row.mode = static_cast<std::uint8_t>(tel.mode);
     row.fault = static_cast<std::uint8_t>(tel.fault);
     row.law_flags = tel.law_flags;
+    row.loop_ref_theta2_rad = tel.ref_theta2_rad;
     if (tel.mode == firmware::Mode::kFault && !r.fault) r.fault = FaultEvent{tel.fault, t_k, c.k};
     if (c.k == 0) r.arm = tel.arm;
     return true;  // the held voltage changes here

@@ -232,7 +232,8 @@ COMMANDS = {"arm": 1, "disarm": 2, "reset": 3, "zero": 4, "start": 5}
 NACK_REASONS = {1: "unknown_message", 2: "malformed", 3: "wrong_version", 4: "replayed", 5: "unknown_command",
                 6: "unknown_parameter", 7: "below_minimum", 8: "above_maximum", 9: "not_finite",
                 10: "not_integer", 11: "not_a_sign", 12: "unstable_gains", 13: "refused_balancing",
-                14: "flash_error", 15: "bad_value"}
+                14: "flash_error", 15: "bad_value", 16: "unstable_state_feedback",
+                17: "infeasible_reference"}
 
 
 def request(_name: str, sequence: int, **values) -> bytes:

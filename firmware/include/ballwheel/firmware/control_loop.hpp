@@ -6,8 +6,11 @@
 // its conversion arrived), an index capture and the thread-mode loop's
 // heartbeat -> angles (encoder unwrapping, the wheel's origin, ball-zero
 // calibration) -> velocity estimates (backward difference + low-pass) ->
-// arming -> supervision -> the linearizing law with saturation -> DAC code ->
-// write -> overrun check -> tick_completed().
+// arming -> supervision -> the law with saturation -> DAC code -> write ->
+// overrun check -> tick_completed(). The law is LoopConfig::law.kind's
+// (control/linearizing_law.hpp: the paper's (37), (42) by default, or linear
+// state feedback), tracking LoopConfig::reference when one is set; the
+// supervisor is the same for all.
 //
 // The supervisor (docs/safety.md has every check, its bound and its speed):
 //   idle       0 V, amplifier off. arm() asks for balancing; the next tick grants
@@ -26,6 +29,7 @@
 
 #include <cstdint>
 
+#include "ballwheel/control/flat_reference.hpp"
 #include "ballwheel/control/linearizing_law.hpp"
 #include "ballwheel/control/velocity_estimator.hpp"
 #include "ballwheel/hal/board.hpp"
@@ -85,7 +89,10 @@ enum class WheelOrigin : std::uint8_t {
 /// the derived values included; default_loop_config() is that of the defaults.
 /// A value-initialized LoopConfig{} is not a usable configuration.
 struct LoopConfig {
-  control::LawConfig<float> law;               ///< coefficients, K, saturation, guard
+  control::LawConfig<float> law;               ///< which law; coefficients, K, K_x, saturation, guard
+  /// The wheel's reference (kind kNone: regulation to x = 0); its time counts
+  /// from the tick that armed the loop.
+  control::ReferenceSpec<float> reference{};
   control::LowPassDesign<float> velocity_filter;  ///< both velocity estimators
   model::PlantParameters<float> plant;         ///< for the normal-force estimate (16) and the bounds below
   hal::BoardDescription board = hal::kBoard;  ///< conversions, signs, ball-sensor zero
@@ -197,7 +204,7 @@ struct Telemetry {
   float normal_force_check_n = 0.0F;  ///< the value the N check compares: with the lag-compensated rate
   std::uint16_t encoder_count = 0;  ///< the raw 16-bit count read this tick
   std::uint16_t adc_code = 0;       ///< the raw ball-sensor code read this tick
-  float law_v = 0.0F;               ///< (37) before saturation (0 when not balancing)
+  float law_v = 0.0F;               ///< the law's output before saturation (0 when not balancing)
   float commanded_v = 0.0F;         ///< after saturation and the mode: what the DAC is asked for
   std::uint16_t dac_code = 0;       ///< written this tick
   std::uint8_t law_flags = 0;       ///< control::LawFlags of this tick
@@ -206,6 +213,11 @@ struct Telemetry {
   std::uint32_t adc_unchanged_ticks = 0;  ///< consecutive ticks with the same ball reading (ADC code)
   WheelOrigin wheel_origin = WheelOrigin::kCounter;  ///< where theta2 = 0 comes from
   std::uint32_t main_loop_silent_ticks = 0;  ///< consecutive ticks without a pass of the thread-mode loop
+  /// With a reference (LoopConfig::reference), while balancing: the state the
+  /// law tracks this tick (the flat parametrisation of y_ref at the time since
+  /// arming); 0 otherwise.
+  float ref_theta1_rad = 0.0F;
+  float ref_theta2_rad = 0.0F;
 };
 
 class ControlLoop {
@@ -277,6 +289,9 @@ class ControlLoop {
   [[nodiscard]] FaultReason check_sensors(std::uint16_t adc, std::int32_t encoder_step,
                                           bool frozen) const;
   [[nodiscard]] FaultReason check_state(const model::State<float>& x) const;
+  /// The law tracking LoopConfig::reference at this balancing tick; sets the
+  /// telemetry's ref_theta*_rad and advances the reference's clock.
+  [[nodiscard]] control::LawOutput<float> evaluate_tracking(const model::State<float>& x, float tick_period_s);
   [[nodiscard]] bool frozen_reading(float theta1, float theta2_dot);
   [[nodiscard]] std::int32_t counts_for_angle(float theta2_rad) const;
   void move_wheel_origin(std::uint16_t enc, std::uint16_t ref_count, std::int32_t ref_counts,
@@ -305,6 +320,7 @@ class ControlLoop {
   float frozen_reference_rate_ = 0.0F;  ///< wheel-rate estimate at the start of the frozen window
   float frozen_bound_0_rad_s_ = 0.0F;   ///< PreparedConfig::frozen_bound_0_rad_s
   float frozen_bound_per_rad_ = 0.0F;   ///< PreparedConfig::frozen_bound_per_rad
+  std::uint32_t reference_ticks_ = 0;   ///< balancing ticks since the arming tick (the reference's clock)
   Telemetry telemetry_{};
 };
 

@@ -44,7 +44,7 @@ add_library(ballwheel::sim ALIAS ballwheel_sim)
 set_source_files_properties(src/in_process_board.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
 # --loop qemu's default image: the one the stm32f4 preset builds in this tree.
 set_source_files_properties(src/pil_run.cpp PROPERTIES COMPILE_DEFINITIONS
-  BALLWHEEL_DEFAULT_PIL_IMAGE="${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil.elf")
+  "BALLWHEEL_DEFAULT_PIL_IMAGE=\"${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil.elf\";BALLWHEEL_DEFAULT_PIL_SEMIHOST_IMAGE=\"${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil_semihost.elf\"")
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim

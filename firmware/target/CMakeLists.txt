@@ -26,6 +26,13 @@ ballwheel_stm32f4_image(ballwheel_stm32f4_fault_test SOURCES ${image_sources} fa
 # its tick; `ballwheel-sim run --loop qemu|pil` drives it.
 ballwheel_stm32f4_image(ballwheel_stm32f4_pil SOURCES startup.cpp main_pil.cpp
   LIBS ballwheel::pil ballwheel::app ballwheel::firmware ballwheel::hal_stm32f4)
+# The same PIL image with semihosting file I/O instead of USART1 for its byte
+# transport (hal/stm32f4/semihost_port.hpp): QEMU only, `--loop qemu`'s
+# default (one emulator exit per frame instead of a round trip per byte).
+# Never flash it: its semihosting calls fault on a board without a debugger.
+ballwheel_stm32f4_image(ballwheel_stm32f4_pil_semihost SOURCES startup.cpp main_pil.cpp
+  LIBS ballwheel::pil ballwheel::app ballwheel::firmware ballwheel::hal_stm32f4
+  DEFINITIONS BALLWHEEL_PIL_SEMIHOST=1)
 
 # `cmake --build --preset stm32f4 --target flash`: writes the board image over
 # ST-LINK with OpenOCD's STM32F4-Discovery configuration, verifies, resets.

@@ -7,14 +7,26 @@
 // before every run; QEMU has no flash interface); no motor is driven, so the
 // watchdog is not started (a hung image shows as the host's time-out).
 //
+// Two byte transports, one image each (docs/pil.md "Transports"); everything
+// else (LinkPeripherals, PilServer, the application layer, the loop below) is
+// the same source:
+//   ballwheel_stm32f4_pil.elf           USART1 (hal/stm32f4/uart.hpp): a
+//     board's, and QEMU's -serial; flash this one.
+//   ballwheel_stm32f4_pil_semihost.elf  (BALLWHEEL_PIL_SEMIHOST) semihosting
+//     file I/O on the two host files named by QEMU's -semihosting-config
+//     arg=IN,arg=OUT (hal/stm32f4/semihost_port.hpp): QEMU only, never a
+//     board (its BKPT 0xAB faults without a debugger). Its port cannot wake a
+//     WFI, so its main loop polls instead of sleeping.
+//
 // Contexts:
 //   TIM2_IRQHandler (priority 1): the update flag set means a period of the
 //     board's clock ended -> PilServer::timer_period() (the link's time-out;
 //     real time: the tick); then PilServer::run_pending() runs the tick of a
 //     sensor frame (lockstep: the interrupt main() pends on take_tick_request()).
-//   USART1_IRQHandler (priority 2): hal/stm32f4/uart.hpp's rings.
+//   USART1_IRQHandler (priority 2): hal/stm32f4/uart.hpp's rings (USART image).
 //   main() (thread mode): Application::poll() (frames in; PIL frames to the
-//     server), PilServer::poll() (answers out), WFI while idle.
+//     server), PilServer::poll() (answers out), WFI while idle (USART image;
+//     the semihosting image polls its port instead).
 
 #include <cstddef>
 #include <cstdint>
@@ -35,11 +47,20 @@
 #include "stm32f4/ram_flash.hpp"
 #include "stm32f4/registers.hpp"
 #include "stm32f4/tick_timer.hpp"
-#include "stm32f4/uart.hpp"
 #include "stm32f4/watchdog.hpp"
+#if BALLWHEEL_PIL_SEMIHOST
+#include "stm32f4/semihost_port.hpp"
+#include "stm32f4/semihosting.hpp"
+#else
+#include "stm32f4/uart.hpp"
+#endif
 
 #ifndef BALLWHEEL_IMAGE_NAME
+#if BALLWHEEL_PIL_SEMIHOST
+#define BALLWHEEL_IMAGE_NAME "ballwheel_stm32f4_pil_semihost"
+#else
 #define BALLWHEEL_IMAGE_NAME "ballwheel_stm32f4_pil"
+#endif
 #endif
 #ifndef BALLWHEEL_GIT_HASH
 #define BALLWHEEL_GIT_HASH "unknown"
@@ -59,7 +80,42 @@ constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
 
 using ballwheel::target::Late;  // late.hpp
 
-bw::Uart g_uart;
+#if BALLWHEEL_PIL_SEMIHOST
+bw::SemihostPort g_port;
+
+/// The host's two files, named by QEMU's -semihosting-config arg=IN,arg=OUT
+/// (SYS_GET_CMDLINE: "IN OUT"); without them, or if they do not open, the
+/// image says so on QEMU's stderr and ends the run (status 1).
+void open_port() {
+  char line[256] = {};
+  char* out = nullptr;
+  if (bw::semihosting_command_line(line, sizeof line)) {
+    for (char* c = line; *c != '\0'; ++c) {
+      if (*c == ' ') {
+        *c = '\0';
+        out = c + 1;
+        break;
+      }
+    }
+  }
+  if (out == nullptr || line[0] == '\0' || *out == '\0' || !g_port.open(line, out)) {
+    bw::semihosting_write("BW pil_semihost: no host files (-semihosting-config enable=on,target=native,arg=IN,arg=OUT)\n");
+    bw::semihosting_exit(false);
+  }
+}
+
+/// Idle: the port cannot wake a WFI; the next read is the wait.
+void idle() {}
+#else
+bw::Uart g_port;
+
+/// Idle: sleep until an interrupt (a received byte, the timer) unless a byte waits.
+void idle() {
+  __asm volatile("cpsid i" ::: "memory");
+  if (g_port.rx_empty()) __asm volatile("wfi");
+  __asm volatile("cpsie i" ::: "memory");
+}
+#endif
 bw::RamFlash g_flash;  // the parameters in RAM: the host sends them before each run
 pil::LinkPeripherals g_hw;
 std::optional<fw::ControlLoop> g_loop;  // rebuilt in place by each PilStart
@@ -102,12 +158,20 @@ extern "C" void TIM2_IRQHandler() {
   g_pil->run_pending();  // a pended sensor frame's tick (lockstep)
 }
 
-extern "C" void USART1_IRQHandler() { g_uart.on_interrupt(); }
+#if BALLWHEEL_PIL_SEMIHOST
+extern "C" void USART1_IRQHandler() {}  // the vector table's; never enabled here (no USART set up)
+#else
+extern "C" void USART1_IRQHandler() { g_port.on_interrupt(); }
+#endif
 
 int main() {
   bw::cycles::start();
   const bw::ClockTree clocks = bw::configure_clocks(kBoard.clocks);
-  (void)g_uart.init(clocks, kBoard);
+#if BALLWHEEL_PIL_SEMIHOST
+  open_port();
+#else
+  (void)g_port.init(clocks, kBoard);
+#endif
 
   static constexpr app::ImageInfo kImage{BALLWHEEL_IMAGE_NAME, BALLWHEEL_GIT_HASH, BALLWHEEL_BUILD_TYPE "+PIL"};
   app::BootInfo boot{};
@@ -117,7 +181,7 @@ int main() {
   boot.parameters = store.load();
   const ballwheel::hal::BoardDescription board = kBoard.description();
   fw::ControlLoop& loop = g_loop.emplace(g_hw, app::loop_config_for(boot.parameters.settings, board, nullptr));
-  app::Application& link = g_link.emplace(loop, g_uart, &store, board, boot, kImage, nullptr);
+  app::Application& link = g_link.emplace(loop, g_port, &store, board, boot, kImage, nullptr);
   pil::PilServer& server = g_pil.emplace(g_loop, g_hw, link);
   link.set_extension(&server);
   link.announce();
@@ -130,8 +194,6 @@ int main() {
     link.poll();
     if (server.take_tick_request()) request_tick();
     server.poll();
-    __asm volatile("cpsid i" ::: "memory");
-    if (g_uart.rx_empty()) __asm volatile("wfi");
-    __asm volatile("cpsie i" ::: "memory");
+    idle();
   }
 }

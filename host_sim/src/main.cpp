@@ -134,6 +134,7 @@ struct RunOptions {
   std::string port;
   std::string baud_text = "921600";
   std::string image;
+  std::string qemu_transport = "semihost";
   std::string clock = "lockstep";
   std::string timeout_text;  ///< empty: PilOptions' default
 };
@@ -152,7 +153,13 @@ CLI::App* add_run(CLI::App& app, RunOptions& o) {
       ->check(CLI::IsMember({"host", "pil", "qemu", "in_process"}));
   cmd->add_option("--port", o.port, "--loop pil: tcp:HOST:PORT or a serial device (/dev/ttyACM0, /dev/ttyUSB0)");
   cmd->add_option("--baud", o.baud_text, "--loop pil, serial device: baud (the image's USART1: 921600)");
-  cmd->add_option("--image", o.image, "--loop qemu: the PIL image (default: build/stm32f4/.../ballwheel_stm32f4_pil.elf)");
+  cmd->add_option("--image", o.image,
+                  "--loop qemu: the PIL image (default: build/stm32f4/.../ballwheel_stm32f4_pil_semihost.elf, "
+                  "with --qemu-transport usart ballwheel_stm32f4_pil.elf)");
+  cmd->add_option("--qemu-transport", o.qemu_transport,
+                  "--loop qemu: the image's byte transport: semihost (semihosting file I/O, fast; default) or usart "
+                  "(USART1 as QEMU's serial port, the flashable image's)")
+      ->check(CLI::IsMember({"semihost", "usart"}));
   cmd->add_option("--clock", o.clock, "remote loop: lockstep (a tick per sensor frame) or real_time (TIM2 at 1 kHz)")
       ->check(CLI::IsMember({"lockstep", "real_time"}));
   cmd->add_option("--link-timeout-ticks", o.timeout_text,
@@ -174,6 +181,7 @@ LoopRunOptions loop_options(const RunOptions& o) {
   l.port = o.port;
   l.baud = static_cast<std::uint32_t>(parse_integer_option(o.baud_text, "--baud", 50, 4000000));
   l.image = o.image;
+  l.qemu_transport = o.qemu_transport == "usart" ? QemuTransport::kUsart : QemuTransport::kSemihost;
   l.link.clock = o.clock == "real_time" ? ballwheel::link::PilClock::kRealTime : ballwheel::link::PilClock::kLockstep;
   if (!o.timeout_text.empty()) {
     l.link.timeout_ticks = static_cast<std::uint16_t>(

@@ -3,13 +3,18 @@
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <signal.h>
+#include <stdlib.h>
 #include <sys/prctl.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 #include <thread>
@@ -35,6 +40,131 @@ class TransportStream final : public ByteStream {
 
  private:
   std::unique_ptr<Transport> t_;
+};
+
+/// An open file descriptor, closed by the destructor.
+class Fd {
+ public:
+  Fd() = default;
+  explicit Fd(int fd) : fd_(fd) {}
+  Fd(const Fd&) = delete;
+  Fd& operator=(const Fd&) = delete;
+  ~Fd() {
+    if (fd_ >= 0) (void)::close(fd_);
+  }
+  [[nodiscard]] int get() const { return fd_; }
+
+ private:
+  int fd_ = -1;
+};
+
+/// The semihosting transport's two files, in a directory this object makes
+/// (mkdtemp under $TMPDIR or /tmp) and removes, with only what it created
+/// there, when it is destroyed (after QEMU, which QemuBoard kills first):
+///   to_board    a regular file this side appends its frames to; the image
+///               reads it from the start (0 bytes at its end: never blocks);
+///               it grows by the frames sent (21 B per tick);
+///   from_board  a FIFO the image writes its frames to; opened here first,
+///               without blocking, so that the image's open does not wait.
+/// Paths with a space or a comma are refused (QEMU's option syntax and the
+/// image's "IN OUT" command line).
+class SemihostFiles final : public ByteStream {
+ public:
+  SemihostFiles() {
+    const char* tmp = std::getenv("TMPDIR");
+    std::string pattern = (tmp != nullptr && *tmp != '\0' ? std::string(tmp) : std::string("/tmp")) +
+                          "/ballwheel-pil-XXXXXX";
+    if (pattern.find_first_of(" ,") != std::string::npos) {
+      throw PilError("qemu: the temporary directory's path has a space or a comma (set TMPDIR): " + pattern);
+    }
+    std::vector<char> buf(pattern.begin(), pattern.end());
+    buf.push_back('\0');
+    if (::mkdtemp(buf.data()) == nullptr) {
+      throw PilError("qemu: cannot make a directory for the semihosting files from " + pattern + ": " +
+                     std::strerror(errno));
+    }
+    dir_ = buf.data();
+    to_board_ = dir_ + "/to_board";
+    from_board_ = dir_ + "/from_board";
+    try {
+      to_ = std::make_unique<Fd>(::open(to_board_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_APPEND | O_CLOEXEC, 0600));
+      if (to_->get() < 0) throw PilError("qemu: cannot create " + to_board_ + ": " + std::strerror(errno));
+      made_to_ = true;
+      if (::mkfifo(from_board_.c_str(), 0600) != 0) {
+        throw PilError("qemu: cannot make the FIFO " + from_board_ + ": " + std::strerror(errno));
+      }
+      made_from_ = true;
+      from_ = std::make_unique<Fd>(::open(from_board_.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC));
+      if (from_->get() < 0) throw PilError("qemu: cannot open " + from_board_ + ": " + std::strerror(errno));
+    } catch (...) {
+      remove_files();
+      throw;
+    }
+  }
+  SemihostFiles(const SemihostFiles&) = delete;
+  SemihostFiles& operator=(const SemihostFiles&) = delete;
+  ~SemihostFiles() override {
+    to_.reset();
+    from_.reset();
+    remove_files();
+  }
+  [[nodiscard]] const std::string& to_board() const { return to_board_; }
+  [[nodiscard]] const std::string& from_board() const { return from_board_; }
+
+  /// Whether the image has written anything within `timeout` (its boot Hello).
+  bool readable(std::chrono::milliseconds timeout) const {
+    pollfd p{from_->get(), POLLIN, 0};
+    return ::poll(&p, 1, static_cast<int>(timeout.count())) == 1 && (p.revents & POLLIN) != 0;
+  }
+
+  void write(std::span<const std::uint8_t> bytes) override {
+    while (!bytes.empty()) {  // a regular file: takes everything, or fails
+      const ssize_t n = ::write(to_->get(), bytes.data(), bytes.size());
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw LinkError("semihosting: cannot write " + to_board_ + ": " + std::strerror(errno));
+      bytes = bytes.subspan(static_cast<std::size_t>(n));
+    }
+  }
+  std::size_t read(std::span<std::uint8_t> out, std::chrono::milliseconds timeout) override {
+    const Clock::time_point deadline = Clock::now() + timeout;
+    for (;;) {
+      const ssize_t n = ::read(from_->get(), out.data(), out.size());
+      if (n > 0) {
+        seen_writer_ = true;
+        return static_cast<std::size_t>(n);
+      }
+      if (n == 0 && seen_writer_) throw LinkError("semihosting: the image closed " + from_board_ + " (QEMU ended?)");
+      if (n < 0 && errno != EAGAIN && errno != EINTR) {
+        throw LinkError("semihosting: cannot read " + from_board_ + ": " + std::strerror(errno));
+      }
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+      if (left.count() <= 0) return 0;
+      pollfd p{from_->get(), POLLIN, 0};
+      if (::poll(&p, 1, static_cast<int>(left.count())) == 0) return 0;
+      if (!seen_writer_ && (p.revents & POLLIN) == 0) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));  // no writer yet: EOF without data
+      }
+    }
+  }
+
+ private:
+  /// Removes what this object made, and only that.
+  void remove_files() {
+    if (made_to_) (void)::unlink(to_board_.c_str());
+    if (made_from_) (void)::unlink(from_board_.c_str());
+    made_to_ = made_from_ = false;
+    if (!dir_.empty()) (void)::rmdir(dir_.c_str());
+    dir_.clear();
+  }
+
+  std::string dir_;
+  std::string to_board_;
+  std::string from_board_;
+  bool made_to_ = false;
+  bool made_from_ = false;
+  bool seen_writer_ = false;
+  std::unique_ptr<Fd> to_;
+  std::unique_ptr<Fd> from_;
 };
 
 /// A free TCP port on 127.0.0.1 (bound and released: QEMU takes it next).
@@ -83,10 +213,7 @@ const char* clock_name(link::PilClock c) { return c == link::PilClock::kRealTime
 /// destructor, and by the kernel if this process dies first.
 class QemuProcess {
  public:
-  QemuProcess(const std::string& qemu, const std::string& image, int port) {
-    const std::string serial = "tcp:127.0.0.1:" + std::to_string(port) + ",server=on,wait=off,nodelay=on";
-    std::vector<std::string> args{qemu, "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-                                  "-serial", serial, "-kernel", image};
+  explicit QemuProcess(std::vector<std::string> args) {
     const pid_t parent = ::getpid();
     pid_ = ::fork();
     if (pid_ < 0) throw PilError("qemu: fork failed");
@@ -125,26 +252,47 @@ class QemuProcess {
 };
 
 struct QemuBoard::Impl {
-  Impl(const std::string& qemu, const std::string& image, int port) : process(qemu, image, port) {}
+  explicit Impl(std::vector<std::string> args, std::unique_ptr<SemihostFiles> semihost_files)
+      : files(std::move(semihost_files)), process(std::move(args)) {}
+  std::unique_ptr<SemihostFiles> files;  ///< semihost: outlives QEMU (declared before it: destroyed after)
   QemuProcess process;
-  std::unique_ptr<TransportStream> stream;
+  std::unique_ptr<TransportStream> stream;  ///< usart
 };
 
-QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout) {
+QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout,
+                     QemuTransport transport) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(image, ec)) {
     throw PilError("qemu: no PIL image at " + image +
                    " (build it: cmake --preset stm32f4 && cmake --build --preset stm32f4, or give --image)");
   }
-  const int tcp = free_port();
-  port_ = "tcp:127.0.0.1:" + std::to_string(tcp);
-  impl_ = std::make_unique<Impl>(qemu, image, tcp);  // killed on every way out from here
+  std::vector<std::string> args{qemu, "-M", "netduinoplus2", "-nographic", "-monitor", "none"};
+  std::unique_ptr<SemihostFiles> files;
+  int tcp = 0;
+  if (transport == QemuTransport::kSemihost) {
+    files = std::make_unique<SemihostFiles>();
+    port_ = "semihosting:" + files->to_board() + "," + files->from_board();
+    args.insert(args.end(), {"-serial", "null", "-semihosting-config",
+                             "enable=on,target=native,arg=" + files->to_board() + ",arg=" + files->from_board()});
+  } else {
+    tcp = free_port();
+    port_ = "tcp:127.0.0.1:" + std::to_string(tcp);
+    args.insert(args.end(), {"-serial", port_ + ",server=on,wait=off,nodelay=on"});
+  }
+  args.insert(args.end(), {"-kernel", image});
+  impl_ = std::make_unique<Impl>(std::move(args), std::move(files));  // killed on every way out from here
   const Clock::time_point deadline = Clock::now() + connect_timeout;
   for (;;) {
     int status = 0;
     if (!impl_->process.running(status)) {
       throw PilError(qemu + " exited at start (status " + std::to_string(WEXITSTATUS(status)) +
-                     "; 127: not found, cmake/setup-debian.sh installs qemu-system-arm)");
+                     "; 127: not found, cmake/setup-debian.sh installs qemu-system-arm; 1 from a semihosting "
+                     "image: it could not open its files, or the image is not a semihosting one)");
+    }
+    if (impl_->files) {
+      if (impl_->files->readable(std::chrono::milliseconds(50))) return;  // the boot Hello is there
+      if (Clock::now() >= deadline) throw PilError("qemu: the semihosting image said nothing at boot (" + image + ")");
+      continue;
     }
     try {
       impl_->stream = std::make_unique<TransportStream>(open_transport(port_, 0, std::chrono::milliseconds(500)));
@@ -158,9 +306,18 @@ QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chr
 
 QemuBoard::~QemuBoard() = default;
 
-ByteStream& QemuBoard::stream() { return *impl_->stream; }
+ByteStream& QemuBoard::stream() {
+  if (impl_->files) return *impl_->files;
+  return *impl_->stream;
+}
 
-std::string default_pil_image() { return BALLWHEEL_DEFAULT_PIL_IMAGE; }
+std::string default_pil_image(QemuTransport transport) {
+  return transport == QemuTransport::kSemihost ? BALLWHEEL_DEFAULT_PIL_SEMIHOST_IMAGE : BALLWHEEL_DEFAULT_PIL_IMAGE;
+}
+
+const char* to_string(QemuTransport transport) {
+  return transport == QemuTransport::kSemihost ? "semihost" : "usart";
+}
 
 firmware::LoopSettings<float> board_settings(const Scenario& s) {
   firmware::LoopSettings<double> st = s.loop;
@@ -197,8 +354,8 @@ RunResult simulate_with_loop(const Scenario& s, const LoopRunOptions& o) {
     case LoopWhere::kQemu: break;
   }
   where.where = "qemu";
-  where.image = o.image.empty() ? default_pil_image() : o.image;
-  QemuBoard qemu(o.qemu, where.image, o.connect_timeout);  // QEMU killed however this scope ends
+  where.image = o.image.empty() ? default_pil_image(o.qemu_transport) : o.image;
+  QemuBoard qemu(o.qemu, where.image, o.connect_timeout, o.qemu_transport);  // QEMU killed however this scope ends
   where.port = qemu.port();
   return run_remote(s, qemu.stream(), o, where);
 }

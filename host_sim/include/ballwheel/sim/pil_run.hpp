@@ -4,11 +4,14 @@
 //   pil         the board image behind --port (tcp:HOST:PORT, or a serial
 //               device such as /dev/ttyACM0 at --baud): a real board, or a
 //               QEMU started by hand
-//   qemu        qemu-system-arm -M netduinoplus2 with the PIL image, started
-//               here, connected over its serial0 as a TCP server on
-//               127.0.0.1, and killed when the run ends, however it ends
-//               (error, exception, SIGINT: the child also dies with us,
-//               PR_SET_PDEATHSIG)
+//   qemu        qemu-system-arm -M netduinoplus2 with a PIL image, started
+//               here and killed when the run ends, however it ends (error,
+//               exception, SIGINT: the child also dies with us,
+//               PR_SET_PDEATHSIG). Two byte transports (QemuTransport):
+//               semihosting (default; ballwheel_stm32f4_pil_semihost.elf on
+//               two files in a directory this process makes and removes) or usart (the flashable
+//               ballwheel_stm32f4_pil.elf on QEMU's serial0, a TCP server on
+//               127.0.0.1)
 //   in_process  the image's PIL code compiled for the host (InProcessBoard):
 //               the protocol without QEMU, for the host's own cost per tick
 // In every remote case the scenario's loop parameters are sent through the
@@ -28,27 +31,44 @@ namespace ballwheel::sim {
 
 enum class LoopWhere { kHost, kPort, kQemu, kInProcess };
 
+/// --loop qemu's byte transport (docs/pil.md "Transports").
+enum class QemuTransport {
+  kSemihost,  ///< ARM semihosting file I/O on two host files: a frame per emulator exit
+  kUsart,     ///< USART1 as QEMU's -serial over TCP: QEMU 7.2 moves one byte per main-loop round trip
+};
+
 struct LoopRunOptions {
   LoopWhere where = LoopWhere::kHost;
   std::string port;                 ///< kPort: tcp:HOST:PORT or a serial device
   std::uint32_t baud = 921600;      ///< kPort, serial devices
-  std::string image;                ///< kQemu: the PIL image (ballwheel_stm32f4_pil.elf)
+  std::string image;                ///< kQemu: the PIL image (empty: default_pil_image(qemu_transport))
+  QemuTransport qemu_transport = QemuTransport::kSemihost;  ///< kQemu
   std::string qemu = "qemu-system-arm";
   PilOptions link{};
   std::chrono::milliseconds connect_timeout{10000};
 };
 
-/// qemu-system-arm -M netduinoplus2 running `image`, its serial0 (USART1) a
-/// TCP server on a free port of 127.0.0.1, connected. The destructor kills
-/// QEMU (SIGKILL) and reaps it; if this process dies first, the kernel kills
-/// it (PR_SET_PDEATHSIG). Throws PilError: no image, QEMU not started, no connection.
+/// qemu-system-arm -M netduinoplus2 running `image`, connected:
+///  - kUsart: its serial0 (USART1) a TCP server on a free port of 127.0.0.1;
+///  - kSemihost: semihosting on; in a directory this object makes (mkdtemp
+///    under $TMPDIR or /tmp) a regular file the frames to the image are
+///    appended to (the image's reads at its end return 0 bytes: they never
+///    block) and a FIFO the image's frames come back on, named in
+///    -semihosting-config arg=IN,arg=OUT; connected once the image's boot
+///    Hello is readable. The files and the directory (only what this object
+///    made) are removed after QEMU is killed.
+/// The destructor kills QEMU (SIGKILL) and reaps it; if this process dies
+/// first, the kernel kills it (PR_SET_PDEATHSIG). Throws PilError: no image,
+/// QEMU not started or exited, no connection within connect_timeout.
 class QemuBoard {
  public:
-  QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout);
+  QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout,
+            QemuTransport transport = QemuTransport::kUsart);
   QemuBoard(const QemuBoard&) = delete;
   QemuBoard& operator=(const QemuBoard&) = delete;
   ~QemuBoard();
   [[nodiscard]] ByteStream& stream();
+  /// tcp:127.0.0.1:PORT (usart) or semihosting:DIR/to_board,DIR/from_board (semihost).
   [[nodiscard]] const std::string& port() const { return port_; }
 
  private:
@@ -57,8 +77,11 @@ class QemuBoard {
   std::unique_ptr<Impl> impl_;
 };
 
-/// The PIL image the stm32f4 preset builds in this source tree (the default of --image).
-[[nodiscard]] std::string default_pil_image();
+/// The PIL image for `transport` the stm32f4 preset builds in this source tree
+/// (the default of --image): ballwheel_stm32f4_pil.elf (usart) or
+/// ballwheel_stm32f4_pil_semihost.elf (semihost).
+[[nodiscard]] std::string default_pil_image(QemuTransport transport = QemuTransport::kUsart);
+[[nodiscard]] const char* to_string(QemuTransport transport);
 
 /// The scenario's loop settings as the board holds them (floats, the
 /// simulated rig's index angle included): what the parameter protocol sends.

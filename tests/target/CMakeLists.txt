@@ -73,17 +73,23 @@ add_test(NAME target.link_tool
           --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --tool $<TARGET_FILE:ballwheel-link> --frames 2000 --timeout 100)
 set_tests_properties(target.link_tool PROPERTIES TIMEOUT 150 LABELS target FIXTURES_REQUIRED stm32f4_image)
 # Processor in the loop (docs/pil.md): the PIL image under QEMU against SIL,
-# tick by tick; each case starts and kills its own QEMU (about 15 s in all).
+# tick by tick; each case starts and kills its own QEMU.
 add_executable(pil_qemu_test pil_qemu_test.cpp)
 target_link_libraries(pil_qemu_test PRIVATE ballwheel::sim GTest::gtest GTest::gtest_main)
 ballwheel_warnings(pil_qemu_test)
 target_compile_definitions(pil_qemu_test PRIVATE BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+# Every case over both byte transports: target.pil.CASE over semihosting
+# (ballwheel_stm32f4_pil_semihost.elf, --loop qemu's default; about 8 s in
+# all) and target.pil.usart.CASE over USART1 (the flashable image's path).
 foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTripsAtTheSameTickAsSil
              InjectedEncoderJumpTripsAtTheSameTickAsSil ASilentHostGetsLinkTimeoutWithinTheStatedTicks
              ACorruptFrameGivesLinkCorruptAtTheNextTick)
   add_test(NAME target.pil.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
   set_tests_properties(target.pil.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
-    ENVIRONMENT "BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
+    ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
+  add_test(NAME target.pil.usart.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
+  set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
+    ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 endforeach()
 ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
   --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)

@@ -1,8 +1,11 @@
 // Processor in the loop under QEMU (docs/pil.md): the cross-compiled PIL
-// image (ballwheel_stm32f4_pil.elf, the target.build fixture's) runs
-// -M netduinoplus2 and closes the loop with the host's SUNDIALS plant over
-// QEMU's serial0. The expectation is the same scenario in SIL (the loop's
-// very sources compiled for the host), tick by tick:
+// image (the target.build fixture's) runs -M netduinoplus2 and closes the loop
+// with the host's SUNDIALS plant, over either byte transport
+// (BALLWHEEL_PIL_TRANSPORT): semihost (ballwheel_stm32f4_pil_semihost.elf,
+// semihosting file I/O, --loop qemu's default) or usart
+// (ballwheel_stm32f4_pil.elf, the flashable image, over QEMU's serial0).
+// ctest runs every case over both. The expectation is the same scenario in
+// SIL (the loop's very sources compiled for the host), tick by tick:
 //   - the paper experiment, 2 s: the DAC code at every tick identical; the
 //     telemetry identical except the law's voltage, within 4 ulp (newlib's
 //     sinf/cosf on the board against glibc's on the host; docs/pil.md);
@@ -33,9 +36,17 @@ using namespace ballwheel;
 
 const std::string kScenarioDir = BALLWHEEL_SCENARIO_DIR;
 
+sim::QemuTransport transport() {
+  const char* e = std::getenv("BALLWHEEL_PIL_TRANSPORT");
+  return e != nullptr && std::string(e) == "usart" ? sim::QemuTransport::kUsart : sim::QemuTransport::kSemihost;
+}
 std::string image() {
   const char* e = std::getenv("BALLWHEEL_PIL_IMAGE");
-  return e != nullptr ? std::string(e) : sim::default_pil_image();
+  return e != nullptr ? std::string(e) : sim::default_pil_image(transport());
+}
+/// The name the image gives in its Hello.
+std::string image_name() {
+  return transport() == sim::QemuTransport::kUsart ? "ballwheel_stm32f4_pil" : "ballwheel_stm32f4_pil_semihost";
 }
 std::string qemu() {
   const char* e = std::getenv("BALLWHEEL_QEMU");
@@ -50,6 +61,7 @@ sim::RunResult run_qemu(const sim::Scenario& s) {
   sim::LoopRunOptions o{};
   o.where = sim::LoopWhere::kQemu;
   o.image = image();
+  o.qemu_transport = transport();
   o.qemu = qemu();
   return sim::simulate_with_loop(s, o);
 }
@@ -70,7 +82,7 @@ TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
   const sim::RunResult sil = sim::simulate(s);
   const sim::RunResult pil = run_qemu(s);
   EXPECT_EQ(pil.loop.where, "qemu");
-  EXPECT_EQ(pil.loop.board_image, "ballwheel_stm32f4_pil");
+  EXPECT_EQ(pil.loop.board_image, image_name());
   ASSERT_EQ(sil.rows.size(), 2001U);
   ASSERT_EQ(pil.rows.size(), sil.rows.size());
   EXPECT_EQ(pil.arm, firmware::ArmResult::kArmed);
@@ -101,8 +113,8 @@ TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
     worst = std::max(worst, d);
   }
   // Recorded for docs/pil.md (the bound is asserted above).
-  std::printf("law_V differs at %zu of %zu ticks, at most %lld ulp; real-time factor %.3f\n", law_differs,
-              sil.rows.size(), static_cast<long long>(worst),
+  std::printf("%s: law_V differs at %zu of %zu ticks, at most %lld ulp; real-time factor %.3f\n",
+              sim::to_string(transport()), law_differs, sil.rows.size(), static_cast<long long>(worst),
               static_cast<double>(pil.loop.ticks) * 1e-3 / pil.loop.wall_s);
 }
 
@@ -132,7 +144,7 @@ TEST(PilQemu, InjectedEncoderJumpTripsAtTheSameTickAsSil) {
 
 /// A session balancing the paper's start on the board; returns the client.
 struct Session {
-  sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000)};
+  sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000), transport()};
   sim::PilClient client{board.stream(), options_for()};
   static sim::PilOptions options_for() {
     sim::PilOptions o{};

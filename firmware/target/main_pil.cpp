@@ -183,6 +183,7 @@ int main() {
   fw::ControlLoop& loop = g_loop.emplace(g_hw, app::loop_config_for(boot.parameters.settings, board, nullptr));
   app::Application& link = g_link.emplace(loop, g_port, &store, board, boot, kImage, nullptr);
   pil::PilServer& server = g_pil.emplace(g_loop, g_hw, link);
+  server.set_cycle_counter({&bw::cycles::now, &bw::cycles::since});
   link.set_extension(&server);
   link.announce();
 
@@ -191,9 +192,18 @@ int main() {
   __asm volatile("cpsie i" ::: "memory");
 
   for (;;) {
+    // A pass that moves a frame measures its own cost (the tick interrupt's
+    // taken out): PilActuator::frame_cycles, docs/pil.md. A frame split over
+    // passes (USART: a byte at a time) counts only its last pass.
+    const std::uint32_t moved = server.frames_moved();
+    const std::uint32_t ticks_before = server.tick_cycles_total();
+    const std::uint32_t start = bw::cycles::now();
     link.poll();
     if (server.take_tick_request()) request_tick();
     server.poll();
+    const std::uint32_t pass = bw::cycles::since(start);
+    const std::uint32_t in_tick = server.tick_cycles_total() - ticks_before;
+    if (server.frames_moved() != moved) server.note_frame_cycles(pass > in_tick ? pass - in_tick : 0U);
     idle();
   }
 }

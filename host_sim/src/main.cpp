@@ -135,6 +135,7 @@ struct RunOptions {
   std::string baud_text = "921600";
   std::string image;
   std::string qemu_transport = "semihost";
+  std::string icount_text;  ///< empty: no -icount
   std::string clock = "lockstep";
   std::string timeout_text;  ///< empty: PilOptions' default
 };
@@ -160,6 +161,9 @@ CLI::App* add_run(CLI::App& app, RunOptions& o) {
                   "--loop qemu: the image's byte transport: semihost (semihosting file I/O, fast; default) or usart "
                   "(USART1 as QEMU's serial port, the flashable image's)")
       ->check(CLI::IsMember({"semihost", "usart"}));
+  cmd->add_option("--qemu-icount", o.icount_text,
+                  "--loop qemu: run QEMU with -icount shift=S,align=off,sleep=off (0..10), so that the board's "
+                  "cost per tick is counted in instructions (summary.json loop.board_instructions)");
   cmd->add_option("--clock", o.clock, "remote loop: lockstep (a tick per sensor frame) or real_time (TIM2 at 1 kHz)")
       ->check(CLI::IsMember({"lockstep", "real_time"}));
   cmd->add_option("--link-timeout-ticks", o.timeout_text,
@@ -182,6 +186,10 @@ LoopRunOptions loop_options(const RunOptions& o) {
   l.baud = static_cast<std::uint32_t>(parse_integer_option(o.baud_text, "--baud", 50, 4000000));
   l.image = o.image;
   l.qemu_transport = o.qemu_transport == "usart" ? QemuTransport::kUsart : QemuTransport::kSemihost;
+  if (!o.icount_text.empty()) {
+    if (l.where != LoopWhere::kQemu) throw std::invalid_argument("--qemu-icount is for --loop qemu");
+    l.qemu_icount_shift = static_cast<int>(parse_integer_option(o.icount_text, "--qemu-icount", 0, 10));
+  }
   l.link.clock = o.clock == "real_time" ? ballwheel::link::PilClock::kRealTime : ballwheel::link::PilClock::kLockstep;
   if (!o.timeout_text.empty()) {
     l.link.timeout_ticks = static_cast<std::uint16_t>(

@@ -275,6 +275,23 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
       loop["board_timeouts"] = l.board_timeouts;
       loop["bytes_sent"] = l.bytes_sent;
       loop["bytes_received"] = l.bytes_received;
+      if (l.board_tick_cycles_max != 0U || l.board_frame_cycles_max != 0U) {
+        // The board's own figures, in its core cycles; under QEMU -icount
+        // shift=S its SysTick counts 0.168 * 2^S per instruction.
+        nlohmann::ordered_json c = {{"tick_mean", l.board_tick_cycles_mean},
+                                    {"tick_max", l.board_tick_cycles_max},
+                                    {"frame_mean", l.board_frame_cycles_mean},
+                                    {"frame_max", l.board_frame_cycles_max}};
+        loop["board_cycles"] = c;
+        if (l.qemu_icount_shift >= 0) {
+          const double per_insn = 0.168 * std::ldexp(1.0, l.qemu_icount_shift);
+          loop["icount_shift"] = l.qemu_icount_shift;
+          loop["board_instructions"] = {{"tick_mean", l.board_tick_cycles_mean / per_insn},
+                                        {"tick_max", static_cast<double>(l.board_tick_cycles_max) / per_insn},
+                                        {"frame_mean", l.board_frame_cycles_mean / per_insn},
+                                        {"frame_max", static_cast<double>(l.board_frame_cycles_max) / per_insn}};
+        }
+      }
     }
     j["loop"] = loop;
   }

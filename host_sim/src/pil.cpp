@@ -1,5 +1,7 @@
 #include "ballwheel/sim/pil.hpp"
 
+#include <algorithm>
+
 #include <bit>
 #include <cstring>
 
@@ -145,6 +147,16 @@ link::PilActuator PilClient::exchange(const link::PilSensor& s) {
     if (a.sensor_tick == s.tick && (a.flags & link::kPilUnsolicited) == 0U) {
       ++stats_.ticks;
       stats_.late_frames = a.late_frames;
+      if (a.telemetry.tick_cycles != 0U) {
+        stats_.tick_cycles_sum += a.telemetry.tick_cycles;
+        stats_.tick_cycles_max = std::max(stats_.tick_cycles_max, a.telemetry.tick_cycles);
+        ++stats_.tick_cycles_count;
+      }
+      if (a.frame_cycles != 0U) {
+        stats_.frame_cycles_sum += a.frame_cycles;
+        stats_.frame_cycles_max = std::max(stats_.frame_cycles_max, a.frame_cycles);
+        ++stats_.frame_cycles_count;
+      }
       return a;
     }
     if ((a.flags & link::kPilUnsolicited) != 0U) {

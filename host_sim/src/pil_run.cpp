@@ -191,16 +191,26 @@ RunResult run_remote(const Scenario& s, ByteStream& stream, const LoopRunOptions
   const link::Hello h = client.hello();
   where.board_image = std::string(h.image_name.view());
   client.set_parameters(board_settings(s));
+  const double setup_wait_s = client.stats().wait_s;  // Hello and parameters: not the run's
   const Clock::time_point t0 = Clock::now();
   RunResult r = simulate(s, {}, &client);
   where.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
   const PilStats& st = client.stats();
   where.ticks = st.ticks;
-  where.wait_s = st.wait_s;
+  where.wait_s = st.wait_s - setup_wait_s;
   where.late_frames = st.late_frames;
   where.board_timeouts = st.board_timeouts;
   where.bytes_sent = st.bytes_sent;
   where.bytes_received = st.bytes_received;
+  if (st.tick_cycles_count != 0U) {
+    where.board_tick_cycles_mean = static_cast<double>(st.tick_cycles_sum) / static_cast<double>(st.tick_cycles_count);
+    where.board_tick_cycles_max = st.tick_cycles_max;
+  }
+  if (st.frame_cycles_count != 0U) {
+    where.board_frame_cycles_mean =
+        static_cast<double>(st.frame_cycles_sum) / static_cast<double>(st.frame_cycles_count);
+    where.board_frame_cycles_max = st.frame_cycles_max;
+  }
   r.loop = where;
   return r;
 }
@@ -260,7 +270,7 @@ struct QemuBoard::Impl {
 };
 
 QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout,
-                     QemuTransport transport) {
+                     QemuTransport transport, int icount_shift) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(image, ec)) {
     throw PilError("qemu: no PIL image at " + image +
@@ -278,6 +288,9 @@ QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chr
     tcp = free_port();
     port_ = "tcp:127.0.0.1:" + std::to_string(tcp);
     args.insert(args.end(), {"-serial", port_ + ",server=on,wait=off,nodelay=on"});
+  }
+  if (icount_shift >= 0) {
+    args.insert(args.end(), {"-icount", "shift=" + std::to_string(icount_shift) + ",align=off,sleep=off"});
   }
   args.insert(args.end(), {"-kernel", image});
   impl_ = std::make_unique<Impl>(std::move(args), std::move(files));  // killed on every way out from here
@@ -355,7 +368,8 @@ RunResult simulate_with_loop(const Scenario& s, const LoopRunOptions& o) {
   }
   where.where = "qemu";
   where.image = o.image.empty() ? default_pil_image(o.qemu_transport) : o.image;
-  QemuBoard qemu(o.qemu, where.image, o.connect_timeout, o.qemu_transport);  // QEMU killed however this scope ends
+  where.qemu_icount_shift = o.qemu_icount_shift;
+  QemuBoard qemu(o.qemu, where.image, o.connect_timeout, o.qemu_transport, o.qemu_icount_shift);  // QEMU killed however this scope ends
   where.port = qemu.port();
   return run_remote(s, qemu.stream(), o, where);
 }

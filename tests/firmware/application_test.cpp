@@ -502,14 +502,14 @@ TEST(Application, BadFramesAreCountedAndNeverActedOn) {
   // Another protocol version (a good CRC), and an unknown message id.
   link::FrameBuffer buf{};
   {
-    std::vector<std::uint8_t> body{2, 0x02, 103, 0, 0x01, 0x00, 0x00};
+    std::vector<std::uint8_t> body{static_cast<std::uint8_t>(link::kProtocolVersion + 1U), 0x02, 103, 0, 0x01, 0x00, 0x00};
     const std::uint16_t crc = link::crc16_ccitt(body);
     body.push_back(static_cast<std::uint8_t>(crc & 0xFF));
     body.push_back(static_cast<std::uint8_t>(crc >> 8));
     const std::size_t n = link::cobs_encode(body, buf);
     h.send_raw(std::span<const std::uint8_t>(buf.data(), n));
     h.send_raw(std::vector<std::uint8_t>{0x00});
-    std::vector<std::uint8_t> unknown{1, 0x3E, 104, 0};
+    std::vector<std::uint8_t> unknown{link::kProtocolVersion, 0x3E, 104, 0};
     const std::uint16_t c2 = link::crc16_ccitt(unknown);
     unknown.push_back(static_cast<std::uint8_t>(c2 & 0xFF));
     unknown.push_back(static_cast<std::uint8_t>(c2 >> 8));
@@ -519,7 +519,7 @@ TEST(Application, BadFramesAreCountedAndNeverActedOn) {
   }
   // A malformed payload: a command frame with one byte too many.
   {
-    std::vector<std::uint8_t> body{1, 0x02, 105, 0, 0x01, 0x00, 0x00, 0x00};
+    std::vector<std::uint8_t> body{link::kProtocolVersion, 0x02, 105, 0, 0x01, 0x00, 0x00, 0x00};
     const std::uint16_t crc = link::crc16_ccitt(body);
     body.push_back(static_cast<std::uint8_t>(crc & 0xFF));
     body.push_back(static_cast<std::uint8_t>(crc >> 8));

@@ -86,7 +86,7 @@ TEST(LinkDocs, TheMessageTableIsTheCodes) {
   t += row<link::ParamSetAck>("ParamSetAck", "the values changed, the tick they reached the loop, the set's hash");
   t += row<link::ParamSaveAck>("ParamSaveAck", "the slot written, its generation, the set's hash");
   t += row<link::ParamListEnd>("ParamListEnd", "the end of a list: the count and the set's hash");
-  t += row<link::PilActuator>("PilActuator", "processor in the loop: the tick's DAC code, amplifier enable, late frames and telemetry");
+  t += row<link::PilActuator>("PilActuator", "processor in the loop: the tick's DAC code, amplifier enable, late frames, the board's frame work and telemetry");
   t += row<link::PilStartAck>("PilStartAck", "processor in the loop: the session's clock and time-out, the parameters' hash");
   expect_section("messages", t);
 }

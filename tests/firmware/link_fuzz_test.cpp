@@ -316,7 +316,7 @@ TEST(LinkFuzz, TheBoardCountsEveryBadFrameAndAppliesOnlyValidNewCommands) {
       if (body_of(f)[1] != static_cast<std::uint8_t>(link::MessageId::kHelloRequest)) ++replays;
     } else if (kind < 14) {  // another protocol version, good CRC
       Bytes body = body_of(requests.next(static_cast<std::uint16_t>(seq - 1U), command));
-      body[0] = static_cast<std::uint8_t>(2 + rng() % 250U);
+      body[0] = static_cast<std::uint8_t>(link::kProtocolVersion + 1U + rng() % 250U);  // never kProtocolVersion
       body.resize(body.size() - 2);
       const std::uint16_t crc = link::crc16_ccitt(body);
       body.push_back(static_cast<std::uint8_t>(crc & 0xFF));

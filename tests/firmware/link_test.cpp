@@ -176,7 +176,7 @@ TEST(LinkFrame, LayoutIsVersionIdSequencePayloadCrcLittleEndian) {
   bool ok = false;
   const Bytes body = uncobs(Bytes(wire.begin(), wire.end() - 1), ok);
   ASSERT_TRUE(ok);
-  const Bytes head{0x01, 0x02, 0x34, 0x12, 0x05, 0x03, 0x02};  // version 1, id 0x02, seq LE, command, arg LE
+  const Bytes head{0x02, 0x02, 0x34, 0x12, 0x05, 0x03, 0x02};  // version 2, id 0x02, seq LE, command, arg LE
   ASSERT_EQ(body.size(), head.size() + 2);
   EXPECT_EQ(Bytes(body.begin(), body.begin() + 7), head);
   const std::uint16_t crc = reference_crc16(head);

@@ -91,6 +91,12 @@ foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTrip
   set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
     ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 endforeach()
+# The board's instructions per PIL tick under -icount, against stated limits
+# (semihosting only: over USART a frame arrives a byte per main-loop pass and
+# only the last pass is counted).
+add_test(NAME target.pil.tick_cost COMMAND pil_qemu_test --gtest_filter=PilQemu.TickAndFrameCostInInstructionsUnderIcount)
+set_tests_properties(target.pil.tick_cost PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
+  ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
   --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)

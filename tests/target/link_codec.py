@@ -11,7 +11,7 @@ headers, so that a wrong layout on either side shows as a test failure.
 
 import struct
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAX_ENCODED = 258  # bytes before the 0x00 delimiter (docs/link.md: longest frame 259 B)
 
 

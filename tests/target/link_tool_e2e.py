@@ -4,7 +4,7 @@
 QEMU's serial0 (USART1) is a TCP server on 127.0.0.1; each ballwheel-link call
 is one connection, as a user's would be. Checks (issue 14, item 6):
 
-  hello              the image answers: its name, protocol 1, its parameter count
+  hello              the image answers: its name, protocol 2, its parameter count
   params list        every parameter, as many as Hello says
   params set / get   a value set over the link is the value read back
   params set (bad)   out of the table's range: refused with the bound, nothing sent
@@ -99,8 +99,8 @@ def main():
             return 1
 
         code, out, err = tool("hello")
-        check(code == 0 and "image       ballwheel_stm32f4_emulator" in out and "protocol 1" in out,
-              "hello: the emulator image, protocol 1")
+        check(code == 0 and "image       ballwheel_stm32f4_emulator" in out and "protocol 2" in out,
+              "hello: the emulator image, protocol 2")
         count = None
         for line in out.splitlines():
             if line.startswith("parameters  "):

@@ -142,6 +142,38 @@ TEST(PilQemu, InjectedEncoderJumpTripsAtTheSameTickAsSil) {
   EXPECT_EQ(pil.fault->tick, 800U);
 }
 
+// The board's own cost per PIL tick, counted in instructions under QEMU
+// -icount (shift 3: the image's SysTick counts 0.168 * 8 per instruction,
+// as in target_test.py's `cost`). Limits, not wall clock:
+//   the tick interrupt (LinkPeripherals::load, ControlLoop::tick, the answer
+//     built): the board image's own tick limit, 1.3 x 884 instructions
+//     (target.tick_cost, issue 14);
+//   thread mode's frame work per exchange (sensor frame in, answer out, the
+//     tick taken out): 1.3 x the 5340 instructions measured at most when this
+//     test was written (docs/performance.md), 4 % of the 1 ms period at 168 MHz.
+TEST(PilQemu, TickAndFrameCostInInstructionsUnderIcount) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=2"});
+  sim::LoopRunOptions o{};
+  o.where = sim::LoopWhere::kQemu;
+  o.image = image();
+  o.qemu_transport = transport();
+  o.qemu = qemu();
+  o.qemu_icount_shift = 3;
+  const sim::RunResult r = sim::simulate_with_loop(s, o);
+  ASSERT_EQ(r.rows.size(), 2001U);
+  EXPECT_EQ(r.arm, firmware::ArmResult::kArmed);
+  const double per_insn = 0.168 * 8.0;
+  ASSERT_GT(r.loop.board_tick_cycles_max, 0U) << "the image reported no tick cost";
+  ASSERT_GT(r.loop.board_frame_cycles_max, 0U) << "the image reported no frame cost";
+  const double tick_max = r.loop.board_tick_cycles_max / per_insn;
+  const double frame_max = r.loop.board_frame_cycles_max / per_insn;
+  std::printf("%s: tick interrupt %.0f instructions on average, %.0f at most; frame work %.0f on average, %.0f at most\n",
+              sim::to_string(transport()), r.loop.board_tick_cycles_mean / per_insn, tick_max,
+              r.loop.board_frame_cycles_mean / per_insn, frame_max);
+  EXPECT_LE(tick_max, 1.3 * 884.0);
+  EXPECT_LE(frame_max, 1.3 * 5340.0);
+}
+
 /// A session balancing the paper's start on the board; returns the client.
 struct Session {
   sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000), transport()};

@@ -53,6 +53,7 @@ bool PilServer::handle(const link::FrameView& f) {
         return true;
       }
       if (!sensors_.push(s)) return false;  // the tick is behind: the bytes wait in the port
+      ++frames_in_;
       // Lockstep (or a start not yet applied, which is lockstep until then): a tick for it.
       if (start_pending_.load(std::memory_order_acquire) ? start_.clock == static_cast<std::uint8_t>(link::PilClock::kLockstep)
                                                            : lockstep_.load(std::memory_order_acquire)) {
@@ -109,6 +110,7 @@ void PilServer::poll() {
     have_answer_ = true;
     if (!app_.send(answer_)) return;  // the rest when the port has room
     have_answer_ = false;
+    ++answers_out_;
   }
 }
 
@@ -137,6 +139,7 @@ void PilServer::apply_start() {
 
 void PilServer::run_tick(const link::PilSensor& s, bool new_frame, bool unsolicited) {
   app_.tick_begin();
+  const std::uint32_t entry = cycles_.now != nullptr ? cycles_.now() : 0U;
   if (new_frame) {
     if (s.tick != expected_tick_) loop_->report_fault(fw::FaultReason::kLinkCorrupt);  // lost or repeated
     expected_tick_ = s.tick + 1U;
@@ -157,7 +160,10 @@ void PilServer::run_tick(const link::PilSensor& s, bool new_frame, bool unsolici
                                       (unsolicited ? link::kPilUnsolicited : 0U));
   const std::uint32_t late = late_.load(std::memory_order_relaxed);
   a.late_frames = late > 0xFFFFU ? std::uint16_t{0xFFFF} : static_cast<std::uint16_t>(late);
-  a.telemetry = app::to_wire(t, 0U);
+  a.frame_cycles = frame_cycles_.load(std::memory_order_relaxed);
+  const std::uint32_t spent = cycles_.since != nullptr ? cycles_.since(entry) : 0U;
+  a.telemetry = app::to_wire(t, spent);
+  tick_cycles_total_.store(tick_cycles_total_.load(std::memory_order_relaxed) + spent, std::memory_order_relaxed);
   if (!answers_.push(a)) dropped_.fetch_add(1U, std::memory_order_relaxed);
   ticks_.fetch_add(1U, std::memory_order_relaxed);
 }

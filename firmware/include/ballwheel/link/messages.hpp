@@ -568,6 +568,12 @@ struct PilActuator {
   std::uint32_t sensor_tick = 0;   ///< PilSensor::tick of the sensors the tick ran on
   std::uint8_t flags = 0;          ///< kPilTickCompleted, kPilUnsolicited
   std::uint16_t late_frames = 0;   ///< real-time clock: ticks since the session's start that ran without a new frame (saturates)
+  /// Thread mode's cost of the latest earlier exchange that moved a frame:
+  /// its sensor frame in (deframe, checks, queue) and its answer out (encode,
+  /// the port's write), the tick interrupt's time excluded [core cycles];
+  /// 0 where the image does not measure it. (telemetry.tick_cycles is the
+  /// tick interrupt's cost for this answer's own tick.)
+  std::uint32_t frame_cycles = 0;
   Telemetry telemetry{};  ///< that tick's
   template <class S, class V>
   static constexpr void fields(S& s, V& v) {
@@ -576,6 +582,7 @@ struct PilActuator {
     v(s.sensor_tick);
     v(s.flags);
     v(s.late_frames);
+    v(s.frame_cycles);
     Telemetry::fields(s.telemetry, v);
   }
   friend constexpr bool operator==(const PilActuator&, const PilActuator&) = default;

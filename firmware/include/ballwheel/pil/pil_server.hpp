@@ -117,6 +117,28 @@ class PilServer final : public app::LinkExtension {  // NOLINT(cppcoreguidelines
   /// pends itself again when more wait). Same budget.
   void run_pending();
 
+  /// The board's cycle counter (optional; without it the answers carry 0):
+  /// now() a count, since(c) the counts elapsed since c. With it, every
+  /// answer's telemetry.tick_cycles is its tick's cost in the tick interrupt
+  /// (LinkPeripherals::load(), ControlLoop::tick(), the answer built), and
+  /// frame_cycles what note_frame_cycles() last gave. Call once before the
+  /// tick interrupt starts.
+  struct CycleCounter {
+    std::uint32_t (*now)() = nullptr;
+    std::uint32_t (*since)(std::uint32_t start) = nullptr;
+  };
+  void set_cycle_counter(CycleCounter c) { cycles_ = c; }
+
+  // ---- thread mode: the main loop's measurement of its own frame work ----
+  /// Sensor frames handle() took and answers poll() sent, since boot: a main
+  /// loop pass that changed either moved a frame.
+  [[nodiscard]] std::uint32_t frames_moved() const { return frames_in_ + answers_out_; }
+  /// The cost of such a pass, the tick interrupt's time taken out [core
+  /// cycles]: carried in the next answers' frame_cycles.
+  void note_frame_cycles(std::uint32_t cycles) { frame_cycles_.store(cycles, std::memory_order_relaxed); }
+  /// The tick interrupt's measured cost summed since boot (modulo 2^32) [core cycles].
+  [[nodiscard]] std::uint32_t tick_cycles_total() const { return tick_cycles_total_.load(std::memory_order_relaxed); }
+
   // ---- either (relaxed atomics) ----
   [[nodiscard]] bool session_active() const { return active_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint32_t late_frames() const { return late_.load(std::memory_order_relaxed); }
@@ -145,6 +167,13 @@ class PilServer final : public app::LinkExtension {  // NOLINT(cppcoreguidelines
   std::atomic<std::uint32_t> late_{0};
   std::atomic<std::uint32_t> dropped_{0};
   std::atomic<std::uint32_t> ticks_{0};
+
+  // Cost measurement (set_cycle_counter()).
+  CycleCounter cycles_{};
+  std::atomic<std::uint32_t> frame_cycles_{0};       ///< thread mode -> tick
+  std::atomic<std::uint32_t> tick_cycles_total_{0};  ///< tick -> thread mode
+  std::uint32_t frames_in_ = 0;    ///< thread mode: sensor frames queued
+  std::uint32_t answers_out_ = 0;  ///< thread mode: answers written
 
   // Thread-mode state.
   link::PilActuator answer_{};  ///< popped, not yet written

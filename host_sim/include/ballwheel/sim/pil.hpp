@@ -81,6 +81,15 @@ struct PilStats {
   std::uint16_t late_frames = 0;     ///< the board's count (real-time clock)
   std::uint64_t board_timeouts = 0;  ///< ticks the board ran on its own (its link time-out, kPilUnsolicited)
   double wait_s = 0.0;               ///< wall time spent waiting for answers
+  /// The board's own cost figures from its answers (0 where it does not
+  /// measure them) [its core cycles]: the tick interrupt's per answered tick
+  /// (telemetry.tick_cycles), and thread mode's frame work (frame_cycles).
+  std::uint64_t tick_cycles_sum = 0;
+  std::uint32_t tick_cycles_max = 0;
+  std::uint64_t tick_cycles_count = 0;
+  std::uint64_t frame_cycles_sum = 0;
+  std::uint32_t frame_cycles_max = 0;
+  std::uint64_t frame_cycles_count = 0;
 };
 
 class PilClient final : public RemoteLoop {

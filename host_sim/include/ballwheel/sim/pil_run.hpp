@@ -43,6 +43,9 @@ struct LoopRunOptions {
   std::uint32_t baud = 921600;      ///< kPort, serial devices
   std::string image;                ///< kQemu: the PIL image (empty: default_pil_image(qemu_transport))
   QemuTransport qemu_transport = QemuTransport::kSemihost;  ///< kQemu
+  /// kQemu: -icount shift=S,align=off,sleep=off (0..10; -1: none), for the
+  /// board's cost in instructions (summary.json loop.board_instructions).
+  int qemu_icount_shift = -1;
   std::string qemu = "qemu-system-arm";
   PilOptions link{};
   std::chrono::milliseconds connect_timeout{10000};
@@ -62,8 +65,10 @@ struct LoopRunOptions {
 /// QEMU not started or exited, no connection within connect_timeout.
 class QemuBoard {
  public:
+  /// icount_shift >= 0: -icount shift=S,align=off,sleep=off (virtual time
+  /// 2^S ns per instruction; the image's SysTick counts 0.168 * 2^S per instruction).
   QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout,
-            QemuTransport transport = QemuTransport::kUsart);
+            QemuTransport transport = QemuTransport::kUsart, int icount_shift = -1);
   QemuBoard(const QemuBoard&) = delete;
   QemuBoard& operator=(const QemuBoard&) = delete;
   ~QemuBoard();

@@ -110,6 +110,14 @@ struct LoopLocation {
   std::uint64_t board_timeouts = 0;   ///< remote: the board's own link time-outs
   std::uint64_t bytes_sent = 0;
   std::uint64_t bytes_received = 0;
+  /// Remote: the board's cost figures from its answers [its core cycles; 0:
+  /// not measured]: the tick interrupt's (mean, largest) and thread mode's
+  /// frame work per exchange (mean, largest); PilStats.
+  double board_tick_cycles_mean = 0.0;
+  std::uint32_t board_tick_cycles_max = 0;
+  double board_frame_cycles_mean = 0.0;
+  std::uint32_t board_frame_cycles_max = 0;
+  int qemu_icount_shift = -1;  ///< qemu: -icount shift=S (-1: none); then instructions = cycles / (0.168 * 2^S)
 };
 
 struct RunResult {

@@ -175,19 +175,19 @@ LoopRunOptions loop_options(const RunOptions& o) {
   LoopRunOptions l{};
   if (o.loop == "pil") {
     l.where = LoopWhere::kPort;
-    if (o.port.empty()) throw std::invalid_argument("--loop pil needs --port (tcp:HOST:PORT or a serial device)");
+    if (o.port.empty()) throw ScenarioError("--port", "--loop pil needs it (tcp:HOST:PORT or a serial device)");
   } else if (o.loop == "qemu") {
     l.where = LoopWhere::kQemu;
   } else if (o.loop == "in_process") {
     l.where = LoopWhere::kInProcess;
   }
-  if (l.where != LoopWhere::kPort && !o.port.empty()) throw std::invalid_argument("--port is for --loop pil");
+  if (l.where != LoopWhere::kPort && !o.port.empty()) throw ScenarioError("--port", "is for --loop pil");
   l.port = o.port;
   l.baud = static_cast<std::uint32_t>(parse_integer_option(o.baud_text, "--baud", 50, 4000000));
   l.image = o.image;
   l.qemu_transport = o.qemu_transport == "usart" ? QemuTransport::kUsart : QemuTransport::kSemihost;
   if (!o.icount_text.empty()) {
-    if (l.where != LoopWhere::kQemu) throw std::invalid_argument("--qemu-icount is for --loop qemu");
+    if (l.where != LoopWhere::kQemu) throw ScenarioError("--qemu-icount", "is for --loop qemu");
     l.qemu_icount_shift = static_cast<int>(parse_integer_option(o.icount_text, "--qemu-icount", 0, 10));
   }
   l.link.clock = o.clock == "real_time" ? ballwheel::link::PilClock::kRealTime : ballwheel::link::PilClock::kLockstep;

@@ -278,15 +278,13 @@ QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chr
   }
   std::vector<std::string> args{qemu, "-M", "netduinoplus2", "-nographic", "-monitor", "none"};
   std::unique_ptr<SemihostFiles> files;
-  int tcp = 0;
   if (transport == QemuTransport::kSemihost) {
     files = std::make_unique<SemihostFiles>();
     port_ = "semihosting:" + files->to_board() + "," + files->from_board();
     args.insert(args.end(), {"-serial", "null", "-semihosting-config",
                              "enable=on,target=native,arg=" + files->to_board() + ",arg=" + files->from_board()});
   } else {
-    tcp = free_port();
-    port_ = "tcp:127.0.0.1:" + std::to_string(tcp);
+    port_ = "tcp:127.0.0.1:" + std::to_string(free_port());
     args.insert(args.end(), {"-serial", port_ + ",server=on,wait=off,nodelay=on"});
   }
   if (icount_shift >= 0) {

@@ -77,6 +77,13 @@ TEST(CliBadInput, ExitTwoWithOneLineNamingTheKeyAndNoResult) {
        "expected a number, got a string"},
       {"wrong_type_in_file", "run '" + typed + "'", "run.duration_s", "expected a number, got a string"},
       {"missing_file", "run /nonexistent/x.toml", "/nonexistent/x.toml", "no such file"},
+      // Where the loop runs (docs/pil.md): options that belong to another --loop, out of range, unknown.
+      {"pil_without_port", "run '" + paper + "' --loop pil", "--port", "--loop pil needs it"},
+      {"port_without_pil", "run '" + paper + "' --port tcp:127.0.0.1:1", "--port", "is for --loop pil"},
+      {"icount_without_qemu", "run '" + paper + "' --qemu-icount 3", "--qemu-icount", "is for --loop qemu"},
+      {"icount_out_of_range", "run '" + paper + "' --loop qemu --qemu-icount 11", "--qemu-icount", "0..10"},
+      {"unknown_qemu_transport", "run '" + paper + "' --loop qemu --qemu-transport pty", "--qemu-transport",
+       "semihost,usart"},
   };
   for (const BadCase& c : cases) {
     SCOPED_TRACE(c.name);

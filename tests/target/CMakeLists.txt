@@ -94,6 +94,10 @@ endforeach()
 # The board's instructions per PIL tick under -icount, against stated limits
 # (semihosting only: over USART a frame arrives a byte per main-loop pass and
 # only the last pass is counted).
+add_test(NAME target.pil.semihosting_files COMMAND pil_qemu_test
+  --gtest_filter=PilQemu.SemihostingFilesLiveInADirectoryOfTheirOwnAndAreRemoved)
+set_tests_properties(target.pil.semihosting_files PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
+  ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 add_test(NAME target.pil.tick_cost COMMAND pil_qemu_test --gtest_filter=PilQemu.TickAndFrameCostInInstructionsUnderIcount)
 set_tests_properties(target.pil.tick_cost PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
   ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")

@@ -18,10 +18,15 @@
 // QemuBoard kills QEMU whatever happens; ctest's TIMEOUT bounds the rest.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <bit>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <string>
+#include <vector>
 
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/link/frame.hpp"
@@ -172,6 +177,38 @@ TEST(PilQemu, TickAndFrameCostInInstructionsUnderIcount) {
               r.loop.board_frame_cycles_mean / per_insn, frame_max);
   EXPECT_LE(tick_max, 1.3 * 884.0);
   EXPECT_LE(frame_max, 1.3 * 5340.0);
+}
+
+// The semihosting transport's files: in a directory of their own under
+// $TMPDIR, named in the summary's port, and gone after the run, QEMU killed;
+// a TMPDIR QEMU's options cannot carry is refused before anything is made.
+TEST(PilQemu, SemihostingFilesLiveInADirectoryOfTheirOwnAndAreRemoved) {
+  if (transport() != sim::QemuTransport::kSemihost) GTEST_SKIP() << "semihosting only";
+  namespace fs = std::filesystem;
+  const fs::path tmp = fs::temp_directory_path() / ("ballwheel_pil_files_" + std::to_string(::getpid()));
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  const fs::path mine = tmp / "someone_elses.txt";
+  std::ofstream(mine) << "keep";
+  ASSERT_EQ(::setenv("TMPDIR", tmp.c_str(), 1), 0);
+  const sim::RunResult r = run_qemu(scenario("paper_experiment.toml", {"run.duration_s=0.2"}));
+  EXPECT_EQ(r.rows.size(), 201U);
+  EXPECT_EQ(r.loop.port.rfind("semihosting:" + (tmp / "ballwheel-pil-").string(), 0), 0U) << r.loop.port;
+  std::vector<fs::path> left;
+  for (const fs::directory_entry& e : fs::directory_iterator(tmp)) left.push_back(e.path());
+  EXPECT_EQ(left, std::vector<fs::path>{mine}) << "only what was there before the run";
+  const fs::path spaced = tmp / "a b";
+  fs::create_directories(spaced);
+  ASSERT_EQ(::setenv("TMPDIR", spaced.c_str(), 1), 0);
+  try {
+    (void)run_qemu(scenario("paper_experiment.toml", {"run.duration_s=0.01"}));
+    ADD_FAILURE() << "a TMPDIR with a space was taken";
+  } catch (const sim::PilError& e) {
+    EXPECT_NE(std::string(e.what()).find("TMPDIR"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::is_empty(spaced));
+  (void)::unsetenv("TMPDIR");
+  fs::remove_all(tmp);
 }
 
 /// A session balancing the paper's start on the board; returns the client.

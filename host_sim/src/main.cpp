@@ -134,7 +134,7 @@ struct RunOptions {
   std::string port;
   std::string baud_text = "921600";
   std::string image;
-  std::string qemu_transport = "semihost";
+  std::string qemu_transport;  ///< empty: semihost
   std::string icount_text;  ///< empty: no -icount
   std::string clock = "lockstep";
   std::string timeout_text;  ///< empty: PilOptions' default
@@ -186,6 +186,9 @@ LoopRunOptions loop_options(const RunOptions& o) {
   l.baud = static_cast<std::uint32_t>(parse_integer_option(o.baud_text, "--baud", 50, 4000000));
   l.image = o.image;
   l.qemu_transport = o.qemu_transport == "usart" ? QemuTransport::kUsart : QemuTransport::kSemihost;
+  if (!o.qemu_transport.empty() && l.where != LoopWhere::kQemu) {
+    throw ScenarioError("--qemu-transport", "is for --loop qemu");
+  }
   if (!o.icount_text.empty()) {
     if (l.where != LoopWhere::kQemu) throw ScenarioError("--qemu-icount", "is for --loop qemu");
     l.qemu_icount_shift = static_cast<int>(parse_integer_option(o.icount_text, "--qemu-icount", 0, 10));

@@ -82,6 +82,8 @@ TEST(CliBadInput, ExitTwoWithOneLineNamingTheKeyAndNoResult) {
       {"port_without_pil", "run '" + paper + "' --port tcp:127.0.0.1:1", "--port", "is for --loop pil"},
       {"icount_without_qemu", "run '" + paper + "' --qemu-icount 3", "--qemu-icount", "is for --loop qemu"},
       {"icount_out_of_range", "run '" + paper + "' --loop qemu --qemu-icount 11", "--qemu-icount", "0..10"},
+      {"transport_without_qemu", "run '" + paper + "' --qemu-transport usart", "--qemu-transport",
+       "is for --loop qemu"},
       {"unknown_qemu_transport", "run '" + paper + "' --loop qemu --qemu-transport pty", "--qemu-transport",
        "semihost,usart"},
   };

@@ -213,14 +213,17 @@ TEST(PilQemu, SemihostingFilesLiveInADirectoryOfTheirOwnAndAreRemoved) {
 
 /// A session balancing the paper's start on the board; returns the client.
 struct Session {
+  /// timeout_ticks: the board's link time-out [its periods]. Under QEMU 7.2 a
+  /// period is the programmed 1 ms plus the virtual time at which TIM2 was
+  /// configured (docs/emulator.md), so the board's clock, not the host's,
+  /// says when the link timed out; a few periods for the silent-host test,
+  /// the default (500) where a time-out would only be a loaded machine's.
+  explicit Session(std::uint16_t timeout_ticks) : client{board.stream(), options_for(timeout_ticks)} {}
   sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000), transport()};
-  sim::PilClient client{board.stream(), options_for()};
-  static sim::PilOptions options_for() {
+  sim::PilClient client;
+  static sim::PilOptions options_for(std::uint16_t timeout_ticks) {
     sim::PilOptions o{};
-    // A few of the board's periods: under QEMU 7.2 a period is the programmed
-    // 1 ms plus the virtual time at which TIM2 was configured (docs/emulator.md),
-    // so the board's clock, not the host's, says when the link timed out.
-    o.timeout_ticks = 5;
+    o.timeout_ticks = timeout_ticks;
     return o;
   }
 };
@@ -236,7 +239,7 @@ link::PilSensor at_rest(std::uint32_t k) {
 }
 
 TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
-  Session t;
+  Session t(5);
   (void)t.client.hello();
   t.client.set_parameters(firmware::LoopSettings<float>{});
   link::PilStart start{};
@@ -263,7 +266,7 @@ TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
 }
 
 TEST(PilQemu, ACorruptFrameGivesLinkCorruptAtTheNextTick) {
-  Session t;
+  Session t(sim::PilOptions{}.timeout_ticks);
   (void)t.client.hello();
   t.client.set_parameters(firmware::LoopSettings<float>{});
   link::PilStart start{};

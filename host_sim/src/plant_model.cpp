@@ -21,8 +21,9 @@ std::size_t at(int index) { return static_cast<std::size_t>(index); }
 
 }  // namespace
 
-Plant::Plant(const PlantConfig& config, const control::LawConfig<double>* ideal_law)
-    : config_(config), layout_(make_layout(config)), law_(ideal_law) {
+Plant::Plant(const PlantConfig& config, const control::LawConfig<double>* ideal_law,
+             const control::ReferenceSpec<double>& reference)
+    : config_(config), layout_(make_layout(config)), law_(ideal_law), reference_(reference) {
   paper_plant_ = !config_.rig.any() && config_.ball_on_wheel && !config_.power_stage.limits_current() &&
                  layout_.dimension == 4;
   sensor_linear_ = config_.ball_sensor.linear();
@@ -34,9 +35,9 @@ void Plant::set_drive(const hal::host::MotorDrive& drive, StateVector& xs) {
   if (layout_.current >= 0 && !drive.enabled) xs[at(layout_.current)] = 0.0;
 }
 
-void Plant::derivative(double /*t_s*/, const StateVector& x, StateVector& dx) {
+void Plant::derivative(double t_s, const StateVector& x, StateVector& dx) {
   if (!paper_plant_) {
-    rig_derivative(x, dx);
+    rig_derivative(t_s, x, dx);
     return;
   }
   {
@@ -44,7 +45,7 @@ void Plant::derivative(double /*t_s*/, const StateVector& x, StateVector& dx) {
     // (14)-(15) with (17): the operations of the simulator before the rig's effects.
     double tau = 0.0;  // amplifier off: no current, no torque
     if (law_ != nullptr) {
-      tau = model::motor_torque_n_m(P, control::evaluate(*law_, mechanical(x)).voltage_v, x[model::kTheta2Dot]);
+      tau = model::motor_torque_n_m(P, ideal_law(t_s, mechanical(x)).voltage_v, x[model::kTheta2Dot]);
     } else if (drive_.enabled) {
       tau = model::motor_torque_n_m(P, drive_.voltage_v, x[model::kTheta2Dot]);
     }
@@ -56,10 +57,10 @@ void Plant::derivative(double /*t_s*/, const StateVector& x, StateVector& dx) {
   }
 }
 
-void Plant::rig_derivative(const StateVector& x, StateVector& dx) const {
+void Plant::rig_derivative(double t_s, const StateVector& x, StateVector& dx) const {
   const model::PlantParameters<double>& P = config_.parameters;
   const model::RigParameters<double>& R = config_.rig;
-  const hal::host::MotorDrive d = drive_at(x);
+  const hal::host::MotorDrive d = drive_at(t_s, x);
   const double w1 = x[model::kTheta1Dot];
   const double w2 = x[model::kTheta2Dot];
   const double emf_v = P.motor_constant_n_m_per_a * w2;
@@ -107,9 +108,9 @@ double Plant::root(double /*t_s*/, const StateVector& x) {
   return model::normal_force_n(config_.parameters, x[model::kTheta1], x[model::kTheta1Dot]);
 }
 
-void Plant::accepted_step(double /*t_s*/, const StateVector& x) {
+void Plant::accepted_step(double t_s, const StateVector& x) {
   if (law_ == nullptr) return;
-  const control::LawOutput<double> out = control::evaluate(*law_, mechanical(x));
+  const control::LawOutput<double> out = ideal_law(t_s, mechanical(x));
   peak_abs_law_v_ = std::max(peak_abs_law_v_, std::fabs(out.unsaturated_v));
 }
 
@@ -124,9 +125,9 @@ StateVector Plant::initial_state(const model::State<double>& x0) const {
   return xs;
 }
 
-ArmatureState Plant::rig_armature(const StateVector& xs) const {
+ArmatureState Plant::rig_armature(double t_s, const StateVector& xs) const {
   ArmatureState a{};
-  const hal::host::MotorDrive d = drive_at(xs);
+  const hal::host::MotorDrive d = drive_at(t_s, xs);
   if (!d.enabled) return a;
   const model::PlantParameters<double>& P = config_.parameters;
   const double emf_v = P.motor_constant_n_m_per_a * xs[model::kTheta2Dot];

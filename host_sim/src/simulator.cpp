@@ -31,7 +31,7 @@ PlantConfig plant_config(const Scenario& s, bool sensed) {
 
 void record_armature(const Plant& plant, const StateVector& xs, Row& row) {
   if (!row.amplifier_on) return;  // open circuit: no current
-  const ArmatureState a = plant.armature(xs);
+  const ArmatureState a = plant.armature(row.t_s, xs);
   row.current_a = a.delivered_a;
   row.current_demand_a = a.demanded_a;
   row.current_limited = a.limited;
@@ -53,12 +53,26 @@ firmware::LoopConfig loop_config(const Scenario& s) {
 }
 
 control::LawConfig<double> ideal_law_config(const Scenario& s) {
-  control::LawConfig<double> law{};
-  law.coefficients = model::coefficients(s.loop.model);
-  law.gains = s.feedback_gains();
-  law.saturation_v = s.loop.saturation_v;
-  return law;
+  // The law the loop's settings select, in double (firmware's make_law_config).
+  return firmware::make_law_config(s.loop);
 }
+
+control::ReferenceSpec<double> reference_spec(const Scenario& s) { return firmware::make_reference_spec(s.loop); }
+
+namespace {
+
+/// The row's reference columns.
+void set_reference(Row& row, const control::Coefficients<double>& k, const control::ReferenceSpec<double>& ref) {
+  if (ref.kind == control::ReferenceKind::kNone) return;
+  const control::Setpoint<double> sp = control::setpoint(k, control::flat_output(ref, row.t_s));
+  row.ref_xi = sp.xi;
+  row.ref_theta1_rad = sp.x[model::kTheta1];
+  row.ref_theta2_rad = sp.x[model::kTheta2];
+  row.ref_u_v = sp.u_v;
+  row.err_theta2_rad = row.x[model::kTheta2] - sp.x[model::kTheta2];
+}
+
+}  // namespace
 
 RunResult simulate(const Scenario& s) { return simulate(s, RowSink{}); }
 
@@ -83,7 +97,11 @@ RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote) {
 
   // What happens at the ticks (tick_endpoint.hpp): the loop, local or remote, or the law.
   const std::unique_ptr<TickEndpoint> endpoint = make_tick_endpoint(s, remote);
-  Plant plant(plant_config(s, endpoint->sensed()), endpoint->continuous_law());
+  // The law's coefficients and the scenario's reference, for the rows' ref_* columns
+  // (every mode); the ideal law tracks the same reference inside the plant.
+  const control::LawConfig<double> law = ideal_law_config(s);
+  const control::ReferenceSpec<double> reference = reference_spec(s);
+  Plant plant(plant_config(s, endpoint->sensed()), endpoint->continuous_law(), reference);
   r.layout = plant.layout();
   StateVector xs = plant.initial_state(s.initial);  // (18), then the rig's states
   model::State<double> x = Plant::mechanical(xs);
@@ -114,6 +132,7 @@ RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote) {
     const TickContext context{k, t_k, x, &plant_now};
     if (endpoint->tick(context, plant, xs, row, r)) restart = true;
     record_armature(plant, xs, row);
+    set_reference(row, law.coefficients, reference);
     emit(row);
     if (k == last_tick) break;
 
@@ -168,6 +187,7 @@ RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote) {
       end.current_demand_a = 0.0;
       end.current_limited = false;
       record_armature(plant, xs, end);
+      set_reference(end, law.coefficients, reference);
       emit(end);
       break;
     }

@@ -5,11 +5,13 @@
 #include <cmath>
 #include <fstream>
 #include <istream>
+#include <iterator>
 #include <numbers>
 #include <ostream>
 #include <set>
 #include <sstream>
 
+#include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/model/plant.hpp"
 #include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/result_directory.hpp"
@@ -514,11 +516,16 @@ std::vector<std::size_t> outcome_counts(const std::vector<SweepPoint>& points) {
 
 std::string sweep_gnuplot_script(const SweepSpec& spec) {
   // Every text here is this file's own or from a fixed vocabulary (the mode's
-  // name), every number a validated double: nothing of a file read from
-  // elsewhere (a shard's sweep.json) reaches gnuplot as text.
+  // and the law's names), every number a validated double: nothing of a file
+  // read from elsewhere (a shard's sweep.json) reaches gnuplot as text.
   const SweepGrid& g = spec.grid;
   const char* mode = to_string(spec.base.mode);
   const double duration_s = spec.base.duration_s;
+  const double law_index = spec.base.loop.law;
+  std::string law = law_index >= 0.0 && law_index < static_cast<double>(std::size(firmware::kLawNames))
+                        ? firmware::kLawNames[static_cast<std::size_t>(law_index)]
+                        : "?";
+  std::replace(law.begin(), law.end(), '_', ' ');  // gnuplot's enhanced text would read '_' as a subscript
   auto label = [](std::size_t state_index) {
     const char* labels[] = {"theta_1(0) (rad)", "dtheta_1/dt(0) (rad/s)", "theta_2(0) (rad)",
                             "dtheta_2/dt(0) (rad/s)"};
@@ -537,7 +544,7 @@ std::string sweep_gnuplot_script(const SweepSpec& spec) {
      << "set datafile separator ','\n"
      << "set datafile columnheaders\n"
      << "set title '" << grid_size(g) << " runs, " << mode << " mode, " << num(duration_s)
-     << " s each: what became of the ball'\n"
+     << " s each, law " << law << ": what became of the ball'\n"
      << "set xlabel '" << label(g.x.state_index) << "'\n"
      << "set ylabel '" << label(g.y.state_index) << "'\n"
      << "set xrange " << range(g.x) << "\n"

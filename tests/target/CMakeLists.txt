@@ -17,7 +17,8 @@
 #   target.link_tool             the same image driven by ballwheel-link over QEMU's TCP serial (link_tool_e2e.py):
 #                                hello, params list/set/get, arm refused with its reason, a 2000-tick record in
 #                                sequence with nothing dropped, a burst of 50 commands acknowledged
-#   target.tick_cost             instructions per tick with telemetry on, under -icount
+#   target.tick_cost             instructions per tick with telemetry on, under -icount: the default law,
+#                                then each controller.law and sinusoid tracking set through the link
 #   target.board_image_boots     the board image in QEMU: idle until commanded, commands work,
 #                                the flash driver meets QEMU's missing flash interface
 #   target.fault.<kind>          the fault-test image with one fault: motor-off stores before any
@@ -91,18 +92,21 @@ foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTrip
   set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
     ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 endforeach()
-# The board's instructions per PIL tick under -icount, against stated limits
-# (semihosting only: over USART a frame arrives a byte per main-loop pass and
-# only the last pass is counted).
+# The semihosting transport's files: their own directory, removed after the run.
 add_test(NAME target.pil.semihosting_files COMMAND pil_qemu_test
   --gtest_filter=PilQemu.SemihostingFilesLiveInADirectoryOfTheirOwnAndAreRemoved)
 set_tests_properties(target.pil.semihosting_files PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
   ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
+# The board's instructions per PIL tick under -icount, against stated limits
+# (semihosting only: over USART a frame arrives a byte per main-loop pass and
+# only the last pass is counted).
 add_test(NAME target.pil.tick_cost COMMAND pil_qemu_test --gtest_filter=PilQemu.TickAndFrameCostInInstructionsUnderIcount)
 set_tests_properties(target.pil.tick_cost PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
   ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
-ballwheel_target_test(tick_cost TIMEOUT 120 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
-  --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
+# One emulator session: the default law, then each law and tracking variant
+# set through the link (about 10 s each), then the fault-test image.
+ballwheel_target_test(tick_cost TIMEOUT 180 ARGS cost --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf
+  --fault-elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 100)
 ballwheel_target_test(board_image_boots TIMEOUT 120 ARGS board --elf ${elf_dir}/ballwheel_stm32f4.elf --shift 3 --timeout 60)
 # The fault-test image (firmware/target/fault_test.hpp): one QEMU run per
 # fault, each booting twice (the fault, then the record).

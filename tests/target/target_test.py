@@ -319,7 +319,7 @@ def link_hello(a, b, boot):
     table = docs_parameter_table(a.source)
     check_hello(boot, "ballwheel_stm32f4_emulator", "+RAMflash")
     check(boot["_sequence"] == 0 and boot["uptime_ticks"] <= 1, "the boot Hello is the board's first frame, before the first tick")
-    check(boot["param_count"] == len(table) == 31, f"{len(table)} parameters, as docs/link.md lists")
+    check(boot["param_count"] == len(table) == 45, f"{len(table)} parameters, as docs/link.md lists")
     check(boot["param_source"] == 0 and boot["param_load_detail"] == 0 and boot["param_generation"] == 0,
           "parameters: the defaults (the emulator's RAM-backed sectors start erased: no valid slot)")
     want = set_hash([(r[0], f32(r[6])) for r in table])
@@ -509,6 +509,49 @@ def link_commands(a, b, boot):
           f"the board counted 50 commands received and applied, no byte lost ({c[1] if c else None})")
 
 
+# The laws of controller.law (id 32) and the flat-output tracking of
+# reference.* (ids 37-45) whose tick cost the cost test measures, each set
+# through the link while idle (docs/controllers.md, docs/performance.md):
+# (label, [(id, value)], limit in instructions). Tracking a sinusoid in its
+# fade-in (0.5 rad, 0.5 Hz, a 600 s ramp, from the arming tick: every re-arm
+# starts it again) runs the reference's most expensive path every tick: sin,
+# cos, the fade's polynomial and the product rule. It is held to 1.25 % of the
+# period (2100), an open item against the 1 % budget (docs/performance.md).
+SINUSOID = [(37, 2.0), (38, 0.0), (42, 0.5), (43, 0.5), (44, 600.0)]
+TRACKING_LIMIT_INSNS = 1.25 * TICK_BUDGET_INSNS
+LAW_VARIANTS = [
+    ("pole_placement", [(32, 1.0)], TICK_BUDGET_INSNS),
+    ("lqr", [(32, 2.0)], TICK_BUDGET_INSNS),
+    ("linearizing tracking a sinusoid", [(32, 0.0)] + SINUSOID, TRACKING_LIMIT_INSNS),
+    ("lqr tracking a sinusoid", [(32, 2.0)], TRACKING_LIMIT_INSNS),
+]
+
+
+def balancing_ticks(b, count, seconds):
+    """Re-arms the emulator image (window open) until `count` balancing ticks
+    are logged or `seconds` pass; every Telemetry logged meanwhile."""
+    mark = len(b.messages)
+    end = time.time() + seconds
+    while time.time() < end and sum(1 for n, m in b.messages[mark:] if n == "Telemetry" and m["mode"] == 1) < count:
+        b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
+        b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+        b.wait(lambda n, m: n == "Telemetry" and m["mode"] != 1, 2, len(b.messages))
+    return [m for n, m in b.messages[mark:] if n == "Telemetry"]
+
+
+def set_params(b, pairs):
+    """ParamSetRequests of at most 4 values each; True when every one is taken."""
+    ok = True
+    for i in range(0, len(pairs), 4):
+        chunk = pairs[i:i + 4]
+        ack = b.ask("ParamSetRequest", ("ParamSetAck",),
+                    values=[{"id": pid, "name": "", "value": v} for pid, v in chunk])
+        ok = ok and ack is not None and ack[0] == "ParamSetAck" and ack[1]["count"] == len(chunk)
+        if not ok:
+            print(f"refused: {chunk}: {ack}")
+    return ok
+
+
 def cmd_cost(a):
     """The tick's cost with telemetry on, in instructions under -icount.
 
@@ -516,23 +559,26 @@ def cmd_cost(a):
     QEMU's SysTick counts that time at the netduinoplus2's 168 MHz. Two
     measurements: the emulator image's own Telemetry::tick_cycles (the
     interrupt up to the link's tick_end()) while the test arms it through the
-    link, and the fault-test image's end line, which times the whole interrupt
-    (tick_end() included) with the loop armed at every tick."""
+    link, for the default law and then for each law and tracking variant set
+    through the link while idle (LAW_VARIANTS), and the fault-test image's end
+    line, which times the whole interrupt (tick_end() included) with the
+    default law armed at every tick."""
     counts_per_insn = 0.168 * (2 ** a.shift)
     b, boot = link_session(a)
+    per_law = []
     try:
         if not check(boot is not None, "the emulator image boots"):
             return done()
         b.ask("ParamSetRequest", ("ParamSetAck",),
               values=[{"id": 8, "name": "", "value": 1.5}, {"id": 9, "name": "", "value": 20.0}])
         b.ask("LogControl", ("LogAck",), decimation=1)
-        mark = len(b.messages)
-        end = time.time() + 25
-        while time.time() < end and sum(1 for n, m in b.messages[mark:] if n == "Telemetry" and m["mode"] == 1) < 2000:
+        t = balancing_ticks(b, 2000, 25)
+        for label, pairs, limit in LAW_VARIANTS:
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["disarm"], arg=0)
             b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
-            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
-            b.wait(lambda n, m: n == "Telemetry" and m["mode"] != 1, 2, len(b.messages))
-        t = [m for n, m in b.messages[mark:] if n == "Telemetry"]
+            if not check(set_params(b, pairs), f"{label}: set through the link while idle ({pairs})"):
+                continue
+            per_law.append((label, limit, balancing_ticks(b, 500, 8)))
     finally:
         b.close()
     law = [m["tick_cycles"] for m in t if m["mode"] == 1]
@@ -543,6 +589,14 @@ def cmd_cost(a):
     all_max = max(m["tick_cycles"] for m in t) / counts_per_insn
     print(f"telemetry tick_cycles over {len(law)} balancing ticks: {law_avg:.0f} instructions on average, "
           f"{law_max:.0f} at most; any of {len(t)} ticks at most {all_max:.0f}")
+    for label, limit, tl in per_law:
+        c = [m["tick_cycles"] for m in tl if m["mode"] == 1]
+        if not check(len(c) > 100, f"{label}: balancing ticks logged ({len(c)} of {len(tl)})"):
+            continue
+        worst = max(c) / counts_per_insn
+        print(f"{label}: tick_cycles over {len(c)} balancing ticks: {sum(c) / len(c) / counts_per_insn:.0f} "
+              f"instructions on average, {worst:.0f} at most")
+        check(worst < limit, f"{label}: every balancing tick executes fewer than {limit:.0f} instructions ({worst:.0f})")
     status, fb = run_fault_image(a, None, telemetry=True, elf=a.fault_elf)
     logged = sum(1 for n, m in fb.messages if n == "Telemetry")
     check(logged > 500, f"the fault-test image logged its ticks ({logged} telemetry frames)")

@@ -25,6 +25,7 @@
 
 #include <cstddef>
 
+#include "ballwheel/control/flat_reference.hpp"
 #include "ballwheel/control/linearizing_law.hpp"
 #include "ballwheel/hal/host/ball_sensor.hpp"
 #include "ballwheel/hal/host/power_stage.hpp"
@@ -68,8 +69,10 @@ struct FrictionWork {
 
 class Plant final : public OdeSystem {
  public:
-  /// ideal_law: the law evaluated inside the right-hand side (ideal mode), or null.
-  Plant(const PlantConfig& config, const control::LawConfig<double>* ideal_law);
+  /// ideal_law: the law evaluated inside the right-hand side (ideal mode), or
+  /// null; reference: what it tracks there (issue 13; the loop arms at t = 0).
+  Plant(const PlantConfig& config, const control::LawConfig<double>* ideal_law,
+        const control::ReferenceSpec<double>& reference = {});
 
   [[nodiscard]] std::size_t dimension() const override { return layout_.dimension; }
   void derivative(double t_s, const StateVector& x, StateVector& dx) override;
@@ -94,11 +97,12 @@ class Plant final : public OdeSystem {
   [[nodiscard]] static model::State<double> mechanical(const StateVector& xs) {
     return {xs[0], xs[1], xs[2], xs[3]};
   }
-  [[nodiscard]] ArmatureState armature(const StateVector& xs) const {
-    if (!paper_plant_) return rig_armature(xs);
+  /// ... at time t_s (ideal mode's law tracks the reference in time).
+  [[nodiscard]] ArmatureState armature(double t_s, const StateVector& xs) const {
+    if (!paper_plant_) return rig_armature(t_s, xs);
     // (17), as the simulator always computed i_A.
     ArmatureState a{};
-    const hal::host::MotorDrive d = drive_at(xs);
+    const hal::host::MotorDrive d = drive_at(t_s, xs);
     if (!d.enabled) return a;
     const model::PlantParameters<double>& P = config_.parameters;
     a.demanded_a = (d.voltage_v - P.motor_constant_n_m_per_a * xs[model::kTheta2Dot]) / P.armature_resistance_ohm;
@@ -130,13 +134,19 @@ class Plant final : public OdeSystem {
 
  private:
   /// The held setpoint and whether the amplifier drives (ideal mode: the law's voltage, on).
-  [[nodiscard]] hal::host::MotorDrive drive_at(const StateVector& x) const {
+  [[nodiscard]] hal::host::MotorDrive drive_at(double t_s, const StateVector& x) const {
     if (law_ == nullptr) return drive_;
-    return hal::host::MotorDrive{control::evaluate(*law_, mechanical(x)).voltage_v, true};
+    return hal::host::MotorDrive{ideal_law(t_s, mechanical(x)).voltage_v, true};
+  }
+  /// The ideal law at time t_s on x, tracking the reference when there is one.
+  [[nodiscard]] control::LawOutput<double> ideal_law(double t_s, const model::State<double>& x) const {
+    if (reference_.kind == control::ReferenceKind::kNone) return control::evaluate(*law_, x);
+    const control::Setpoint<double> sp = control::setpoint(law_->coefficients, control::flat_output(reference_, t_s));
+    return control::evaluate(*law_, x, &sp);
   }
   /// derivative() with any rig effect on (out of line: the paper's path stays small).
-  void rig_derivative(const StateVector& x, StateVector& dx) const;
-  [[nodiscard]] ArmatureState rig_armature(const StateVector& xs) const;
+  void rig_derivative(double t_s, const StateVector& x, StateVector& dx) const;
+  [[nodiscard]] ArmatureState rig_armature(double t_s, const StateVector& xs) const;
 
   PlantConfig config_;
   PlantLayout layout_;
@@ -144,6 +154,7 @@ class Plant final : public OdeSystem {
   bool sensor_linear_ = true;
   double ball_rail_rad_ = 0.0;
   const control::LawConfig<double>* law_;
+  control::ReferenceSpec<double> reference_;
   hal::host::MotorDrive drive_{};
   double peak_abs_law_v_ = 0.0;
 };

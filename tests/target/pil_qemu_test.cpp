@@ -155,7 +155,8 @@ TEST(PilQemu, InjectedEncoderJumpTripsAtTheSameTickAsSil) {
 //     (target.tick_cost, issue 14);
 //   thread mode's frame work per exchange (sensor frame in, answer out, the
 //     tick taken out): 1.3 x the 5340 instructions measured at most when this
-//     test was written (docs/performance.md), 4 % of the 1 ms period at 168 MHz.
+//     test was written (5471 after issue 13's merge; docs/performance.md),
+//     4 % of the 1 ms period at 168 MHz.
 TEST(PilQemu, TickAndFrameCostInInstructionsUnderIcount) {
   const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=2"});
   sim::LoopRunOptions o{};

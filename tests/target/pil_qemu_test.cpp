@@ -1,8 +1,11 @@
 // Processor in the loop under QEMU (docs/pil.md): the cross-compiled PIL
-// image (ballwheel_stm32f4_pil.elf, the target.build fixture's) runs
-// -M netduinoplus2 and closes the loop with the host's SUNDIALS plant over
-// QEMU's serial0. The expectation is the same scenario in SIL (the loop's
-// very sources compiled for the host), tick by tick:
+// image (the target.build fixture's) runs -M netduinoplus2 and closes the loop
+// with the host's SUNDIALS plant, over either byte transport
+// (BALLWHEEL_PIL_TRANSPORT): semihost (ballwheel_stm32f4_pil_semihost.elf,
+// semihosting file I/O, --loop qemu's default) or usart
+// (ballwheel_stm32f4_pil.elf, the flashable image, over QEMU's serial0).
+// ctest runs every case over both. The expectation is the same scenario in
+// SIL (the loop's very sources compiled for the host), tick by tick:
 //   - the paper experiment, 2 s: the DAC code at every tick identical; the
 //     telemetry identical except the law's voltage, within 4 ulp (newlib's
 //     sinf/cosf on the board against glibc's on the host; docs/pil.md);
@@ -15,10 +18,15 @@
 // QemuBoard kills QEMU whatever happens; ctest's TIMEOUT bounds the rest.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <bit>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <string>
+#include <vector>
 
 #include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/link/frame.hpp"
@@ -33,9 +41,17 @@ using namespace ballwheel;
 
 const std::string kScenarioDir = BALLWHEEL_SCENARIO_DIR;
 
+sim::QemuTransport transport() {
+  const char* e = std::getenv("BALLWHEEL_PIL_TRANSPORT");
+  return e != nullptr && std::string(e) == "usart" ? sim::QemuTransport::kUsart : sim::QemuTransport::kSemihost;
+}
 std::string image() {
   const char* e = std::getenv("BALLWHEEL_PIL_IMAGE");
-  return e != nullptr ? std::string(e) : sim::default_pil_image();
+  return e != nullptr ? std::string(e) : sim::default_pil_image(transport());
+}
+/// The name the image gives in its Hello.
+std::string image_name() {
+  return transport() == sim::QemuTransport::kUsart ? "ballwheel_stm32f4_pil" : "ballwheel_stm32f4_pil_semihost";
 }
 std::string qemu() {
   const char* e = std::getenv("BALLWHEEL_QEMU");
@@ -50,6 +66,7 @@ sim::RunResult run_qemu(const sim::Scenario& s) {
   sim::LoopRunOptions o{};
   o.where = sim::LoopWhere::kQemu;
   o.image = image();
+  o.qemu_transport = transport();
   o.qemu = qemu();
   return sim::simulate_with_loop(s, o);
 }
@@ -70,7 +87,7 @@ TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
   const sim::RunResult sil = sim::simulate(s);
   const sim::RunResult pil = run_qemu(s);
   EXPECT_EQ(pil.loop.where, "qemu");
-  EXPECT_EQ(pil.loop.board_image, "ballwheel_stm32f4_pil");
+  EXPECT_EQ(pil.loop.board_image, image_name());
   ASSERT_EQ(sil.rows.size(), 2001U);
   ASSERT_EQ(pil.rows.size(), sil.rows.size());
   EXPECT_EQ(pil.arm, firmware::ArmResult::kArmed);
@@ -101,8 +118,8 @@ TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
     worst = std::max(worst, d);
   }
   // Recorded for docs/pil.md (the bound is asserted above).
-  std::printf("law_V differs at %zu of %zu ticks, at most %lld ulp; real-time factor %.3f\n", law_differs,
-              sil.rows.size(), static_cast<long long>(worst),
+  std::printf("%s: law_V differs at %zu of %zu ticks, at most %lld ulp; real-time factor %.3f\n",
+              sim::to_string(transport()), law_differs, sil.rows.size(), static_cast<long long>(worst),
               static_cast<double>(pil.loop.ticks) * 1e-3 / pil.loop.wall_s);
 }
 
@@ -130,16 +147,84 @@ TEST(PilQemu, InjectedEncoderJumpTripsAtTheSameTickAsSil) {
   EXPECT_EQ(pil.fault->tick, 800U);
 }
 
+// The board's own cost per PIL tick, counted in instructions under QEMU
+// -icount (shift 3: the image's SysTick counts 0.168 * 8 per instruction,
+// as in target_test.py's `cost`). Limits, not wall clock:
+//   the tick interrupt (LinkPeripherals::load, ControlLoop::tick, the answer
+//     built): the board image's own tick limit, 1.3 x 884 instructions
+//     (target.tick_cost, issue 14);
+//   thread mode's frame work per exchange (sensor frame in, answer out, the
+//     tick taken out): 1.3 x the 5340 instructions measured at most when this
+//     test was written (5471 after issue 13's merge; docs/performance.md),
+//     4 % of the 1 ms period at 168 MHz.
+TEST(PilQemu, TickAndFrameCostInInstructionsUnderIcount) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=2"});
+  sim::LoopRunOptions o{};
+  o.where = sim::LoopWhere::kQemu;
+  o.image = image();
+  o.qemu_transport = transport();
+  o.qemu = qemu();
+  o.qemu_icount_shift = 3;
+  const sim::RunResult r = sim::simulate_with_loop(s, o);
+  ASSERT_EQ(r.rows.size(), 2001U);
+  EXPECT_EQ(r.arm, firmware::ArmResult::kArmed);
+  const double per_insn = 0.168 * 8.0;
+  ASSERT_GT(r.loop.board_tick_cycles_max, 0U) << "the image reported no tick cost";
+  ASSERT_GT(r.loop.board_frame_cycles_max, 0U) << "the image reported no frame cost";
+  const double tick_max = r.loop.board_tick_cycles_max / per_insn;
+  const double frame_max = r.loop.board_frame_cycles_max / per_insn;
+  std::printf("%s: tick interrupt %.0f instructions on average, %.0f at most; frame work %.0f on average, %.0f at most\n",
+              sim::to_string(transport()), r.loop.board_tick_cycles_mean / per_insn, tick_max,
+              r.loop.board_frame_cycles_mean / per_insn, frame_max);
+  EXPECT_LE(tick_max, 1.3 * 884.0);
+  EXPECT_LE(frame_max, 1.3 * 5340.0);
+}
+
+// The semihosting transport's files: in a directory of their own under
+// $TMPDIR, named in the summary's port, and gone after the run, QEMU killed;
+// a TMPDIR QEMU's options cannot carry is refused before anything is made.
+TEST(PilQemu, SemihostingFilesLiveInADirectoryOfTheirOwnAndAreRemoved) {
+  if (transport() != sim::QemuTransport::kSemihost) GTEST_SKIP() << "semihosting only";
+  namespace fs = std::filesystem;
+  const fs::path tmp = fs::temp_directory_path() / ("ballwheel_pil_files_" + std::to_string(::getpid()));
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  const fs::path mine = tmp / "someone_elses.txt";
+  std::ofstream(mine) << "keep";
+  ASSERT_EQ(::setenv("TMPDIR", tmp.c_str(), 1), 0);
+  const sim::RunResult r = run_qemu(scenario("paper_experiment.toml", {"run.duration_s=0.2"}));
+  EXPECT_EQ(r.rows.size(), 201U);
+  EXPECT_EQ(r.loop.port.rfind("semihosting:" + (tmp / "ballwheel-pil-").string(), 0), 0U) << r.loop.port;
+  std::vector<fs::path> left;
+  for (const fs::directory_entry& e : fs::directory_iterator(tmp)) left.push_back(e.path());
+  EXPECT_EQ(left, std::vector<fs::path>{mine}) << "only what was there before the run";
+  const fs::path spaced = tmp / "a b";
+  fs::create_directories(spaced);
+  ASSERT_EQ(::setenv("TMPDIR", spaced.c_str(), 1), 0);
+  try {
+    (void)run_qemu(scenario("paper_experiment.toml", {"run.duration_s=0.01"}));
+    ADD_FAILURE() << "a TMPDIR with a space was taken";
+  } catch (const sim::PilError& e) {
+    EXPECT_NE(std::string(e.what()).find("TMPDIR"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::is_empty(spaced));
+  (void)::unsetenv("TMPDIR");
+  fs::remove_all(tmp);
+}
+
 /// A session balancing the paper's start on the board; returns the client.
 struct Session {
-  sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000)};
-  sim::PilClient client{board.stream(), options_for()};
-  static sim::PilOptions options_for() {
+  /// timeout_ticks: the board's link time-out [its periods]. Under QEMU 7.2 a
+  /// period is the programmed 1 ms plus the virtual time at which TIM2 was
+  /// configured (docs/emulator.md), so the board's clock, not the host's,
+  /// says when the link timed out; a few periods for the silent-host test,
+  /// the default (500) where a time-out would only be a loaded machine's.
+  explicit Session(std::uint16_t timeout_ticks) : client{board.stream(), options_for(timeout_ticks)} {}
+  sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000), transport()};
+  sim::PilClient client;
+  static sim::PilOptions options_for(std::uint16_t timeout_ticks) {
     sim::PilOptions o{};
-    // A few of the board's periods: under QEMU 7.2 a period is the programmed
-    // 1 ms plus the virtual time at which TIM2 was configured (docs/emulator.md),
-    // so the board's clock, not the host's, says when the link timed out.
-    o.timeout_ticks = 5;
+    o.timeout_ticks = timeout_ticks;
     return o;
   }
 };
@@ -155,7 +240,7 @@ link::PilSensor at_rest(std::uint32_t k) {
 }
 
 TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
-  Session t;
+  Session t(5);
   (void)t.client.hello();
   t.client.set_parameters(firmware::LoopSettings<float>{});
   link::PilStart start{};
@@ -182,7 +267,7 @@ TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
 }
 
 TEST(PilQemu, ACorruptFrameGivesLinkCorruptAtTheNextTick) {
-  Session t;
+  Session t(sim::PilOptions{}.timeout_ticks);
   (void)t.client.hello();
   t.client.set_parameters(firmware::LoopSettings<float>{});
   link::PilStart start{};

@@ -32,6 +32,7 @@ add_library(ballwheel_sim STATIC
   src/plant_model.cpp
   src/progress.cpp
   src/result_dir.cpp
+  src/rig/rig.cpp
   src/scenario.cpp
   src/simulator.cpp
   src/state_nvector.cpp
@@ -61,15 +62,15 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
                               src/scenario.cpp src/output.cpp
                               src/sweep.cpp src/main.cpp src/compare.cpp src/csv_table.cpp src/identify.cpp
                               src/identify_log.cpp src/link_client.cpp src/link_record.cpp src/link_transport.cpp
-                              src/link_main.cpp
+                              src/link_main.cpp src/rig/rig.cpp src/rig/rig_command.cpp src/rig/rig_link_command.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)
 endif()
 
-add_executable(ballwheel-sim src/main.cpp)
+add_executable(ballwheel-sim src/main.cpp src/rig/rig_command.cpp)
 target_link_libraries(ballwheel-sim PRIVATE ballwheel::sim CLI11::CLI11)
 ballwheel_warnings(ballwheel-sim)
 
-add_executable(ballwheel-link src/link_main.cpp)
+add_executable(ballwheel-link src/link_main.cpp src/rig/rig_link_command.cpp)
 target_link_libraries(ballwheel-link PRIVATE ballwheel::sim CLI11::CLI11)
 ballwheel_warnings(ballwheel-link)
 

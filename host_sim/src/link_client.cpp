@@ -6,6 +6,7 @@
 
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/firmware/parameters.hpp"
+#include "ballwheel/sim/rig/rig_messages.hpp"
 
 namespace ballwheel::sim {
 
@@ -38,6 +39,7 @@ std::optional<bool> payload_valid(const link::FrameView& f) {
     case MessageId::kParamSetAck: return ok(link::ParamSetAck{});
     case MessageId::kParamSaveAck: return ok(link::ParamSaveAck{});
     case MessageId::kParamListEnd: return ok(link::ParamListEnd{});
+    case MessageId::kRigActionAck: return ok(rig::RigActionAck{});  // the virtual rig's
     default: return std::nullopt;
   }
 }
@@ -52,6 +54,7 @@ std::optional<std::uint16_t> echoed_sequence(std::uint8_t id, const std::vector<
     case MessageId::kParamSetAck:
     case MessageId::kParamSaveAck:
     case MessageId::kParamListEnd:
+    case MessageId::kRigActionAck:
       if (payload.size() < 2) return std::nullopt;
       return static_cast<std::uint16_t>(payload[0] | (payload[1] << 8U));
     default: return std::nullopt;
@@ -343,6 +346,25 @@ const char* param_source_text(std::uint8_t source) {
     case link::ParamSource::kSlot1: return "flash slot 1";
   }
   return "unknown";
+}
+
+/// "arm: applied at tick 1234, armed": true when the command did what it says.
+bool describe(const link::CommandAck& ack, std::ostream& os) {
+  const auto c = static_cast<link::Command>(ack.command);
+  os << command_name(c) << ": " << command_status_text(ack.status) << " at tick " << ack.tick;
+  bool ok = ack.status == static_cast<std::uint8_t>(link::CommandStatus::kApplied);
+  if (c == link::Command::kArm || c == link::Command::kStartExperiment) {
+    const auto arm = static_cast<firmware::ArmResult>(ack.arm);
+    os << ", arm " << (ack.arm <= 4 ? firmware::to_string(arm) : "unknown");
+    switch (arm) {
+      case firmware::ArmResult::kRefusedFault: os << " (a fault is latched: reset first)"; break;
+      case firmware::ArmResult::kRefusedTheta1: os << " (|theta1| outside the arming window, controller.arm_max_abs_theta1_rad)"; break;
+      case firmware::ArmResult::kRefusedRate: os << " (|theta1_dot| outside the arming window, controller.arm_max_abs_theta1_dot_rad_s)"; break;
+      default: break;
+    }
+    ok = ok && arm == firmware::ArmResult::kArmed;
+  }
+  return ok;
 }
 
 }  // namespace ballwheel::sim

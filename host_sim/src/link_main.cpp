@@ -10,6 +10,7 @@
 //   ballwheel-link counters
 //   ballwheel-link record --out DIR [--duration S] [--start] [--decimation D] [--disarm]
 //                         [--live-udp HOST:PORT] [--no-plots]
+//   ballwheel-link rig place THETA1|tap [RAD_S]|fault NAME|clear|status  (the virtual rig only)
 // PORT: a serial device (/dev/ttyUSB0; --baud, default 921600) or tcp:HOST:PORT
 // (the emulator: qemu-system-arm ... -serial tcp:127.0.0.1:PORT,server).
 //
@@ -51,6 +52,7 @@
 #include "ballwheel/sim/link_transport.hpp"
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "rig/rig_link_command.hpp"
 
 namespace {
 
@@ -345,25 +347,6 @@ std::optional<link::Command> command_of(const std::string& word) {
     if (word == command_name(c)) return c;
   }
   return std::nullopt;
-}
-
-/// "arm: applied at tick 1234, armed": true when the command did what it says.
-bool describe(const link::CommandAck& ack, std::ostream& os) {
-  const auto c = static_cast<link::Command>(ack.command);
-  os << command_name(c) << ": " << command_status_text(ack.status) << " at tick " << ack.tick;
-  bool ok = ack.status == static_cast<std::uint8_t>(link::CommandStatus::kApplied);
-  if (c == link::Command::kArm || c == link::Command::kStartExperiment) {
-    const auto arm = static_cast<fw::ArmResult>(ack.arm);
-    os << ", arm " << (ack.arm <= 4 ? fw::to_string(arm) : "unknown");
-    switch (arm) {
-      case fw::ArmResult::kRefusedFault: os << " (a fault is latched: reset first)"; break;
-      case fw::ArmResult::kRefusedTheta1: os << " (|theta1| outside the arming window, controller.arm_max_abs_theta1_rad)"; break;
-      case fw::ArmResult::kRefusedRate: os << " (|theta1_dot| outside the arming window, controller.arm_max_abs_theta1_dot_rad_s)"; break;
-      default: break;
-    }
-    ok = ok && arm == fw::ArmResult::kArmed;
-  }
-  return ok;
 }
 
 struct CommandOptions {
@@ -705,6 +688,9 @@ int main(int argc, char** argv) {
   record->add_flag("--no-plots", rec_opts.no_plots, "skip the PNG plots");
   record->add_flag("--quiet", rec_opts.quiet, "no live line, nothing on stdout on success");
 
+  ballwheel::sim::rig::RigLinkOptions rig_opts;
+  const CLI::App* rig = ballwheel::sim::rig::add_rig_link_command(app, rig_opts);
+
   const int parsed = guarded([&] {
     try {
       app.parse(argc, argv);
@@ -732,5 +718,6 @@ int main(int argc, char** argv) {
   if (commands->parsed()) return guarded([&] { return run_commands(cmd_opts); });
   if (counters->parsed()) return guarded([&] { return run_counters(counters_opts); });
   if (record->parsed()) return guarded([&] { return run_record(rec_opts); });
+  if (rig->parsed()) return guarded([&] { return ballwheel::sim::rig::run_rig_link_command(rig_opts); });
   return kBadInput;
 }

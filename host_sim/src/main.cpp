@@ -11,6 +11,7 @@
 //                       --out DIR [--no-plots] [--quiet]
 //   ballwheel-sim identify sensor|motor|friction LOG.csv [column and model options] [--out FILE.toml]
 //   ballwheel-sim compare DIR_A DIR_B --out DIR [--signals LIST] [--no-plots] [--quiet]
+//   ballwheel-sim rig [SCENARIO.toml] [--set KEY=VALUE ...] [--listen HOST:PORT] (docs/dashboard.md)
 // (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo,
 // docs/identification.md for identify, docs/compare.md for compare.)
 //
@@ -53,6 +54,7 @@
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
 #include "ballwheel/sim/sweep.hpp"
+#include "rig/rig_command.hpp"
 
 namespace {
 
@@ -644,6 +646,8 @@ int main(int argc, char** argv) {
   const CLI::App* identify_cmd = add_identify(app, identify_opts, identify_kinds);
   CompareCliOptions compare_opts;
   const CLI::App* compare = add_compare(app, compare_opts);
+  ballwheel::sim::rig::RigCommandOptions rig_opts;
+  const CLI::App* rig = ballwheel::sim::rig::add_rig_command(app, rig_opts);
 
   const int parsed = guarded([&] {
     check_subcommand_word(app, argc, argv);
@@ -675,5 +679,6 @@ int main(int argc, char** argv) {
     }
   }
   if (compare->parsed()) return guarded([&] { return run_compare(compare_opts); });
+  if (rig->parsed()) return guarded([&] { return ballwheel::sim::rig::run_rig_command(rig_opts); });
   return bad_input("a subcommand is required (ballwheel-sim --help)");
 }

@@ -78,7 +78,9 @@ RunResult simulate(const Scenario& s) { return simulate(s, RowSink{}); }
 
 RunResult simulate(const Scenario& s, const RowSink& sink) { return simulate(s, sink, nullptr); }
 
-RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote) {
+RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote) { return simulate(s, sink, remote, nullptr); }
+
+RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote, PlantHand* hand) {
   RunResult r;
   r.scenario = s;
   Row last_row{};  // the latest row (a separation row repeats its loop columns)
@@ -135,6 +137,10 @@ RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote) {
     set_reference(row, law.coefficients, reference);
     emit(row);
     if (k == last_tick) break;
+    if (hand != nullptr && hand->after_row(row, plant, xs)) {
+      x = Plant::mechanical(xs);
+      restart = true;
+    }
 
     double t_next = static_cast<double>(k + 1U) * T;
     if (jitter_on) t_next += jitter.uniform(-s.tick_jitter_s, s.tick_jitter_s);

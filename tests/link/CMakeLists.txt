@@ -1,19 +1,23 @@
-# tests/link/: ballwheel-link (host_sim/) against a board on the host.
-#   link_test_board  the real Application + ControlLoop + ParameterStore on
-#                    hal/host's SimulatedPeripherals and the paper's plant,
-#                    in real time behind a loopback TCP socket
-#   link_tool_test   ballwheel-link run as a user runs it, against it
-# About 20 s in all (the boards run in real time; each record is 1-1.5 s).
-add_executable(link_test_board link_test_board.cpp)
-target_link_libraries(link_test_board PRIVATE ballwheel::app ballwheel::hal_host ballwheel::model)
-target_include_directories(link_test_board PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
-ballwheel_warnings(link_test_board)
-
+# tests/link/: ballwheel-link (host_sim/) against the virtual rig
+# (ballwheel-sim rig: the real Application + ControlLoop + ParameterStore on
+# the simulator's plant and sensors, in real time behind a loopback TCP socket).
+#   link_tool_test   ballwheel-link run as a user runs it (about 20 s in all:
+#                    the rig runs in real time; each record is 1-1.5 s)
+#   rig_test         the rig's own actions (a board refuses them), and the rig
+#                    against ballwheel-sim run on the same scenario (about 15 s)
 ballwheel_add_test(link_tool_test
   SOURCES link_tool_test.cpp
   LIBS ballwheel::sim)
 target_compile_definitions(link_tool_test PRIVATE
   BALLWHEEL_LINK_EXE="$<TARGET_FILE:ballwheel-link>"
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>")
+add_dependencies(link_tool_test ballwheel-link ballwheel-sim)
+
+ballwheel_add_test(rig_test
+  SOURCES rig_test.cpp
+  LIBS ballwheel::sim ballwheel::app ballwheel::hal_host)
+target_compile_definitions(rig_test PRIVATE
+  BALLWHEEL_LINK_EXE="$<TARGET_FILE:ballwheel-link>"
   BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
-  BALLWHEEL_TEST_BOARD_EXE="$<TARGET_FILE:link_test_board>")
-add_dependencies(link_tool_test ballwheel-link ballwheel-sim link_test_board)
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(rig_test ballwheel-link ballwheel-sim)

@@ -1,7 +1,7 @@
-// ballwheel-link against a board on the host (link_test_board: the real
-// Application, ControlLoop and ParameterStore, hal/host's simulated
-// peripherals and the paper's plant, in real time behind a loopback TCP
-// socket; a pty for the serial path), as a user runs it: hello, the
+// ballwheel-link against the virtual rig (ballwheel-sim rig: the real
+// Application, ControlLoop and ParameterStore on the simulator's plant and
+// sensors, in real time behind a loopback TCP socket; a pty for the serial
+// path), as a user runs it: hello, the
 // parameters (list, get, set, save, refusals with the reason and the bound),
 // commands (arm, disarm, a burst of 50), and record, whose trajectory.csv and
 // summary.json must have ballwheel-sim run's names for the same columns and
@@ -32,6 +32,7 @@
 #include "ballwheel/sim/link_record.hpp"
 #include "ballwheel/sim/link_transport.hpp"
 #include "ballwheel_test/process.hpp"
+#include "ballwheel_test/virtual_rig.hpp"
 
 namespace {
 
@@ -43,7 +44,6 @@ using ballwheel::test::run_process;
 using std::chrono::milliseconds;
 
 const std::string kTool = BALLWHEEL_LINK_EXE;
-const std::string kBoard = BALLWHEEL_TEST_BOARD_EXE;
 const std::string kSim = BALLWHEEL_SIM_EXE;
 
 /// This process's scratch directory, removed at exit.
@@ -70,29 +70,36 @@ std::string slurp(const fs::path& p) {
   return s.str();
 }
 
-/// A test board process; killed when the test ends.
+/// The virtual rig on an ephemeral port, the ball held at --theta1 (the
+/// default scenario: Table 1's plant, the paper's gains; the rig's sensor
+/// noise of about one ADC code, 5e-4 rad, so that a still ball is not a frozen
+/// sensor to the loop); --inject N adds N bad frames of each kind. Killed when the test ends.
 class TestBoard {
  public:
   explicit TestBoard(std::vector<std::string> args = {}) {
-    std::vector<std::string> argv{kBoard, "--max-seconds", "60"};
-    argv.insert(argv.end(), args.begin(), args.end());
-    proc_ = std::make_unique<Process>(argv);
-    const auto line = proc_->read_line(milliseconds(10000));
-    if (line && line->starts_with("port ")) port_ = "tcp:127.0.0.1:" + line->substr(5);
+    std::vector<std::string> argv{"--set", "sensors.ball_noise_std_rad=5e-4", "--set", "sensors.seed=7",
+                                  "--set", "initial.theta1_rad=0.05"};
+    for (std::size_t i = 0; i + 1 < args.size(); i += 2) {
+      if (args[i] == "--theta1") {
+        argv[5] = "initial.theta1_rad=" + args[i + 1];
+      } else if (args[i] == "--inject") {
+        argv.insert(argv.end(), {"--bad-frames", args[i + 1]});
+      }
+    }
+    rig_ = std::make_unique<ballwheel::test::VirtualRig>(kSim, argv);
   }
-  [[nodiscard]] const std::string& port() const { return port_; }
+  [[nodiscard]] const std::string& port() const { return rig_->port(); }
 
   /// ballwheel-link SUBCOMMAND... --port THIS.
   ProcessResult tool(std::vector<std::string> args, milliseconds timeout = milliseconds(30000)) const {
     std::vector<std::string> argv{kTool};
     argv.insert(argv.end(), args.begin(), args.end());
-    argv.insert(argv.end(), {"--port", port_});
+    argv.insert(argv.end(), {"--port", port()});
     return run_process(argv, timeout);
   }
 
  private:
-  std::unique_ptr<Process> proc_;
-  std::string port_;
+  std::unique_ptr<ballwheel::test::VirtualRig> rig_;
 };
 
 std::vector<std::string> split(const std::string& s, char sep) {
@@ -129,14 +136,14 @@ Csv read_csv(const fs::path& p) {
   return c;
 }
 
-#define ASSERT_BOARD(b) ASSERT_FALSE((b).port().empty()) << "the test board did not start"
+#define ASSERT_BOARD(b) ASSERT_FALSE((b).port().empty()) << "the virtual rig did not start"
 
 TEST(LinkTool, HelloSaysWhatTheBoardIs) {
   TestBoard b;
   ASSERT_BOARD(b);
   const ProcessResult r = b.tool({"hello"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("image       link_test_board (git 0000000000000000, host), protocol 2"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("image       ballwheel_virtual_rig (git 0000000000000000, host), protocol 2"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("ticks of 1000 us"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("parameters  " + std::to_string(fw::kParamCount) + " from defaults"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("reset cause power_on"), std::string::npos) << r.out;
@@ -180,7 +187,7 @@ TEST(LinkTool, ClearErrorsForAMissingPortABusyPortAndASilentBoard) {
   EXPECT_EQ(r.exit_code, 2);
 }
 
-/// Relays bytes between a pty's master and the test board's socket: the
+/// Relays bytes between a pty's master and the rig's socket: the
 /// board as it appears behind a USB-serial adapter.
 class PtyBridge {
  public:
@@ -235,7 +242,7 @@ TEST(LinkTool, TheSerialPathAt921600BaudRawEightNOne) {
   const ProcessResult r = run_process({kTool, "hello", "--port", bridge.device(), "--baud", "921600"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find(bridge.device() + " at 921600 baud"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("link_test_board"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("ballwheel_virtual_rig"), std::string::npos) << r.out;
 }
 
 TEST(LinkTool, ParametersListSetGetSaveAndRefusalsWithTheBound) {
@@ -350,7 +357,7 @@ TEST(LinkTool, ABurstOfFiftyCommandsIsAcknowledgedInOrder) {
 
 std::string last_record_err;  ///< the latest record's stderr, for failure messages
 
-/// record --start on a fresh board (ball held at 0.05 rad); the result directory.
+/// record --start on a fresh rig (ball held at 0.05 rad); the result directory.
 fs::path record(const TestBoard& b, const std::string& name, std::vector<std::string> extra = {}) {
   const fs::path out = scratch() / name;
   std::vector<std::string> args{"record", "--out", out.string(), "--duration", "1.5", "--start", "--no-plots"};

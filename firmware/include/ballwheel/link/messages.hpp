@@ -34,7 +34,8 @@ enum class MessageId : std::uint8_t {
   kParamDefaults = 0x14,   ///< -> ParamSetAck or Nack
   kPilSensor = 0x20,       ///< processor in the loop: one tick's sensors -> PilActuator
   kPilStart = 0x21,        ///< processor in the loop: a new session -> PilStartAck or Nack
-  // 0x22..0x2F: reserved for issue 11
+  // 0x22..0x2D: reserved for issue 11
+  kRigAction = 0x2E,       ///< the virtual rig only (ballwheel-sim rig, host_sim/rig/): a board refuses it (kUnknownMessage)
   // board -> host
   kHello = 0x41,
   kCommandAck = 0x42,
@@ -48,6 +49,7 @@ enum class MessageId : std::uint8_t {
   kParamListEnd = 0x53,
   kPilActuator = 0x60,     ///< processor in the loop: one tick's outputs and telemetry
   kPilStartAck = 0x61,     ///< processor in the loop: the session started
+  kRigActionAck = 0x6E,    ///< the virtual rig's answer to kRigAction
   // 0x62..0x6F: reserved for issue 11
 };
 

@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <iosfwd>
 #include <optional>
 #include <string>
 #include <variant>
@@ -144,5 +145,8 @@ class LinkClient {
 [[nodiscard]] const char* command_name(link::Command c);
 [[nodiscard]] const char* command_status_text(std::uint8_t status);
 [[nodiscard]] const char* param_source_text(std::uint8_t source);
+/// "arm: applied at tick 1234, arm armed" on os: true when the command did what it says
+/// (applied, and an arm or start armed the loop).
+bool describe(const link::CommandAck& ack, std::ostream& os);
 
 }  // namespace ballwheel::sim

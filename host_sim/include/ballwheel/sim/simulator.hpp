@@ -164,6 +164,19 @@ struct RunResult {
 [[nodiscard]] control::LawConfig<double> ideal_law_config(const Scenario& s);
 [[nodiscard]] control::ReferenceSpec<double> reference_spec(const Scenario& s);
 
+/// A hand on the plant from outside (the virtual rig, rig/rig.hpp): called
+/// after each tick's row, before the period that follows it is integrated.
+/// It may change the plant's state (hold the ball, place it, tap it).
+class PlantHand {
+ public:
+  PlantHand() = default;
+  PlantHand(const PlantHand&) = delete;
+  PlantHand& operator=(const PlantHand&) = delete;
+  virtual ~PlantHand() = default;
+  /// Returns whether it changed xs (the integrator then restarts from it).
+  virtual bool after_row(const Row& row, const Plant& plant, StateVector& xs) = 0;
+};
+
 /// Runs a validated scenario.
 [[nodiscard]] RunResult simulate(const Scenario& s);
 
@@ -179,5 +192,7 @@ using RowSink = std::function<void(const Row&)>;
 /// simulated sensors, faults and plant (firmware mode only). nullptr: the
 /// scenario's mode. Throws std::runtime_error when the remote loop fails.
 [[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote);
+/// The same, with a hand on the plant (nullptr: none, as above).
+[[nodiscard]] RunResult simulate(const Scenario& s, const RowSink& sink, RemoteLoop* remote, PlantHand* hand);
 
 }  // namespace ballwheel::sim

@@ -1,11 +1,12 @@
 #pragma once
-// The board's USART1 as a test board sees it: a hal::SerialPort whose
+// The board's USART1 as the virtual rig sees it: a hal::SerialPort whose
 // transmit side is a bounded buffer drained at the line's rate (921600 baud
 // 8N1: 92 bytes per 1 ms tick), as the board's interrupt-driven driver is,
-// and whose receive side takes what the host sent. The test board moves the
-// bytes between this and a socket.
+// and whose receive side takes what the host sent. The rig moves the bytes
+// between this and its TCP socket.
 //
-// Fault injection (for the host tool's bad-frame handling): after the first
+// Fault injection (ballwheel-sim rig --bad-frames, for the host tools'
+// bad-frame handling): after the first
 // `skip` frames, every `every`-th frame on the wire is followed by one bad
 // frame, in turn: a corrupted copy of it (one payload bit flipped, so its
 // CRC-16 fails), a truncated frame (3 bytes: shorter than a header and a
@@ -25,7 +26,7 @@
 #include "ballwheel/link/crc.hpp"
 #include "ballwheel/link/frame.hpp"
 
-namespace ballwheel::test {
+namespace ballwheel::sim::rig {
 
 struct BadFrameInjection {
   unsigned count = 0;   ///< of each of the four kinds; 0: off
@@ -151,4 +152,4 @@ class UartLink final : public hal::SerialPort {
   unsigned injected_ = 0;
 };
 
-}  // namespace ballwheel::test
+}  // namespace ballwheel::sim::rig

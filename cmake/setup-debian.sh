@@ -20,6 +20,8 @@ packages=(
   # static analysis (.ci/run: cmake/static-analysis.py), the SciPy peer comparison,
   # instruction counts of the benchmarks
   clang-tidy cppcheck python3-scipy valgrind
+  # the dashboard's browser tests (headless) and ballwheel-sim animate's video
+  chromium ffmpeg
 )
 
 missing=()
@@ -29,13 +31,29 @@ for p in "${packages[@]}"; do
   fi
 done
 
-if [ ${#missing[@]} -eq 0 ]; then
-  echo "setup-debian: all ${#packages[@]} packages present"
-  exit 0
-fi
-
-echo "setup-debian: installing ${missing[*]}"
 if [ "$(id -u)" -eq 0 ]; then sudo=(); else sudo=(sudo); fi
 export DEBIAN_FRONTEND=noninteractive
-"${sudo[@]}" apt-get update -qq
-"${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+updated=0
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup-debian: all ${#packages[@]} packages present"
+else
+  echo "setup-debian: installing ${missing[*]}"
+  "${sudo[@]}" apt-get update -qq
+  updated=1
+  "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# The dashboard's page and its browser tests take uPlot and playwright-core
+# from npm, at the versions of host_sim/web/package-lock.json (no CDN: the
+# tool serves them; nothing is fetched at build or run time). Node.js and npm
+# come from Debian unless the machine has them already.
+if ! command -v npm > /dev/null 2>&1; then
+  echo "setup-debian: installing nodejs npm"
+  [ "$updated" -eq 1 ] || "${sudo[@]}" apt-get update -qq
+  "${sudo[@]}" apt-get install -y -qq --no-install-recommends nodejs npm
+fi
+web="$(cd "$(dirname "$0")/.." && pwd)/host_sim/web"
+if ! npm ls --prefix "$web" > /dev/null 2>&1; then
+  echo "setup-debian: npm ci in host_sim/web (uPlot, playwright-core)"
+  npm ci --prefix "$web" --no-audit --no-fund --loglevel=error
+fi

@@ -63,6 +63,8 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
                               src/sweep.cpp src/main.cpp src/compare.cpp src/csv_table.cpp src/identify.cpp
                               src/identify_log.cpp src/link_client.cpp src/link_record.cpp src/link_transport.cpp
                               src/link_main.cpp src/rig/rig.cpp src/rig/rig_command.cpp src/rig/rig_link_command.cpp
+                              src/dashboard/bridge.cpp src/dashboard/http_guard.cpp src/dashboard/server.cpp
+                              src/dashboard/dashboard_command.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)
 endif()
 
@@ -70,8 +72,22 @@ add_executable(ballwheel-sim src/main.cpp src/rig/rig_command.cpp)
 target_link_libraries(ballwheel-sim PRIVATE ballwheel::sim CLI11::CLI11)
 ballwheel_warnings(ballwheel-sim)
 
-add_executable(ballwheel-link src/link_main.cpp src/rig/rig_link_command.cpp)
-target_link_libraries(ballwheel-link PRIVATE ballwheel::sim CLI11::CLI11)
+# The dashboard's server (Boost.Beast: HTTP and WebSocket, header-only in
+# libboost-dev) and link thread; its page is web/page, uPlot comes from npm
+# (web/package.json, installed by cmake/setup-debian.sh into web/node_modules).
+add_library(ballwheel_dashboard STATIC
+  src/dashboard/bridge.cpp
+  src/dashboard/http_guard.cpp
+  src/dashboard/server.cpp)
+target_include_directories(ballwheel_dashboard PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src/dashboard)
+target_link_libraries(ballwheel_dashboard PUBLIC ballwheel::sim Boost::headers Threads::Threads)
+ballwheel_warnings(ballwheel_dashboard)
+
+add_executable(ballwheel-link src/link_main.cpp src/rig/rig_link_command.cpp src/dashboard/dashboard_command.cpp)
+target_link_libraries(ballwheel-link PRIVATE ballwheel::sim ballwheel_dashboard CLI11::CLI11)
+target_compile_definitions(ballwheel-link PRIVATE
+  BALLWHEEL_DASHBOARD_WEB_DIR="${CMAKE_CURRENT_SOURCE_DIR}/web/page"
+  BALLWHEEL_DASHBOARD_UPLOT_DIR="${CMAKE_CURRENT_SOURCE_DIR}/web/node_modules/uplot/dist")
 ballwheel_warnings(ballwheel-link)
 
 add_custom_target(paper-experiment

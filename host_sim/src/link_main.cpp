@@ -11,6 +11,7 @@
 //   ballwheel-link record --out DIR [--duration S] [--start] [--decimation D] [--disarm]
 //                         [--live-udp HOST:PORT] [--no-plots]
 //   ballwheel-link rig place THETA1|tap [RAD_S]|fault NAME|clear|status  (the virtual rig only)
+//   ballwheel-link dashboard [--http HOST:PORT] [--results DIR]  (a live page: docs/dashboard.md)
 // PORT: a serial device (/dev/ttyUSB0; --baud, default 921600) or tcp:HOST:PORT
 // (the emulator: qemu-system-arm ... -serial tcp:127.0.0.1:PORT,server).
 //
@@ -52,6 +53,7 @@
 #include "ballwheel/sim/link_transport.hpp"
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "dashboard/dashboard_command.hpp"
 #include "rig/rig_link_command.hpp"
 
 namespace {
@@ -690,6 +692,8 @@ int main(int argc, char** argv) {
 
   ballwheel::sim::rig::RigLinkOptions rig_opts;
   const CLI::App* rig = ballwheel::sim::rig::add_rig_link_command(app, rig_opts);
+  ballwheel::sim::dashboard::DashboardCommandOptions dash_opts;
+  const CLI::App* dash = ballwheel::sim::dashboard::add_dashboard_command(app, dash_opts);
 
   const int parsed = guarded([&] {
     try {
@@ -719,5 +723,6 @@ int main(int argc, char** argv) {
   if (counters->parsed()) return guarded([&] { return run_counters(counters_opts); });
   if (record->parsed()) return guarded([&] { return run_record(rec_opts); });
   if (rig->parsed()) return guarded([&] { return ballwheel::sim::rig::run_rig_link_command(rig_opts); });
+  if (dash->parsed()) return guarded([&] { return ballwheel::sim::dashboard::run_dashboard_command(dash_opts); });
   return kBadInput;
 }

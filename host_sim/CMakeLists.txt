@@ -32,6 +32,7 @@ add_library(ballwheel_sim STATIC
   src/plant_model.cpp
   src/progress.cpp
   src/result_dir.cpp
+  src/animate/animate.cpp
   src/rig/rig.cpp
   src/scenario.cpp
   src/simulator.cpp
@@ -62,7 +63,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
                               src/scenario.cpp src/output.cpp
                               src/sweep.cpp src/main.cpp src/compare.cpp src/csv_table.cpp src/identify.cpp
                               src/identify_log.cpp src/link_client.cpp src/link_record.cpp src/link_transport.cpp
-                              src/link_main.cpp src/rig/rig.cpp src/rig/rig_command.cpp src/rig/rig_link_command.cpp
+                              src/link_main.cpp src/animate/animate.cpp src/rig/rig.cpp src/rig/rig_command.cpp src/rig/rig_link_command.cpp
                               src/dashboard/bridge.cpp src/dashboard/http_guard.cpp src/dashboard/server.cpp
                               src/dashboard/dashboard_command.cpp
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)

@@ -12,6 +12,7 @@
 //   ballwheel-sim identify sensor|motor|friction LOG.csv [column and model options] [--out FILE.toml]
 //   ballwheel-sim compare DIR_A DIR_B --out DIR [--signals LIST] [--no-plots] [--quiet]
 //   ballwheel-sim rig [SCENARIO.toml] [--set KEY=VALUE ...] [--listen HOST:PORT] (docs/dashboard.md)
+//   ballwheel-sim animate DIR --out run.mp4 [--overlay DIR_B] (docs/dashboard.md)
 // (docs/simulator.md for run, docs/sweeps.md for sweep, merge and montecarlo,
 // docs/identification.md for identify, docs/compare.md for compare.)
 //
@@ -648,6 +649,8 @@ int main(int argc, char** argv) {
   const CLI::App* compare = add_compare(app, compare_opts);
   ballwheel::sim::rig::RigCommandOptions rig_opts;
   const CLI::App* rig = ballwheel::sim::rig::add_rig_command(app, rig_opts);
+  ballwheel::sim::animate::AnimateCommandOptions animate_opts;
+  const CLI::App* animate = ballwheel::sim::animate::add_animate_command(app, animate_opts);
 
   const int parsed = guarded([&] {
     check_subcommand_word(app, argc, argv);
@@ -680,5 +683,6 @@ int main(int argc, char** argv) {
   }
   if (compare->parsed()) return guarded([&] { return run_compare(compare_opts); });
   if (rig->parsed()) return guarded([&] { return ballwheel::sim::rig::run_rig_command(rig_opts); });
+  if (animate->parsed()) return guarded([&] { return ballwheel::sim::animate::run_animate_command(animate_opts); });
   return bad_input("a subcommand is required (ballwheel-sim --help)");
 }

@@ -1,5 +1,6 @@
 # tests/dashboard/: ballwheel-link dashboard.
 #   http_guard_test        the token, Host and Origin checks (every branch)
+#   animate_test           ballwheel-sim animate: frames, a moving ball, no overwrite
 #   dashboard.browser      the page in Debian's chromium (headless, playwright-core) against
 #                          the virtual rig (browser_test.mjs rig; about 40 s); its screenshot and
 #                          figures (docs/dashboard.md) land in ${CMAKE_CURRENT_BINARY_DIR}/artifacts
@@ -12,6 +13,16 @@
 ballwheel_add_test(http_guard_test
   SOURCES http_guard_test.cpp
   LIBS ballwheel_dashboard)
+
+# ballwheel-sim animate (ffmpeg): a 1 s run into a 10 fps video.
+find_program(BALLWHEEL_FFMPEG ffmpeg)
+find_program(BALLWHEEL_FFPROBE ffprobe)
+ballwheel_add_test(animate_test SOURCES animate_test.cpp)
+target_compile_definitions(animate_test PRIVATE
+  BALLWHEEL_FFMPEG="${BALLWHEEL_FFMPEG}" BALLWHEEL_FFPROBE="${BALLWHEEL_FFPROBE}"
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>"
+  BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
+add_dependencies(animate_test ballwheel-sim)
 
 set(web ${PROJECT_SOURCE_DIR}/host_sim/web)
 find_program(BALLWHEEL_NODE node)

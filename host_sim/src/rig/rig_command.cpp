@@ -7,6 +7,7 @@
 #include "ballwheel/sim/input_checks.hpp"
 #include "ballwheel/sim/rig/rig.hpp"
 #include "ballwheel/sim/scenario.hpp"
+#include "../animate/animate.hpp"
 
 namespace ballwheel::sim::rig {
 
@@ -53,3 +54,32 @@ int run_rig_command(const RigCommandOptions& o) {
 }
 
 }  // namespace ballwheel::sim::rig
+
+namespace ballwheel::sim::animate {
+
+CLI::App* add_animate_command(CLI::App& app, AnimateCommandOptions& o) {
+  CLI::App* cmd = app.add_subcommand(
+      "animate", "a video of a result directory with the dashboard's drawing of the wheel and the ball (ffmpeg)");
+  cmd->add_option("dir", o.dir, "result directory (ballwheel-sim run or ballwheel-link record)")->required();
+  cmd->add_option("--out", o.out, "the video to write, a new .mp4 file")->required();
+  cmd->add_option("--overlay", o.overlay, "a second result directory, drawn as a grey ghost");
+  cmd->add_option("--size", o.size, "WIDTHxHEIGHT in pixels (default 1280x720)");
+  cmd->add_option("--fps", o.fps_text, "frames per second, 1..120 (default 30)");
+  return cmd;
+}
+
+int run_animate_command(const AnimateCommandOptions& c) {
+  Options o;
+  o.dir = c.dir;
+  o.overlay = c.overlay;
+  o.out = c.out;
+  const std::size_t x = c.size.find('x');
+  if (x == std::string::npos) throw ScenarioError("--size", "WIDTHxHEIGHT, e.g. 1280x720");
+  o.width = static_cast<int>(parse_integer_option(c.size.substr(0, x), "--size's width", 160, 3840));
+  o.height = static_cast<int>(parse_integer_option(c.size.substr(x + 1), "--size's height", 120, 2160));
+  o.fps = static_cast<double>(parse_integer_option(c.fps_text, "--fps", 1, 120));
+  render(o, std::cout);
+  return 0;
+}
+
+}  // namespace ballwheel::sim::animate

@@ -22,3 +22,17 @@ CLI::App* add_rig_command(CLI::App& app, RigCommandOptions& o);
 int run_rig_command(const RigCommandOptions& o);
 
 }  // namespace ballwheel::sim::rig
+
+namespace ballwheel::sim::animate {
+
+struct AnimateCommandOptions {
+  std::string dir;
+  std::string overlay;
+  std::string out;
+  std::string size = "1280x720";
+  std::string fps_text = "30";
+};
+CLI::App* add_animate_command(CLI::App& app, AnimateCommandOptions& o);
+int run_animate_command(const AnimateCommandOptions& o);
+
+}  // namespace ballwheel::sim::animate

@@ -294,11 +294,13 @@ async function rigTest() {
   // clock between the first and the last, and ticks the board sent that never came.
   const arr = await page.evaluate(([a, b]) => window.dash.stats.arrivals.filter((x) => x[0] >= a && x[0] <= b), [s0.t, s1.t]);
   const first = arr[0], last = arr[arr.length - 1];
-  const rate = (last[1] - first[1]) / ((last[0] - first[0]) / 1000);
+  const pageRate = (last[1] - first[1]) / ((last[0] - first[0]) / 1000);
+  const rate = (last[1] - first[1]) / ((last[3] - first[3]) / 1000);  // per second of the host's clock
   const lost = (last[2] - first[2]) - (last[1] - first[1]);
   const lat = await page.evaluate(([a, b]) => window.dash.stats.latencies.slice(a, b), [s0.l, s1.l]);
   const numbers = {
     samples_per_s: rate,
+    samples_per_s_page_clock: pageRate,
     ticks_lost: lost,
     latency_ms: { median: percentile(lat, 0.5), p99: percentile(lat, 0.99), max: Math.max(...lat), n: lat.length },
     fps: (s1.f - s0.f) / secs,
@@ -311,7 +313,10 @@ async function rigTest() {
     chromium: browser.version(),
     date: new Date().toISOString(),
   };
-  check(rate >= 990, `the scope receives ${rate.toFixed(1)} samples/s over ${((last[0] - first[0]) / 1000).toFixed(2)} s (>= 990)`);
+  // Every tick, at the rate the host received them; on the page's own clock the
+  // rate also carries the change of its latency over the window (under load).
+  check(rate >= 990, `the scope receives ${rate.toFixed(1)} samples per second of the host's clock over ${((last[3] - first[3]) / 1000).toFixed(2)} s (>= 990)`);
+  check(pageRate >= 950, `... ${pageRate.toFixed(1)} per second of the page's clock (>= 950: its latency may grow by 50 ms in 5 s)`);
   check(lost === 0 && first[2] > 0, `every tick of the window arrived (${last[2] - first[2]} ticks, ${lost} lost)`);
 
   // A tap (the paper's 0.3 rad/s) moves the ball; the loop brings it back.

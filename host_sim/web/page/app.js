@@ -47,7 +47,7 @@
   const live = new Ring();
   const dash = window.dash = {
     stats: { samples: 0, batches: 0, latencies: [], frames: 0, fps: 0, firstSampleMs: 0, lastSampleMs: 0, lostTicks: 0,
-             arrivals: [] },  // arrivals: [page time ms, samples so far, last tick] of each batch
+             arrivals: [] },  // arrivals: [page time ms, samples so far, last tick, its host receive time ms] of each batch
     hello: null, params: [], rig: null, link: null, mode: 0, fault: 0, pages: 0, replies: [], events: [],
   };
   /// The last `seconds` of live telemetry, as arrays (the browser tests read it).
@@ -123,7 +123,7 @@
     s.lastSampleMs = t_page;
     const j = n - 1;
     if (n > 0 && latest.k && m.k[0] > latest.k + 1) s.lostTicks += m.k[0] - latest.k - 1;
-    s.arrivals.push([performance.now(), s.samples, m.k[j]]);
+    s.arrivals.push([performance.now(), s.samples, m.k[j], m.rx[j]]);
     if (s.arrivals.length > 4000) s.arrivals.splice(0, 2000);
     latest = { th1: m.th1[j], th2: m.th2[j], u: m.u[j], N: m.N[j], mode: m.mode[j], fault: m.fault[j], k: m.k[j] };
     if (latest.mode !== dash.mode || latest.fault !== dash.fault) {

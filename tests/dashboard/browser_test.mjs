@@ -258,12 +258,6 @@ async function rigTest() {
   r = await setParam(page, "controller.saturation_v", 15);
   check(r.ok, `saturation 15 V set in the page (${r.text})`);
 
-  // A second page: the same board, the same table.
-  const page2 = await openPage(url);
-  await until(page2, () => window.dash.params.length > 0 && window.dash.pages === 2, null, 10000, "a second page connects and both know it");
-  const sat2 = await page2.evaluate(() => window.dash.params.find((p) => p.name === "controller.saturation_v").value);
-  check(sat2 === 15, "the second page shows the value the first set");
-
   // Start: the ball placed inside the window, then the experiment.
   await page.fill("#place-theta1", "0.05");
   r = await clickAndReply(page, "#place");
@@ -332,6 +326,12 @@ async function rigTest() {
   }, before);
   check(after.peak > 0.01, `the tap moved the ball (peak |theta1| ${after.peak.toFixed(4)} rad)`);
   check(after.end < 0.004 && after.mode === 1, `the loop brought it back (|theta1| ${after.end.toFixed(4)} rad after 5 s, balancing)`);
+
+  // A second page (after the figures, which are one page's): the same board, the same table.
+  const page2 = await openPage(url);
+  await until(page2, () => window.dash.params.length > 0 && window.dash.pages === 2, null, 10000, "a second page connects and both know it");
+  const sat2 = await page2.evaluate(() => window.dash.params.find((p) => p.name === "controller.saturation_v").value);
+  check(sat2 === 15, "the second page shows the value the first set");
 
   // Record, then replay it with the simulation overlaid.
   await page.fill("#rec-name", "browser-run");

@@ -136,8 +136,6 @@ struct Bridge::Impl {
     std::string name;
     std::uint64_t want = 0;
     std::uint32_t log_from = 0;
-    Reply reply;
-    std::string id;
   };
   std::optional<Rec> recording;
   std::vector<std::thread> writers;
@@ -357,7 +355,7 @@ struct Bridge::Impl {
     } else if (op == "rig") {
       rig_request(req, answer, event);
     } else if (op == "record") {
-      start_recording(req, reply, id, answer);
+      start_recording(req, answer);
     } else {
       answer({{"ok", false}, {"text", "unknown request"}});
     }
@@ -397,7 +395,7 @@ struct Bridge::Impl {
   }
 
   template <class Answerer>
-  void start_recording(const json& req, const Reply& reply, const std::string& id, const Answerer& answer) {
+  void start_recording(const json& req, const Answerer& answer) {
     if (recording) {
       answer({{"ok", false}, {"text", "a recording is under way"}});
       return;
@@ -422,8 +420,6 @@ struct Bridge::Impl {
       return;
     }
     r.name = name;
-    r.reply = reply;
-    r.id = id;
     const double T = hello.tick_period_us == 0 ? 1e-3 : hello.tick_period_us * 1e-6;
     r.want = static_cast<std::uint64_t>(std::llround(duration / T));
     r.rec.port = transport->name();

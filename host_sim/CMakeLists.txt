@@ -69,6 +69,9 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
                               PROPERTIES COMPILE_OPTIONS -Wno-restrict)
 endif()
 
+# The rig runs the board's ControlLoop on pil::LinkPeripherals (no RTTI either).
+set_property(SOURCE src/rig/rig.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-sanitize=vptr)
+
 add_executable(ballwheel-sim src/main.cpp src/rig/rig_command.cpp)
 target_link_libraries(ballwheel-sim PRIVATE ballwheel::sim CLI11::CLI11)
 ballwheel_warnings(ballwheel-sim)

@@ -201,6 +201,7 @@ struct Bridge::Impl {
                          {"text", rig ? "the virtual rig: a hand, a tap, injected faults"
                                       : "a board: no rig actions (they exist only on the virtual rig)"}});
     last_tick.reset();
+    last_logged.clear();
     link_state(true, "connected to " + transport->name());
     log << "dashboard: connected to " << transport->name() << " (" << text_of(hello.image_name.view()) << ")\n"
         << std::flush;
@@ -495,8 +496,10 @@ struct Bridge::Impl {
       recording.reset();
     }
     link_state(false, why);
-    log << "dashboard: " << why << "\n" << std::flush;
+    if (why != last_logged) log << "dashboard: " << why << " (trying again every second)\n" << std::flush;
+    last_logged = why;
   }
+  std::string last_logged;  ///< the latest link failure logged (a retry that fails alike is not logged again)
 };
 
 Bridge::Bridge(BridgeOptions o, Broadcast broadcast, std::ostream& log)

@@ -189,7 +189,19 @@ void LinkClient::pump(std::chrono::milliseconds timeout) {
   const std::size_t n = transport_.read(buf, timeout);
   counters_.rx_bytes += n;
   for (std::size_t i = 0; i < n; ++i) {
-    switch (deframer_.push(buf[i])) {
+    const link::DeframeStatus st = deframer_.push(buf[i]);
+    if (st == link::DeframeStatus::kNone) continue;
+    if (!in_step_) {
+      // The first frame's end. A port opened (or a socket joined) while the
+      // board was sending starts inside a frame: what came before the first
+      // delimiter is that frame's tail, discarded without calling it an error.
+      in_step_ = true;
+      if (st != link::DeframeStatus::kFrame) {
+        ++counters_.joined_mid_frame;
+        continue;
+      }
+    }
+    switch (st) {
       case link::DeframeStatus::kNone: break;
       case link::DeframeStatus::kFrame: take(deframer_.frame()); break;
       case link::DeframeStatus::kCobsError: ++counters_.cobs_errors; break;
@@ -289,9 +301,21 @@ std::vector<link::ParamInfo> LinkClient::list_parameters(link::ParamListEnd* end
       return rows;
     }
     const auto info = decode<link::ParamInfo>(f);
-    if (info.index != rows.size() || info.count > 1000) {
-      throw LinkError(transport_.name() + ": parameter row " + std::to_string(info.index) + " arrived out of order (expected " +
-                      std::to_string(rows.size()) + ")");
+    constexpr std::uint16_t kMaxRows = 1000;  // 22x this table; a list longer than this is not a parameter table
+    if (info.count > kMaxRows) {
+      throw LinkError(transport_.name() + ": the board's parameter row " + std::to_string(info.index) + " says the list has " +
+                      std::to_string(info.count) + " rows, more than the " + std::to_string(kMaxRows) +
+                      " a list may have: the board breaks the protocol");
+    }
+    if (!rows.empty() && info.count != rows.front().count) {
+      throw LinkError(transport_.name() + ": the board's parameter row " + std::to_string(info.index) + " says the list has " +
+                      std::to_string(info.count) + " rows, row 0 said " + std::to_string(rows.front().count) +
+                      ": the board breaks the protocol");
+    }
+    if (info.index != rows.size() || info.index >= info.count) {
+      throw LinkError(transport_.name() + ": parameter row " + std::to_string(info.index) + " of " +
+                      std::to_string(info.count) + " arrived where row " + std::to_string(rows.size()) +
+                      " was due: the board breaks the protocol");
     }
     rows.push_back(info);
   }

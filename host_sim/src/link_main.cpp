@@ -17,8 +17,12 @@
 // and a function that runs it; guarded() maps what a run throws to the exit
 // code: 0 done, 2 bad input (one printable line naming the input; nothing
 // sent), 1 a failure of the link (the port missing or busy, no answer within
-// --timeout, the board closed it) or of writing the result, 3 the board
-// refused (a Nack with its reason and bound, a refused command or arm).
+// --timeout, the board closed it, an answer that breaks the protocol) or of
+// writing the result, 3 the board refused (a Nack with its reason and bound,
+// a refused command or arm, in a burst any one of them), 4 (record) the
+// recording is written but gnuplot refused a figure, 128 + N a recording
+// stopped by signal N (the board's telemetry stopped, disarmed with --disarm;
+// --out unchanged). docs/link.md lists them.
 // --out is prepared (resolved, checked, locked) before the board is asked
 // for anything (result_directory.hpp).
 #include <CLI/CLI.hpp>
@@ -45,6 +49,8 @@
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/firmware/parameter_store.hpp"
 #include "ballwheel/firmware/parameters.hpp"
+#include "ballwheel/hal/board.hpp"
+#include "ballwheel/sim/cli_subcommands.hpp"
 #include "ballwheel/sim/input_checks.hpp"
 #include "ballwheel/sim/link_client.hpp"
 #include "ballwheel/sim/link_record.hpp"
@@ -62,6 +68,8 @@ using std::chrono::milliseconds;
 constexpr int kFailure = 1;
 constexpr int kBadInput = 2;
 constexpr int kRefused = 3;
+constexpr int kPlotFailed = 4;
+constexpr int kSignalled = 128;  ///< + the signal's number
 
 class BadInput : public std::runtime_error {
  public:
@@ -71,6 +79,15 @@ class BadInput : public std::runtime_error {
 class Refused : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+};
+/// A signal stopped the command after it put the board in a safe state: exit 128 + the signal.
+class Interrupted : public std::runtime_error {
+ public:
+  Interrupted(const std::string& what, int sig) : std::runtime_error(what), signal_(sig) {}
+  [[nodiscard]] int signal() const { return signal_; }
+
+ private:
+  int signal_;
 };
 
 template <typename Body>
@@ -93,6 +110,9 @@ int guarded(Body&& body) {
   } catch (const Refused& e) {
     std::cerr << "ballwheel-link: refused: " << printable_line(e.what()) << "\n";
     code = kRefused;
+  } catch (const Interrupted& e) {
+    std::cerr << "ballwheel-link: interrupted: " << printable_line(e.what()) << "\n";
+    code = kSignalled + e.signal();
   } catch (const std::exception& e) {
     std::cerr << "ballwheel-link: failed: " << printable_line(e.what()) << "\n";
     code = kFailure;
@@ -217,10 +237,9 @@ std::string param_name(const link::ParamSelector& sel) {
 std::string enum_value_text(const link::ParamInfo& p) {
   std::string text = value_text(p.value, p.type);
   const auto* row = fw::find_parameter<float>(p.id);
-  if (row != nullptr && row->type == fw::ParamType::kEnum && row->choices != nullptr &&
-      p.type == static_cast<std::uint8_t>(fw::ParamType::kEnum) && p.value >= 0.0F && p.value <= row->maximum &&
-      p.value == std::floor(p.value)) {
-    text += std::string(" ") + row->choices[static_cast<int>(p.value)];
+  if (row != nullptr && p.type == static_cast<std::uint8_t>(fw::ParamType::kEnum)) {
+    const char* name = fw::choice_name(*row, p.value);
+    text += std::string(" ") + (name != nullptr ? name : "(unknown to this host)");
   }
   return text;
 }
@@ -284,6 +303,15 @@ int run_params(const std::string& verb, const ParamsOptions& o) {
   if (verb == "set") {
     if (o.args.size() > 4) throw BadInput("params set: at most 4 values at once (they are set all or none)");
     for (const std::string& a : o.args) sets.push_back(assignment(a));
+    // One value per parameter: by name and by id alike (which of two would win is the board's order, not the user's).
+    for (std::size_t i = 0; i < sets.size(); ++i) {
+      for (std::size_t j = 0; j < i; ++j) {
+        if (param_name(sets[i].which) == param_name(sets[j].which)) {
+          throw BadInput("params set: " + printable_line(param_name(sets[i].which)) + " is given twice (" +
+                         quote_input(o.args[j]) + ", " + quote_input(o.args[i]) + "); nothing sent");
+        }
+      }
+    }
   }
   std::vector<link::ParamSelector> gets;
   if (verb == "get") {
@@ -366,6 +394,32 @@ bool describe(const link::CommandAck& ack, std::ostream& os) {
   return ok;
 }
 
+/// The answer to command request `seq`, checked: an acknowledgement that
+/// names another command, or a status or arm result this protocol does not
+/// have, is the board breaking the protocol (a LinkError: exit 1), never
+/// printed as if it answered.
+Answer<link::CommandAck> command_answer(LinkClient& c, std::uint16_t seq, link::Command cmd) {
+  Answer<link::CommandAck> a = c.await<link::CommandAck>(seq);
+  const auto* ack = std::get_if<link::CommandAck>(&a);
+  if (ack == nullptr) return a;
+  std::string wrong;
+  if (ack->command != static_cast<std::uint8_t>(cmd)) {
+    wrong = "acknowledges command " + std::to_string(ack->command) +
+            (ack->command >= 1 && ack->command <= link::kCommandCount
+                 ? std::string(" (") + command_name(static_cast<link::Command>(ack->command)) + ")"
+                 : std::string());
+  } else if (ack->status > static_cast<std::uint8_t>(link::CommandStatus::kRefusedSaving)) {
+    wrong = "has status " + std::to_string(ack->status) + ", which this protocol does not have";
+  } else if (ack->arm > static_cast<std::uint8_t>(fw::ArmResult::kRefusedRate)) {
+    wrong = "has arm result " + std::to_string(ack->arm) + ", which this protocol does not have";
+  }
+  if (!wrong.empty()) {
+    throw ballwheel::sim::LinkError(c.transport().name() + ": the answer to request " + std::to_string(seq) + " (" +
+                                    command_name(cmd) + ") " + wrong + ": the board breaks the protocol");
+  }
+  return a;
+}
+
 struct CommandOptions {
   ConnOptions conn;
   std::string decimation_text = "1";
@@ -382,7 +436,7 @@ int run_command(link::Command cmd, const CommandOptions& o) {
   link::CommandRequest r{};
   r.command = static_cast<std::uint8_t>(cmd);
   r.arg = arg;
-  const Answer<link::CommandAck> a = s.client->request<link::CommandAck>(r);
+  const Answer<link::CommandAck> a = command_answer(*s.client, s.client->send(r), cmd);
   if (const auto* n = std::get_if<link::Nack>(&a)) throw Refused(std::string(command_name(cmd)) + ": " + nack_text(*n));
   std::ostringstream line;
   const bool ok = describe(std::get<link::CommandAck>(a), line);
@@ -410,7 +464,7 @@ int run_commands(const CommandOptions& o) {
   std::size_t acked = 0;
   std::size_t refused = 0;
   for (std::size_t i = 0; i < seqs.size(); ++i) {
-    const Answer<link::CommandAck> a = s.client->await<link::CommandAck>(seqs[i]);
+    const Answer<link::CommandAck> a = command_answer(*s.client, seqs[i], cmds[i]);
     std::cout << std::setw(4) << i + 1 << "  ";
     if (const auto* n = std::get_if<link::Nack>(&a)) {
       std::cout << command_name(cmds[i]) << ": refused: " << nack_text(*n) << "\n";
@@ -424,6 +478,10 @@ int run_commands(const CommandOptions& o) {
   std::cout << acked << " of " << cmds.size() << " commands acknowledged in order (" << refused
             << " refused or not armed)\n";
   report_bad_frames(*s.client);
+  if (refused > 0) {
+    std::cerr << "ballwheel-link: refused: " << refused << " of " << cmds.size() << " commands refused or not armed\n";
+    return kRefused;
+  }
   return 0;
 }
 
@@ -524,10 +582,22 @@ int run_record(const RecordOptions& o) {
     return d;
   }();
   const std::uint16_t decimation = decimation_of(o.decimation_text);
+  // At least one tick (the board's period; its nominal one before its Hello says).
+  const auto ticks_in = [&](double period_s) { return static_cast<std::uint64_t>(std::llround(duration_s / period_s)); };
+  const auto too_short = [&](double period_s) {
+    return BadInput("--duration " + quote_input(o.duration_text) + ": shorter than one tick of the board (" +
+                    shortest(period_s) + " s): nothing to record");
+  };
+  if (ticks_in(static_cast<double>(ballwheel::hal::kBoard.tick_period_s)) < 1) {
+    throw too_short(static_cast<double>(ballwheel::hal::kBoard.tick_period_s));
+  }
   const auto live_every = static_cast<std::uint32_t>(parse_integer_option(o.live_every_text, "--live-every", 1, 1000));
   std::optional<LiveUdp> udp;
   if (!o.live_udp.empty()) udp.emplace(o.live_udp);
   ResultDirectory out(o.out_dir, record_result_kind(), &std::cerr);  // before the board is asked for anything
+  // From here a SIGINT, SIGTERM or SIGHUP ends the recording the way its end
+  // does (telemetry off, --disarm), then unwinds: --out stays as it was.
+  const SignalDeferral deferral;
 
   Session s = open_session(o.conn);
   LinkClient& c = *s.client;
@@ -542,24 +612,52 @@ int run_record(const RecordOptions& o) {
   rec.board_before = c.board_counters();
 
   const double T = s.hello.tick_period_us == 0 ? 0.001 : s.hello.tick_period_us * 1e-6;
-  const auto want_ticks = static_cast<std::uint64_t>(std::llround(duration_s / T));
+  const std::uint64_t want_ticks = ticks_in(T);
+  if (want_ticks < 1) throw too_short(T);
   std::uint32_t first_tick = 0;
   bool logging = false;
   std::uint32_t log_from = 0;
   c.on_telemetry([&](const link::Telemetry& t, std::uint16_t seq) {
     if (!logging || static_cast<std::int32_t>(t.tick - log_from) < 0) return;  // from before this recording
-    if (rec.samples.empty()) first_tick = t.tick;
-    if (t.tick - first_tick >= want_ticks) return;
-    rec.samples.push_back({t, seq});
-    if (udp && (t.tick - first_tick) % live_every == 0) udp->send(t, static_cast<double>(t.tick - first_tick) * T);
+    if (!rec.samples.empty() && static_cast<std::int32_t>(t.tick - first_tick) >= 0 && t.tick - first_tick >= want_ticks) {
+      return;
+    }
+    add_sample(rec, {t, seq});  // in tick order, whatever order the board sent
+    first_tick = rec.samples.front().telemetry.tick;
+    if (udp && static_cast<std::int32_t>(t.tick - first_tick) >= 0 && (t.tick - first_tick) % live_every == 0) {
+      udp->send(t, static_cast<double>(t.tick - first_tick) * T);
+    }
   });
+  // If anything fails from here on (the link, a refused start), the board is
+  // asked, without waiting, to stop its telemetry and, with --disarm, to
+  // disarm: the next command then finds a quiet link.
+  struct StopOnError {
+    LinkClient& c;
+    bool disarm;
+    bool done = false;
+    StopOnError(LinkClient& client, bool disarm_too) : c(client), disarm(disarm_too) {}
+    StopOnError(const StopOnError&) = delete;
+    StopOnError& operator=(const StopOnError&) = delete;
+    ~StopOnError() {
+      if (done) return;
+      try {
+        (void)c.send(link::LogControl{});
+        if (disarm) {
+          link::CommandRequest d{};
+          d.command = static_cast<std::uint8_t>(link::Command::kDisarm);
+          (void)c.send(d);
+        }
+      } catch (const std::exception&) {  // the link itself failed: nothing more can be sent
+      }
+    }
+  } stop_on_error{c, o.disarm};
   if (o.start) {
     link::CommandRequest r{};
     r.command = static_cast<std::uint8_t>(link::Command::kStartExperiment);
     r.arg = decimation;
     logging = true;
     log_from = 0;
-    const Answer<link::CommandAck> a = c.await<link::CommandAck>(c.send(r));
+    const Answer<link::CommandAck> a = command_answer(c, c.send(r), link::Command::kStartExperiment);
     if (const auto* n = std::get_if<link::Nack>(&a)) throw Refused("record --start: " + nack_text(*n));
     rec.start_ack = std::get<link::CommandAck>(a);
     log_from = rec.start_ack->tick;
@@ -596,6 +694,7 @@ int run_record(const RecordOptions& o) {
     }
   };
   for (;;) {
+    if (SignalDeferral::pending() != 0) break;
     c.pump(milliseconds(20));
     const auto now = std::chrono::steady_clock::now();
     if (rec.samples.size() != seen) {
@@ -622,15 +721,35 @@ int run_record(const RecordOptions& o) {
   if (o.disarm) {
     link::CommandRequest r{};
     r.command = static_cast<std::uint8_t>(link::Command::kDisarm);
-    (void)c.await<link::CommandAck>(c.send(r));
+    (void)command_answer(c, c.send(r), link::Command::kDisarm);
+  }
+  stop_on_error.done = true;
+  if (const int sig = SignalDeferral::pending(); sig != 0) {
+    live(true);
+    throw Interrupted("record stopped by signal " + std::to_string(sig) + " after " + std::to_string(rec.samples.size()) +
+                          " samples: the board's telemetry is off" + (o.disarm ? ", the board disarmed" : "") +
+                          "; " + o.out_dir + " is as it was",
+                      sig);
   }
   rec.board_after = c.board_counters();
   rec.host = c.counters();
   live(true);
-  write_recording(out, rec, !o.no_plots, &std::cerr);
+  const WriteOutcome written = write_recording(out, rec, !o.no_plots, &std::cerr);
   std::cerr << "ballwheel-link: " << c.counters().line() << "; missing ticks: " << missing_ticks(rec)
             << "; telemetry the board dropped: " << rec.board_after.telemetry_dropped - rec.board_before.telemetry_dropped
             << "\n";
+  if (rec.out_of_order != 0 || rec.duplicate_ticks != 0) {
+    std::cerr << "ballwheel-link: record: the board sent " << rec.out_of_order << " samples out of tick order (put in "
+              << "their place) and " << rec.duplicate_ticks << " of a tick already recorded (dropped)\n";
+  }
+  for (const std::string& r : rejected_parameters(rec)) {
+    std::cerr << "ballwheel-link: record: the board lists " << printable_line(r)
+              << ": outside this host's table, not used for the summary\n";
+  }
+  if (!written.ok()) {
+    std::cerr << "ballwheel-link: record: " << printable_line(written.line()) << "\n";
+    return kPlotFailed;
+  }
   if (!o.quiet) {
     std::cout << "ballwheel-link: recorded " << rec.samples.size() << " samples (" << duration_s << " s at decimation "
               << decimation << ") from " << rec.port << "\n"
@@ -706,6 +825,7 @@ int main(int argc, char** argv) {
   record->add_flag("--quiet", rec_opts.quiet, "no live line, nothing on stdout on success");
 
   const int parsed = guarded([&] {
+    if (const auto unknown = unknown_subcommand(app, argc, argv, "ballwheel-link")) throw BadInput(*unknown);
     try {
       app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -1,11 +1,13 @@
 #include "ballwheel/sim/link_record.hpp"
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
 
 #include "ballwheel/firmware/control_loop.hpp"
 #include "ballwheel/firmware/parameters.hpp"
+#include "ballwheel/sim/input_checks.hpp"
 #include "ballwheel/sim/output.hpp"
 
 namespace ballwheel::sim {
@@ -41,7 +43,8 @@ nlohmann::ordered_json host_counters_json(const HostLinkCounters& c) {
           {"too_short", c.too_short},     {"crc_errors", c.crc_errors},
           {"oversized", c.oversized},     {"wrong_version", c.wrong_version},
           {"unknown_message", c.unknown_message}, {"malformed", c.malformed},
-          {"replayed", c.replayed},       {"lost_frames", c.lost_frames}};
+          {"replayed", c.replayed},       {"lost_frames", c.lost_frames},
+          {"joined_mid_frame", c.joined_mid_frame}};
 }
 
 std::uint32_t diff(std::uint32_t after, std::uint32_t before) { return after - before; }  // modulo 2^32
@@ -59,6 +62,25 @@ void put(std::string& out, std::uint32_t v) {
 
 }  // namespace
 
+void add_sample(Recording& rec, const RecordedSample& smp) {
+  const auto after = [](std::uint32_t a, std::uint32_t b) { return static_cast<std::int32_t>(a - b) > 0; };
+  std::vector<RecordedSample>& v = rec.samples;
+  if (v.empty() || after(smp.telemetry.tick, v.back().telemetry.tick)) {
+    v.push_back(smp);
+    return;
+  }
+  // Not newer than the latest: the board sent its ticks out of order (or one twice).
+  const auto at = std::lower_bound(v.begin(), v.end(), smp.telemetry.tick, [&](const RecordedSample& x, std::uint32_t t) {
+    return after(t, x.telemetry.tick);
+  });
+  if (at != v.end() && at->telemetry.tick == smp.telemetry.tick) {
+    ++rec.duplicate_ticks;
+    return;
+  }
+  ++rec.out_of_order;
+  v.insert(at, smp);
+}
+
 std::uint64_t missing_ticks(const Recording& rec) {
   std::uint64_t missing = 0;
   const std::uint32_t d = rec.decimation == 0 ? 1U : rec.decimation;
@@ -73,10 +95,15 @@ RunResult recording_run(const Recording& rec) {
   RunResult r;
   Scenario& s = r.scenario;
   s.mode = Mode::kFirmware;
-  // The board's parameter set, as it listed it (rows this host does not know are ignored here; link.json has them).
+  // The board's parameter set, as it listed it, each value checked against
+  // its row: one outside it (a newer image's law, a corrupt list) keeps this
+  // host's default here and is reported (rejected_parameters()); rows this
+  // host does not know are ignored here (summary.json's link block has both).
   for (const link::ParamInfo& p : rec.parameters) {
     const auto* row = firmware::find_parameter<double>(p.id);
-    if (row != nullptr && std::isfinite(p.value)) row->set(s.loop, static_cast<double>(p.value));
+    if (row != nullptr && firmware::check_value(*firmware::find_parameter<float>(p.id), p.value).ok()) {
+      row->set(s.loop, static_cast<double>(p.value));
+    }
   }
   s.gains_given = true;
   r.tick_period_s = tick_period_of(rec.hello);
@@ -131,19 +158,35 @@ nlohmann::ordered_json recording_summary_json(const Recording& rec, const RunRes
   j["mode"] = "rig";
   nlohmann::ordered_json link;
   link["port"] = rec.port;
-  link["image"] = {{"name", std::string(rec.hello.image_name.view())},
-                   {"git_hash", std::string(rec.hello.git_hash.view())},
-                   {"build_type", std::string(rec.hello.build_type.view())},
+  // The board's texts as `hello` prints them: printable ASCII, any other byte \xNN.
+  link["image"] = {{"name", printable_line(rec.hello.image_name.view())},
+                   {"git_hash", printable_line(rec.hello.git_hash.view())},
+                   {"build_type", printable_line(rec.hello.build_type.view())},
                    {"protocol_version", rec.hello.protocol_version},
-                   {"reset_cause", std::string(rec.hello.reset_cause.view())}};
+                   {"reset_cause", printable_line(rec.hello.reset_cause.view())}};
   link["param_source"] = param_source_text(rec.hello.param_source);
   link["param_generation"] = rec.hello.param_generation;
   link["param_set_hash"] = rec.param_set_hash;
   nlohmann::ordered_json params = nlohmann::ordered_json::object();
+  nlohmann::ordered_json rejected = nlohmann::ordered_json::array();
+  const auto* law_row = firmware::find_parameter<double>("controller.law");
+  j["law"] = nullptr;  // unless the board lists it: what it runs, as it says
   for (const link::ParamInfo& p : rec.parameters) {
-    params[std::string(p.name.view())] = std::isfinite(p.value) ? nlohmann::ordered_json(p.value) : nlohmann::ordered_json(nullptr);
+    const std::string name = printable_line(p.name.view());
+    params[name] = std::isfinite(p.value) ? nlohmann::ordered_json(p.value) : nlohmann::ordered_json(nullptr);
+    if (p.id == law_row->id) j["law"] = enum_text(*law_row, static_cast<double>(p.value));
+    const auto* row = firmware::find_parameter<float>(p.id);
+    if (row == nullptr) continue;
+    const firmware::ParamCheck<float> c = firmware::check_value(*row, p.value);
+    if (!c.ok()) {
+      rejected.push_back({{"id", p.id},
+                          {"name", name},
+                          {"value", std::isfinite(p.value) ? nlohmann::ordered_json(p.value) : nlohmann::ordered_json(shortest(p.value))},
+                          {"reason", firmware::to_string(c.error)}});
+    }
   }
   link["parameters"] = params;
+  link["rejected_parameters"] = rejected;
   link["decimation"] = rec.decimation;
   link["started"] = rec.started;
   if (rec.start_ack) {
@@ -156,6 +199,8 @@ nlohmann::ordered_json recording_summary_json(const Recording& rec, const RunRes
   link["samples"] = rec.samples.size();
   link["first_tick"] = rec.samples.empty() ? 0U : rec.samples.front().telemetry.tick;
   link["missing_ticks"] = missing_ticks(rec);
+  link["out_of_order_samples"] = rec.out_of_order;
+  link["duplicate_ticks"] = rec.duplicate_ticks;
   const link::Counters& a = rec.board_after;
   const link::Counters& b = rec.board_before;
   link["board_during_recording"] = {{"telemetry_dropped", diff(a.telemetry_dropped, b.telemetry_dropped)},
@@ -176,7 +221,18 @@ const ResultKind& record_result_kind() {
   return kind;
 }
 
-void write_recording(ResultDirectory& out, const Recording& rec, bool plots, std::ostream* log) {
+std::vector<std::string> rejected_parameters(const Recording& rec) {
+  std::vector<std::string> out;
+  for (const link::ParamInfo& p : rec.parameters) {
+    const auto* row = firmware::find_parameter<float>(p.id);
+    if (row == nullptr) continue;
+    const firmware::ParamCheck<float> c = firmware::check_value(*row, p.value);
+    if (!c.ok()) out.push_back(std::string(row->name) + " = " + shortest(p.value) + " (" + firmware::to_string(c.error) + ")");
+  }
+  return out;
+}
+
+WriteOutcome write_recording(ResultDirectory& out, const Recording& rec, bool plots, std::ostream* log) {
   const RunResult r = recording_run(rec);
   const Summary sm = summarize(r);
   ExtraColumns extra;
@@ -194,15 +250,18 @@ void write_recording(ResultDirectory& out, const Recording& rec, bool plots, std
     line += ',';
     put(line, smp.telemetry.tick_cycles);
   };
+  // The samples first: whatever fails after them, they are the recording.
   out.write_file("trajectory.csv", [&](std::ostream& os) { write_csv(os, r, ColumnSet::kBoard, &extra); });
   const nlohmann::ordered_json summary = recording_summary_json(rec, r, sm);
-  out.write_file("summary.json", summary.dump(2) + "\n");
-  out.write_file("link.json", nlohmann::ordered_json{{"recorded_by", "ballwheel-link record"}, {"link", summary["link"]}}.dump(2) + "\n");
+  out.write_file("summary.json", json_text(summary));
+  out.write_file("link.json", json_text(nlohmann::ordered_json{{"recorded_by", "ballwheel-link record"}, {"link", summary["link"]}}));
+  WriteOutcome o;
   if (plots) {
     out.write_file("plot.gp", gnuplot_script(r, sm, ColumnSet::kBoard));
-    (void)out.plot("plot.gp", {"theta1.png", "theta2.png", "voltage.png", "normal_force.png"}, log);
+    o = plot_into(out, "plot.gp", run_plot_files(), log);
   }
   out.commit();
+  return o;
 }
 
 }  // namespace ballwheel::sim

@@ -183,6 +183,18 @@ std::unique_ptr<Transport> open_serial(const std::string& path, std::uint32_t ba
     throw std::invalid_argument("--baud " + std::to_string(baud) + ": must be 50..4000000");
   }
   const std::string name = path + " at " + std::to_string(baud) + " baud";
+  // Something that exists and is not a character device is not a port at
+  // all: bad input, refused before it is opened (a FIFO's open would succeed).
+  struct stat before {};
+  if (::stat(path.c_str(), &before) == 0 && !S_ISCHR(before.st_mode)) {
+    const char* what = S_ISDIR(before.st_mode)    ? "a directory"
+                       : S_ISFIFO(before.st_mode) ? "a FIFO"
+                       : S_ISREG(before.st_mode)  ? "a regular file"
+                       : S_ISSOCK(before.st_mode) ? "a socket"
+                                                  : "not a character device";
+    throw std::invalid_argument("--port " + quote_input(path) + ": " + what +
+                                ", not a serial device (/dev/ttyUSB0, /dev/ttyACM0) or tcp:HOST:PORT");
+  }
   const int fd = ::open(path.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
     const int e = errno;
@@ -199,7 +211,14 @@ std::unique_ptr<Transport> open_serial(const std::string& path, std::uint32_t ba
   }
   (void)::ioctl(fd, TIOCEXCL);  // no second opener while we have it
   termios2 tio{};
-  if (::ioctl(fd, TCGETS2, &tio) != 0) throw LinkError(path + ": not a serial port (" + errno_text(errno) + ")");
+  if (::ioctl(fd, TCGETS2, &tio) != 0) {
+    const int e = errno;
+    if (e == ENOTTY) {
+      throw std::invalid_argument("--port " + quote_input(path) + ": a character device that is not a terminal, not a "
+                                  "serial port (" + errno_text(e) + ")");
+    }
+    throw LinkError(path + ": not a serial port (" + errno_text(e) + ")");
+  }
   // Raw 8N1, no flow control, no echo, no line discipline.
   tio.c_iflag &= ~static_cast<tcflag_t>(IGNBRK | BRKINT | PARMRK | ISTRIP | INLCR | IGNCR | ICRNL | IXON | IXOFF | IXANY);
   tio.c_oflag &= ~static_cast<tcflag_t>(OPOST);

@@ -19,7 +19,9 @@
 // code and checks, once for all, that stdout took what was printed. Exit
 // codes: 0 done (whatever the simulated ball did), 2 bad input (one printable
 // line on stderr naming the key and the reason; nothing written), 1 a failure
-// of the simulation or of writing the result (or of stdout). --out is
+// of the simulation or of writing the result (or of stdout), 4 (run) the
+// result is written but gnuplot refused a figure (named on stderr), 128 + N
+// killed by signal N (the staging directory removed). --out is
 // prepared (resolved, checked, locked) before anything is simulated
 // (result_directory.hpp).
 #include <CLI/CLI.hpp>
@@ -39,6 +41,7 @@
 #include <vector>
 
 #include "ballwheel/sim/batch.hpp"
+#include "ballwheel/sim/cli_subcommands.hpp"
 #include "ballwheel/sim/compare.hpp"
 #include "ballwheel/sim/csv_table.hpp"
 #include "ballwheel/sim/design.hpp"
@@ -49,7 +52,6 @@
 #include "ballwheel/sim/progress.hpp"
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/scenario.hpp"
-#include "ballwheel/sim/pil_run.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
 #include "ballwheel/sim/sweep.hpp"
@@ -60,6 +62,7 @@ using namespace ballwheel::sim;
 
 constexpr int kBadInput = 2;
 constexpr int kFailure = 1;
+constexpr int kPlotFailed = 4;  ///< the result is written, but a figure is not (WriteOutcome)
 
 /// Bad input that a subcommand finds itself (not a scenario key, not --out):
 /// exit 2 with its message.
@@ -211,8 +214,13 @@ int run_run(const RunOptions& o) {
   const RunResult r = simulate_with_loop(s, where);
   const Summary sm = summarize(r);
   const auto simulated = std::chrono::steady_clock::now();
-  write_result_directory(out, r, sm, WriteOptions{s.plots, &std::cerr});
+  const WriteOutcome written_outcome = write_result_directory(out, r, sm, WriteOptions{s.plots, &std::cerr});
   const auto written = std::chrono::steady_clock::now();
+  if (!written_outcome.ok()) {
+    std::cerr << "ballwheel-sim: " << printable_line(written_outcome.line()) << " (" << printable_line(o.out_dir, 200)
+              << ")\n";
+    return kPlotFailed;
+  }
   if (o.quiet) return 0;
   const auto ms = [](auto d) { return std::chrono::duration<double, std::milli>(d).count(); };
   std::cout << "ballwheel-sim: " << to_string(s.mode) << " mode"
@@ -596,32 +604,6 @@ int run_compare(const CompareCliOptions& o) {
   return 0;
 }
 
-// ---------------------------------------------------------------- parsing
-/// CLI11 reports an unknown first word as "A subcommand is required": name it
-/// instead, with the subcommands there are (also under a subcommand that has its
-/// own, like identify's sensor, motor and friction).
-void check_subcommand_word(const CLI::App& app, int argc, char** argv) {
-  const CLI::App* level = &app;
-  for (int i = 1; i < argc; ++i) {
-    const auto subs = level->get_subcommands([](const CLI::App*) { return true; });
-    if (subs.empty()) return;
-    const std::string_view word = argv[i];
-    if (word.empty() || word.front() == '-') return;
-    std::string known;
-    const CLI::App* next = nullptr;
-    for (const CLI::App* sub : subs) {
-      if (sub->get_name() == word) next = sub;
-      known += (known.empty() ? "" : ", ") + sub->get_name();
-    }
-    if (next == nullptr) {
-      const std::string where = level == &app ? "" : " of " + level->get_name();
-      throw BadInput("unknown subcommand " + quote_input(word, 40) + where + " (one of: " + known +
-                     "; ballwheel-sim --help)");
-    }
-    level = next;
-  }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -646,7 +628,7 @@ int main(int argc, char** argv) {
   const CLI::App* compare = add_compare(app, compare_opts);
 
   const int parsed = guarded([&] {
-    check_subcommand_word(app, argc, argv);
+    if (const auto unknown = unknown_subcommand(app, argc, argv, "ballwheel-sim")) throw BadInput(*unknown);
     try {
       app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

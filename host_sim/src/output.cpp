@@ -1,6 +1,7 @@
 #include "ballwheel/sim/output.hpp"
 
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
@@ -98,18 +99,36 @@ nlohmann::ordered_json state_json(const model::State<double>& x) {
   return {{"theta1_rad", x[0]}, {"theta1dot_rad_s", x[1]}, {"theta2_rad", x[2]}, {"theta2dot_rad_s", x[3]}};
 }
 
-/// A row's value in JSON: integer and sign rows as integers, bool rows as
-/// booleans, enumeration rows by name (as the scenario file writes them).
+
+}  // namespace
+
+std::string enum_text(const firmware::ParamRow<double>& row, double v) {
+  if (const char* name = firmware::choice_name(row, v)) return name;
+  const bool whole = std::isfinite(v) && v == std::trunc(v) && std::fabs(v) < 1e15;
+  return "unknown (" + (whole ? std::to_string(static_cast<std::int64_t>(v)) : shortest(v)) + ")";
+}
+
 nlohmann::ordered_json row_json(const firmware::ParamRow<double>& row, double v) {
+  if (row.type == firmware::ParamType::kEnum) return enum_text(row, v);
+  if (!std::isfinite(v)) return nullptr;
   switch (row.type) {
     case firmware::ParamType::kFloat: return v;
     case firmware::ParamType::kBool: return v != 0.0;
     case firmware::ParamType::kInteger:
-    case firmware::ParamType::kSign: return static_cast<std::int64_t>(v);
-    case firmware::ParamType::kEnum: return row.choices[static_cast<int>(v)];
+    case firmware::ParamType::kSign:
+      // A whole number within the exact range of a double: as an integer.
+      if (v == std::trunc(v) && std::fabs(v) <= 9007199254740992.0) return static_cast<std::int64_t>(v);
+      return v;
+    case firmware::ParamType::kEnum: break;
   }
   return v;
 }
+
+std::string json_text(const nlohmann::ordered_json& j) {
+  return j.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
+}
+
+namespace {
 
 constexpr std::string_view kModelPrefix = "controller.model.";
 
@@ -352,9 +371,9 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   j["friction_work_j"] = {{"wheel", r.friction_work.wheel_j},
                           {"ball", r.friction_work.ball_j},
                           {"total", r.friction_work.wheel_j + r.friction_work.ball_j}};
-  j["law"] = firmware::kLawNames[static_cast<int>(s.loop.law)];
+  j["law"] = enum_text(*firmware::find_parameter<double>("controller.law"), s.loop.law);
   if (sm.tracking.active) {
-    j["tracking"] = {{"reference", firmware::kReferenceKindNames[static_cast<int>(s.loop.reference_kind)]},
+    j["tracking"] = {{"reference", enum_text(*firmware::find_parameter<double>("reference.kind"), s.loop.reference_kind)},
                      {"max_abs_err_theta2_rad", sm.tracking.max_abs_err_theta2_rad},
                      {"max_err_time_s", sm.tracking.max_err_time_s},
                      {"rms_err_theta2_rad", sm.tracking.rms_err_theta2_rad},
@@ -461,12 +480,29 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm, ColumnSet set)
          << ", graph 1 nohead dashtype 2 lc rgb 'gray40'\n";
   }
   const std::string mode_note = board ? std::string(" (recorded on the board)") : std::string(" (") + to_string(s.mode) + " mode)";
-  auto figure = [&](const char* file, const char* title, const char* ylabel) {
+  // A figure whose every value is NaN or infinite (a non_finite fault from
+  // the start, a board's bad samples): gnuplot's autoscale refuses it ("all
+  // points y value undefined"), so it gets a fixed range and says why.
+  bool fixed_range = false;
+  auto figure = [&](const char* file, const char* title, const char* ylabel, bool any_finite = true) {
     g << "\nunset arrow\n" << taps.str() << "set output '" << file << "'\n"
       << "set title " << quoted(std::string(title) + mode_note) << "\n"
       << "set ylabel " << quoted(ylabel) << "\n";
+    if (fixed_range) g << "set autoscale y\nunset label 1\n";
+    fixed_range = !any_finite;
+    if (fixed_range) g << "set yrange [-1:1]\nset label 1 'no finite value to plot' at graph 0.5, graph 0.5 center\n";
   };
-  figure("theta1.png", "Angular position of the ball (cf. Fig. 6)", "theta_1 (rad)");
+  const auto finite_in = [&r](auto value) {
+    return std::any_of(r.rows.begin(), r.rows.end(), [&](const Row& row) { return std::isfinite(value(row)); });
+  };
+  const bool theta1_finite = board ? finite_in([](const Row& w) { return w.meas_theta1_rad; })
+                                   : finite_in([](const Row& w) { return w.x[model::kTheta1]; }) ||
+                                         (firmware && finite_in([](const Row& w) { return w.meas_theta1_rad; }));
+  const bool theta2_finite = board ? finite_in([](const Row& w) { return w.meas_theta2_rad; })
+                                   : finite_in([](const Row& w) { return w.x[model::kTheta2]; });
+  const bool n_finite = board ? finite_in([](const Row& w) { return w.est_normal_force_n; })
+                              : finite_in([](const Row& w) { return w.normal_force_n; });
+  figure("theta1.png", "Angular position of the ball (cf. Fig. 6)", "theta_1 (rad)", theta1_finite);
   if (board) {
     g << "plot 'trajectory.csv' using " << t << ":" << col("meas_theta1_rad")
       << " with steps lw 1.5 lc rgb '#e08000' title 'measured by the loop'";
@@ -479,7 +515,7 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm, ColumnSet set)
     }
   }
   g << "\n";
-  figure("theta2.png", "Angular position of the wheel (cf. Fig. 7)", "theta_2 (rad)");
+  figure("theta2.png", "Angular position of the wheel (cf. Fig. 7)", "theta_2 (rad)", theta2_finite);
   if (board) {
     g << "plot 'trajectory.csv' using " << t << ":" << col("meas_theta2_rad")
       << " with steps lw 1.5 lc rgb '#e08000' title 'measured by the loop'\n";
@@ -500,35 +536,71 @@ std::string gnuplot_script(const RunResult& r, const Summary& sm, ColumnSet set)
   figure("normal_force.png",
          r.separation ? "Normal force N; the ball leaves the wheel (cf. Fig. 10)"
                       : "Normal force N (cf. Fig. 9)",
-         "N (N)");
+         "N (N)", n_finite);
   if (r.separation) {
     g << "set arrow from " << r.separation->time_s << ", 0 to " << s.duration_s
       << ", 0 nohead lw 2 lc rgb 'red'\n"
       << "set label sprintf('ball off the wheel at t = %.4f s', " << r.separation->time_s << ") at "
       << r.separation->time_s << ", graph 0.1 offset 1,0 tc rgb 'red'\n";
   }
-  g << "set yrange [" << std::min(0.0, sm.min_normal_force_n) << ":*]\n"
-    << "plot 'trajectory.csv' using " << t << ":" << (board ? col("est_N_N") : col("N_N"))
+  // From 0 or below (the smallest N, a finite one: gnuplot takes no inf).
+  if (n_finite) g << "set yrange [" << (std::isfinite(sm.min_normal_force_n) ? std::min(0.0, sm.min_normal_force_n) : 0.0) << ":*]\n";
+  g << "plot 'trajectory.csv' using " << t << ":" << (board ? col("est_N_N") : col("N_N"))
     << " with lines lw 2 lc rgb '#1f5fbf' title " << (board ? "'N of (16), estimated by the loop'" : "'N of (16)'")
     << "\n";
   return g.str();
 }
 
-void write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
-                            const WriteOptions& options) {
-  out.write_file("trajectory.csv", [&](std::ostream& os) { write_csv(os, r); });
-  out.write_file("summary.json", summary_json(r, sm).dump(2) + "\n");
-  if (options.plots) {
-    out.write_file("plot.gp", gnuplot_script(r, sm));
-    (void)out.plot("plot.gp", {"theta1.png", "theta2.png", "voltage.png", "normal_force.png"}, options.log);
+std::string WriteOutcome::line() const {
+  if (ok()) return "";
+  std::string drawn;
+  std::string missing;
+  bool after = false;
+  for (const std::string& png : pngs) {
+    after = after || png == failed_png;
+    std::string& list = after ? missing : drawn;
+    list += (list.empty() ? "" : ", ") + png;
   }
-  out.commit();
+  return "a plot failed: " + why + "; not drawn: " + missing +
+         (drawn.empty() ? std::string() : "; drawn: " + drawn) + "; every other file is written";
 }
 
-void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
-                            const WriteOptions& options) {
+const std::vector<std::string>& run_plot_files() {
+  static const std::vector<std::string> pngs{"theta1.png", "theta2.png", "voltage.png", "normal_force.png"};
+  return pngs;
+}
+
+WriteOutcome plot_into(ResultDirectory& out, const std::string& script, const std::vector<std::string>& pngs,
+                       std::ostream* log) {
+  WriteOutcome o;
+  try {
+    (void)out.plot(script, pngs, log);
+  } catch (const PlotError& e) {
+    o.failed_png = e.png();
+    o.why = e.what();
+    o.pngs = pngs;
+  }
+  return o;
+}
+
+WriteOutcome write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
+                                    const WriteOptions& options) {
+  // The samples first: whatever fails after them, they are the run.
+  out.write_file("trajectory.csv", [&](std::ostream& os) { write_csv(os, r); });
+  out.write_file("summary.json", json_text(summary_json(r, sm)));
+  WriteOutcome o;
+  if (options.plots) {
+    out.write_file("plot.gp", gnuplot_script(r, sm));
+    o = plot_into(out, "plot.gp", run_plot_files(), options.log);
+  }
+  out.commit();
+  return o;
+}
+
+WriteOutcome write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
+                                    const WriteOptions& options) {
   ResultDirectory out(dir, run_result_kind(), options.log);
-  write_result_directory(out, r, sm, options);
+  return write_result_directory(out, r, sm, options);
 }
 
 }  // namespace ballwheel::sim

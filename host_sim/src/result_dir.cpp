@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <climits>
 #include <cerrno>
 #include <charconv>
 #include <csignal>
@@ -37,6 +38,9 @@ namespace ballwheel::sim {
 namespace fs = std::filesystem;
 
 OutputDirError::OutputDirError(const std::string& message) : std::runtime_error(printable_line(message)) {}
+
+PlotError::PlotError(const std::string& message, std::string png)
+    : std::runtime_error(printable_line(message)), png_(std::move(png)) {}
 
 const ResultKind& run_result_kind() {
   static const ResultKind kind{"ballwheel-sim",
@@ -182,8 +186,31 @@ struct CleanupSlot {
 
 CleanupSlot g_cleanup;  // NOLINT(cppcoreguidelines-avoid-non-const-global-variables): the signal handler's slot
 
+/// TemporaryFiles' slot: absolute paths of files and of the directory that
+/// holds them, removed by the handler too.
+struct TemporarySlot {
+  std::atomic<bool> active{false};
+  std::array<std::array<char, PATH_MAX>, TemporaryFiles::kMaxFiles> files{};
+  std::size_t file_count = 0;
+  std::array<char, PATH_MAX> dir{};
+};
+TemporarySlot g_temporary;  // NOLINT(cppcoreguidelines-avoid-non-const-global-variables): the signal handler's slot
+
+/// SignalDeferral's state: how many exist, and the first signal that came.
+std::atomic<int> g_deferrals{0};      // NOLINT(cppcoreguidelines-avoid-non-const-global-variables)
+volatile std::sig_atomic_t g_pending = 0;  // NOLINT(cppcoreguidelines-avoid-non-const-global-variables)
+
 extern "C" void cleanup_and_die(int sig) {
   const int saved = errno;
+  if (g_deferrals.load() > 0 && g_pending == 0) {
+    g_pending = sig;  // the program ends what it is doing and unwinds; a second signal does not wait
+    errno = saved;
+    return;
+  }
+  if (g_temporary.active.load()) {
+    for (std::size_t i = 0; i < g_temporary.file_count; ++i) ::unlink(g_temporary.files[i].data());
+    if (g_temporary.dir[0] != '\0') ::rmdir(g_temporary.dir.data());
+  }
   if (g_cleanup.active.load()) {
     const pid_t child = g_cleanup.child.load();
     if (child > 0) {
@@ -364,7 +391,9 @@ struct ResultDirectory::State {
       struct stat b {};
       if (::fstat(fd.get(), &a) == 0 && ::fstatat(parent.get(), lock_name.c_str(), &b, AT_SYMLINK_NOFOLLOW) == 0 &&
           identity(a) == identity(b) && S_ISREG(a.st_mode)) {
-        const std::string who = "ballwheel-sim pid " + std::to_string(::getpid()) + "\n";
+        // Who holds it, for the message a second writer gets: this program's name (ballwheel-sim,
+        // ballwheel-link) and pid.
+        const std::string who = std::string(program_invocation_short_name) + " pid " + std::to_string(::getpid()) + "\n";
         if (::ftruncate(fd.get(), 0) != 0 || ::pwrite(fd.get(), who.data(), who.size(), 0) < 0) {
           fail_on(out, "cannot write the lock file", errno);
         }
@@ -668,6 +697,23 @@ bool ResultDirectory::plot(const std::string& script, const std::vector<std::str
   g_cleanup.child.store(0);
   const std::string complaint = first_line_of(dir, kPlotLog);
   ::unlinkat(dir, kPlotLog, 0);
+  if (waited >= 0 && WIFEXITED(status) && WEXITSTATUS(status) == 1 && !complaint.empty()) {
+    // gnuplot refused a command of the script (its exit status 1, with its
+    // complaint): the figures from the first one not drawn on are missing.
+    // The files written so far are whole; what is cut short is removed.
+    std::string failed;
+    for (const std::string& png : pngs) {
+      if (whole_png(dir, png)) {
+        sync_file(dir, png, png);
+      } else {
+        if (failed.empty()) failed = png;
+        ::unlinkat(dir, png.c_str(), 0);
+      }
+    }
+    if (!failed.empty()) {
+      throw PlotError("gnuplot stopped on " + script + " at " + failed + ": " + quote_input(complaint, 160), failed);
+    }
+  }
   if (waited < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     const std::string how = waited >= 0 && WIFSIGNALED(status) ? "killed by signal " + std::to_string(WTERMSIG(status))
                             : waited >= 0 ? "exit status " + std::to_string(WEXITSTATUS(status))
@@ -749,6 +795,36 @@ void ResultDirectory::commit() {
   ::fsync(p);
   s.release_lock();
 }
+
+TemporaryFiles::TemporaryFiles(const std::vector<std::string>& files, const std::string& dir) {
+  if (files.size() > kMaxFiles || dir.size() >= PATH_MAX) {
+    throw std::logic_error("TemporaryFiles: at most " + std::to_string(kMaxFiles) + " paths shorter than PATH_MAX");
+  }
+  for (const std::string& f : files) {
+    if (f.size() >= PATH_MAX || f.empty() || f.front() != '/') throw std::logic_error("TemporaryFiles: an absolute path");
+  }
+  if (g_temporary.active.load()) throw std::logic_error("TemporaryFiles: one at a time");
+  install_signal_cleanup();
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    std::memcpy(g_temporary.files[i].data(), files[i].c_str(), files[i].size() + 1);
+  }
+  g_temporary.file_count = files.size();
+  std::memcpy(g_temporary.dir.data(), dir.c_str(), dir.size() + 1);
+  g_temporary.active.store(true);
+}
+
+TemporaryFiles::~TemporaryFiles() { g_temporary.active.store(false); }
+
+SignalDeferral::SignalDeferral() {
+  install_signal_cleanup();
+  g_deferrals.fetch_add(1);
+}
+
+SignalDeferral::~SignalDeferral() {
+  if (g_deferrals.fetch_sub(1) == 1) g_pending = 0;
+}
+
+int SignalDeferral::pending() { return static_cast<int>(g_pending); }
 
 std::string find_on_path(const std::string& name) {
   const char* path = std::getenv("PATH");

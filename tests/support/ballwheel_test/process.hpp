@@ -58,6 +58,9 @@ class Process {
 
   [[nodiscard]] bool started() const { return pid_ > 0; }
 
+  /// Sends sig to the running child (false if there is none).
+  bool signal(int sig) const { return pid_ > 0 && ::kill(pid_, sig) == 0; }
+
   /// Reads stdout until a whole line arrives (without the newline), or nullopt after the time-out.
   std::optional<std::string> read_line(std::chrono::milliseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;

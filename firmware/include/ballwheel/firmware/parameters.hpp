@@ -514,6 +514,16 @@ template <typename T>
          K[3] * K[2] * K[1] > K[1] * K[1] + K[3] * K[3] * K[0];
 }
 
+/// The name of an enumeration row's value v (choices[v]), or nullptr when v is
+/// not one of its values (0..maximum, whole): a value from elsewhere (a board
+/// with a newer image, a corrupt list) never indexes the names unchecked.
+template <typename T>
+[[nodiscard]] constexpr const char* choice_name(const ParamRow<T>& row, T v) {
+  if (row.type != ParamType::kEnum || row.choices == nullptr || !(v >= T(0) && v <= row.maximum)) return nullptr;
+  const auto i = static_cast<std::int32_t>(v);  // in range: exact
+  return T(i) == v ? row.choices[i] : nullptr;
+}
+
 /// The stable id of the row with this name (the rules below name their row by it).
 template <typename T>
 [[nodiscard]] constexpr std::uint16_t parameter_id(std::string_view name) {

@@ -10,7 +10,10 @@
 // one taken (so a replayed frame is refused). Everything else is counted in
 // HostLinkCounters, by kind, and reported in one line; nothing crashes.
 // Gaps in the board's sequence numbers are frames lost on the way (counted).
-// A Hello starts the board's numbering afresh (the board rebooted).
+// A Hello starts the board's numbering afresh (the board rebooted). The bytes
+// before the first delimiter may be the tail of a frame the board was sending
+// when the port was opened: that one is discarded and counted apart
+// (joined_mid_frame), not as a bad frame.
 //
 // Every wait has a time-out (LinkError when it passes): a silent board never
 // hangs the tool.
@@ -46,8 +49,9 @@ struct HostLinkCounters {
   std::uint64_t replayed = 0;         ///< sequence not newer than the last taken
   std::uint64_t lost_frames = 0;      ///< gaps in the board's sequence numbers
   std::uint64_t unmatched = 0;        ///< answers to no request of ours (ignored)
+  std::uint64_t joined_mid_frame = 0; ///< 1 when the first bytes were the tail of a frame (joined mid-stream: not an error)
 
-  /// Frames discarded (every kind above but lost_frames and unmatched).
+  /// Frames discarded (every kind above but lost_frames, unmatched and joined_mid_frame).
   [[nodiscard]] std::uint64_t bad_frames() const {
     return cobs_errors + too_short + crc_errors + oversized + wrong_version + unknown_message + malformed + replayed;
   }
@@ -136,6 +140,7 @@ class LinkClient {
   HostLinkCounters counters_{};
   std::uint16_t next_sequence_ = 1;
   bool have_rx_sequence_ = false;
+  bool in_step_ = false;  ///< a delimiter has been seen: frames from here on are whole
   std::uint16_t last_rx_sequence_ = 0;
 };
 

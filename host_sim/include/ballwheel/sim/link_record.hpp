@@ -31,6 +31,7 @@
 
 #include "ballwheel/link/messages.hpp"
 #include "ballwheel/sim/link_client.hpp"
+#include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
@@ -50,7 +51,9 @@ struct Recording {
   std::uint16_t decimation = 1;
   bool started = false;                      ///< --start: zero, arm, log in one tick
   std::optional<link::CommandAck> start_ack; ///< its answer
-  std::vector<RecordedSample> samples;       ///< in arrival order
+  std::vector<RecordedSample> samples;       ///< in tick order (add_sample())
+  std::uint64_t out_of_order = 0;            ///< samples that came after a later tick (put in their place)
+  std::uint64_t duplicate_ticks = 0;         ///< samples of a tick already recorded (dropped)
   link::Counters board_before{};
   link::Counters board_after{};
   HostLinkCounters host{};
@@ -63,6 +66,18 @@ struct Recording {
 /// latest arm result, and a scenario that holds the board's parameter set
 /// (for the summary's settling band, saturation and plots).
 [[nodiscard]] RunResult recording_run(const Recording& rec);
+
+/// Adds a sample in tick order: one that is not newer than the latest (a
+/// board that sends its ticks out of order) goes to its place and is counted
+/// (out_of_order), one of a tick already there is dropped and counted
+/// (duplicate_ticks), so that t_s always increases. Ticks compare modulo
+/// 2^32, within half the range.
+void add_sample(Recording& rec, const RecordedSample& smp);
+
+/// The board's listed values that are outside their row of this host's table
+/// ("controller.law = 3 (above the maximum)"): kept in link.parameters,
+/// listed in link.rejected_parameters, not used for the summary's figures.
+[[nodiscard]] std::vector<std::string> rejected_parameters(const Recording& rec);
 
 /// Missing ticks: the samples' tick gaps beyond the decimation.
 [[nodiscard]] std::uint64_t missing_ticks(const Recording& rec);
@@ -78,7 +93,8 @@ struct Recording {
 /// The result kind of a recording (link.json its marker).
 [[nodiscard]] const ResultKind& record_result_kind();
 
-/// Writes everything into out and commits it.
-void write_recording(ResultDirectory& out, const Recording& rec, bool plots, std::ostream* log);
+/// Writes everything into out, the samples first, and commits it; a figure
+/// gnuplot refused is in the outcome (output.hpp), the rest committed.
+[[nodiscard]] WriteOutcome write_recording(ResultDirectory& out, const Recording& rec, bool plots, std::ostream* log);
 
 }  // namespace ballwheel::sim

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/sim/result_directory.hpp"
 #include "ballwheel/sim/simulator.hpp"
 #include "ballwheel/sim/summary.hpp"
@@ -61,15 +62,46 @@ struct WriteOptions {
   std::ostream* log = nullptr;  ///< notes (gnuplot missing); may be null
 };
 
-/// Writes the result into out's staging directory and commits it
-/// (result_directory.hpp: --out replaced in one swap, or unchanged). Throws
-/// std::runtime_error on an I/O failure or a failed plot (then --out is
-/// unchanged), OutputDirError if --out changed meanwhile into something that
-/// may not be replaced.
-void write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
-                            const WriteOptions& options);
+/// What was written without a figure: gnuplot refused the script at
+/// failed_png (the script and the data cannot both be right: a bug), so it
+/// and the figures after it are missing while everything else is in place
+/// (the commands then exit 4, docs/simulator.md).
+struct WriteOutcome {
+  std::string failed_png;          ///< "" when every figure was drawn (or none was asked for)
+  std::string why;                 ///< gnuplot's complaint
+  std::vector<std::string> pngs;   ///< the figures, in drawing order
+  [[nodiscard]] bool ok() const { return failed_png.empty(); }
+  /// One line: which plot failed, why, which figures are and are not drawn.
+  [[nodiscard]] std::string line() const;
+};
+
+/// The figures of a run (and of a recording), in plot.gp's order.
+[[nodiscard]] const std::vector<std::string>& run_plot_files();
+
+/// out.plot(), a PlotError turned into the outcome (other failures throw).
+[[nodiscard]] WriteOutcome plot_into(ResultDirectory& out, const std::string& script,
+                                     const std::vector<std::string>& pngs, std::ostream* log);
+
+/// Writes the result into out's staging directory, the samples first, and
+/// commits it (result_directory.hpp: --out replaced in one swap, or
+/// unchanged). Throws std::runtime_error on an I/O failure or a plot that
+/// could not be written (a full disk: then --out is unchanged),
+/// OutputDirError if --out changed meanwhile into something that may not be
+/// replaced; a figure gnuplot refused is in the outcome, the rest committed.
+[[nodiscard]] WriteOutcome write_result_directory(ResultDirectory& out, const RunResult& r, const Summary& sm,
+                                                  const WriteOptions& options);
 /// The same into a directory prepared here (for tests and tools).
-void write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
-                            const WriteOptions& options);
+WriteOutcome write_result_directory(const std::string& dir, const RunResult& r, const Summary& sm,
+                                    const WriteOptions& options);
+
+/// An enumeration row's value by name ("lqr"), or "unknown (V)" for a value
+/// that is not one of its values (a newer board's law, a corrupt list).
+[[nodiscard]] std::string enum_text(const firmware::ParamRow<double>& row, double v);
+/// A row's value in JSON: integer and sign rows as integers, bool rows as
+/// booleans, enumeration rows by name (enum_text()), a non-finite value null.
+[[nodiscard]] nlohmann::ordered_json row_json(const firmware::ParamRow<double>& row, double v);
+/// JSON as the result files hold it: indented, a newline at the end, any
+/// byte that is not UTF-8 replaced (U+FFFD) instead of failing the write.
+[[nodiscard]] std::string json_text(const nlohmann::ordered_json& j);
 
 }  // namespace ballwheel::sim

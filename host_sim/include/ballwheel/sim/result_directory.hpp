@@ -22,12 +22,14 @@
 //      result, now under the staging name, is checked to be the directory
 //      that was checked, and its files (by name, nothing else) are removed.
 //   SIGINT, SIGTERM or SIGHUP before the swap remove the staging directory
-//   and the lock; --out is as it was. Nothing outside --out is ever removed
+//   and the lock; --out is as it was (SignalDeferral lets a program finish
+//   first; TemporaryFiles adds files of its own to that clean-up). Nothing outside --out is ever removed
 //   but the staging directory, the lock and our own stale temporaries.
 //
 // Host only. Not thread-safe: one ResultDirectory at a time per process (the
 // signal clean-up has one slot), used from one thread.
 
+#include <cstddef>
 #include <filesystem>
 #include <functional>
 #include <iosfwd>
@@ -42,6 +44,18 @@ namespace ballwheel::sim {
 class OutputDirError : public std::runtime_error {
  public:
   explicit OutputDirError(const std::string& message);
+};
+
+/// A plot that gnuplot refused (ResultDirectory::plot()): the other files are
+/// whole, and so are the figures before png(); png() and those after it are
+/// not in the staging directory.
+class PlotError : public std::runtime_error {
+ public:
+  PlotError(const std::string& message, std::string png);
+  [[nodiscard]] const std::string& png() const { return png_; }
+
+ private:
+  std::string png_;
 };
 
 /// What a result directory of one kind holds.
@@ -79,8 +93,11 @@ class ResultDirectory {
   /// Runs `gnuplot SCRIPT` in staging() (no shell; stdin /dev/null; its
   /// output into a log that is removed), then requires each of pngs to be a
   /// whole PNG (signature to IEND). Returns false, with a note on log, if
-  /// gnuplot is not on PATH; throws std::runtime_error if it fails, quoting
-  /// its first line of complaint, or if a PNG is missing, empty or cut short.
+  /// gnuplot is not on PATH. Throws PlotError if gnuplot refused a command of
+  /// the script (exit status 1 with a complaint: the caller may keep the
+  /// rest), std::runtime_error if it failed otherwise (a signal, a file size
+  /// limit), quoting its first line of complaint, or if a PNG is missing,
+  /// empty or cut short (a full disk).
   bool plot(const std::string& script, const std::vector<std::string>& pngs, std::ostream* log) const;
 
   /// Step 5. Throws OutputDirError if --out changed into something that may
@@ -91,6 +108,34 @@ class ResultDirectory {
  private:
   struct State;
   std::unique_ptr<State> st_;
+};
+
+/// Temporary files outside any result directory (absolute paths) and the
+/// directory that holds them, which SIGINT, SIGTERM or SIGHUP remove too
+/// (before the process dies of the signal), while this object exists: the
+/// creator removes them itself on every other way out. One at a time.
+class TemporaryFiles {
+ public:
+  static constexpr std::size_t kMaxFiles = 4;
+  TemporaryFiles(const std::vector<std::string>& files, const std::string& dir);
+  ~TemporaryFiles();
+  TemporaryFiles(const TemporaryFiles&) = delete;
+  TemporaryFiles& operator=(const TemporaryFiles&) = delete;
+};
+
+/// While one exists, the first SIGINT, SIGTERM or SIGHUP is only recorded
+/// (pending()), so that the program can finish what must not be cut off (a
+/// board to disarm, its telemetry to stop) and unwind, removing its staging
+/// directory on the way; a second signal cleans up and ends the process at
+/// once. The signals that were ignored (nohup) stay ignored.
+class SignalDeferral {
+ public:
+  SignalDeferral();
+  ~SignalDeferral();
+  SignalDeferral(const SignalDeferral&) = delete;
+  SignalDeferral& operator=(const SignalDeferral&) = delete;
+  /// The first signal that came (0: none).
+  [[nodiscard]] static int pending();
 };
 
 /// The first executable named `name` in an absolute directory of PATH, or ""

@@ -6,7 +6,6 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
-#include <sstream>
 
 namespace ballwheel::sim {
 
@@ -32,9 +31,10 @@ bool printable_char(char c) {
   throw CsvError(printable(name, 200) + ":" + std::to_string(line) + ": " + why);
 }
 
-/// Splits one line into fields (RFC 4180 quoting, no line breaks inside quotes).
-std::vector<std::string> split(std::string_view line, const std::string& name, std::size_t line_no) {
-  std::vector<std::string> fields;
+/// Splits one line into fields (RFC 4180 quoting, no line breaks inside
+/// quotes), checking every rule; `fields` keeps its capacity from line to line.
+void split(std::string_view line, const std::string& name, std::size_t line_no, std::vector<std::string>& fields) {
+  fields.clear();
   std::string field;
   bool quoted = false;
   bool was_quoted = false;
@@ -71,8 +71,49 @@ std::vector<std::string> split(std::string_view line, const std::string& name, s
   }
   if (quoted) fail(name, line_no, "a quoted field is not closed");
   fields.push_back(std::move(field));
-  return fields;
 }
+
+/// Field `index` of a line split() accepted, unquoted, into out.
+void field_at(std::string_view line, std::size_t index, std::string& out) {
+  out.clear();
+  std::size_t i = 0;
+  for (std::size_t f = 0; f < index; ++f) {  // skip the fields before it
+    bool quoted = false;
+    for (; i < line.size(); ++i) {
+      if (line[i] == '"') quoted = !quoted;  // "" inside quotes toggles twice
+      if (line[i] == ',' && !quoted) break;
+    }
+    ++i;
+  }
+  bool quoted = false;
+  for (; i < line.size(); ++i) {
+    const char c = line[i];
+    if (c == '"') {
+      if (quoted && i + 1 < line.size() && line[i + 1] == '"') {
+        out.push_back('"');
+        ++i;
+      } else {
+        quoted = !quoted;
+      }
+    } else if (c == ',' && !quoted) {
+      return;
+    } else {
+      out.push_back(c);
+    }
+  }
+}
+
+/// The line that starts at `begin` (without its \n and a \r before it).
+std::string_view line_at(std::string_view text, std::size_t begin) {
+  std::size_t end = text.find('\n', begin);
+  if (end == std::string_view::npos) end = text.size();
+  std::string_view line = text.substr(begin, end - begin);
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  return line;
+}
+
+/// Whether a line holds data (not blank, not a comment).
+bool data_line(std::string_view line) { return !line.empty() && line.front() != '#'; }
 
 }  // namespace
 
@@ -96,29 +137,51 @@ CsvTable CsvTable::read(const std::string& path) {
   }
   std::ifstream f(path, std::ios::binary);
   if (!f) throw CsvError(printable(path, 200) + ": cannot open it");
-  std::ostringstream s;
-  s << f.rdbuf();
-  if (f.bad()) throw CsvError(printable(path, 200) + ": read error");
-  return parse(s.str(), path);
+  std::string text(static_cast<std::size_t>(size), '\0');  // read once, kept as the table's storage
+  f.read(text.data(), static_cast<std::streamsize>(text.size()));
+  if (f.bad() || static_cast<std::uintmax_t>(f.gcount()) != size) throw CsvError(printable(path, 200) + ": read error");
+  return parse_owned(std::move(text), path);
 }
 
-CsvTable CsvTable::parse(std::string_view text, const std::string& name) {
+CsvTable CsvTable::parse(std::string_view text, const std::string& name) { return parse_owned(std::string(text), name); }
+
+CsvTable CsvTable::parse_owned(std::string&& owned, const std::string& name) {
   CsvTable t;
   t.name_ = name;
+  if (owned.size() > kMaxBytes) {
+    throw CsvError(printable(name, 200) + ": " + std::to_string(owned.size()) + " bytes, more than the " +
+                   std::to_string(kMaxBytes) + " a log may have");
+  }
+  t.text_ = std::move(owned);
+  const std::string_view text = t.text_;
+  // The rows counted first, by their line ends alone: a file with too many is
+  // refused before any of them is read.
+  {
+    std::size_t data = 0;
+    std::size_t line_no = 0;
+    for (std::size_t pos = 0; pos < text.size();) {
+      const std::string_view line = line_at(text, pos);
+      ++line_no;
+      if (data_line(line) && ++data > kMaxRows + 1) {  // + the header
+        fail(name, line_no, "more than " + std::to_string(kMaxRows) + " rows (refused before reading them)");
+      }
+      const std::size_t end = text.find('\n', pos);
+      pos = end == std::string_view::npos ? text.size() : end + 1;
+    }
+  }
   std::size_t line_no = 0;
   std::size_t pos = 0;
   bool header = false;
   std::set<std::string> seen;
+  std::vector<std::string> fields;
   while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    std::string_view line = text.substr(pos, end - pos);
-    pos = end + 1;
+    const std::size_t begin = pos;
+    const std::string_view line = line_at(text, pos);
+    const std::size_t end = text.find('\n', pos);
+    pos = end == std::string_view::npos ? text.size() : end + 1;
     ++line_no;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    if (line.empty()) continue;  // blank lines, like comments, are skipped
-    if (line.front() == '#') continue;
-    std::vector<std::string> fields = split(line, name, line_no);
+    if (!data_line(line)) continue;  // blank lines, like comments, are skipped
+    split(line, name, line_no, fields);
     if (!header) {
       if (fields.size() > kMaxColumns) fail(name, line_no, "more than " + std::to_string(kMaxColumns) + " columns");
       for (std::size_t i = 0; i < fields.size(); ++i) {
@@ -138,9 +201,9 @@ CsvTable CsvTable::parse(std::string_view text, const std::string& name) {
       fail(name, line_no, std::to_string(fields.size()) + " fields where the header has " +
                               std::to_string(t.header_.size()));
     }
-    if (t.rows_.size() >= kMaxRows) fail(name, line_no, "more than " + std::to_string(kMaxRows) + " rows");
-    t.rows_.push_back(std::move(fields));
-    t.lines_.push_back(line_no);
+    // Kept as where the line starts: its fields are read again when a column is asked for.
+    t.row_begin_.push_back(static_cast<std::uint32_t>(begin));
+    t.lines_.push_back(static_cast<std::uint32_t>(line_no));
   }
   if (!header) throw CsvError(printable(name, 200) + ": no header line (the file is empty or only comments)");
   return t;
@@ -167,9 +230,10 @@ std::vector<double> CsvTable::number(std::string_view column) const {
                    std::to_string(header_.size()) + " columns)");
   }
   std::vector<double> out;
-  out.reserve(rows_.size());
-  for (std::size_t r = 0; r < rows_.size(); ++r) {
-    const std::string& f = rows_[r][static_cast<std::size_t>(i)];
+  out.reserve(row_begin_.size());
+  std::string f;
+  for (std::size_t r = 0; r < row_begin_.size(); ++r) {
+    field_at(line_at(text_, row_begin_[r]), static_cast<std::size_t>(i), f);
     double v = 0.0;
     const char* b = f.data();
     const char* e = f.data() + f.size();

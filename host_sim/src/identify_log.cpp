@@ -1,9 +1,12 @@
 #include "ballwheel/sim/identify_log.hpp"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -296,20 +299,31 @@ void write_identify_file(const std::string& path, const std::string& text) {
   }
   std::string tmpl = (parent / ("." + target.filename().string() + ".tmp-XXXXXX")).string();
   const int fd = ::mkstemp(tmpl.data());
-  if (fd < 0) throw std::runtime_error("cannot create a temporary file next to " + target.string());
-  ::close(fd);
+  if (fd < 0) {
+    throw std::runtime_error("cannot create a temporary file next to " + printable(target.string(), 200) + ": " +
+                             std::strerror(errno));
+  }
   try {
-    {
-      std::ofstream f(tmpl, std::ios::binary | std::ios::trunc);
-      f << text;
-      f.close();
-      if (!f) throw std::runtime_error("cannot write " + tmpl);
+    // The permissions a new file gets from the umask (mkstemp makes it 0600).
+    const mode_t mask = ::umask(0);
+    ::umask(mask);
+    if (::fchmod(fd, 0666 & ~mask) != 0) throw std::runtime_error(std::string("cannot set its permissions: ") + std::strerror(errno));
+    for (std::size_t done = 0; done < text.size();) {
+      const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw std::runtime_error("cannot write " + printable(target.string(), 200) + ": " + std::strerror(n < 0 ? errno : EIO));
+      done += static_cast<std::size_t>(n);
     }
-    fs::permissions(tmpl, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read |
-                              fs::perms::others_read);
-    fs::rename(tmpl, target);
+    if (::fsync(fd) != 0) throw std::runtime_error("cannot write " + printable(target.string(), 200) + ": " + std::strerror(errno));
+    if (::close(fd) != 0) {
+      throw std::runtime_error("cannot write " + printable(target.string(), 200) + ": " + std::strerror(errno));
+    }
+    if (::rename(tmpl.c_str(), target.c_str()) != 0) {
+      throw std::runtime_error("cannot rename into " + printable(target.string(), 200) + ": " + std::strerror(errno));
+    }
   } catch (...) {
-    fs::remove(tmpl, ec);
+    (void)::close(fd);  // EBADF if it was closed already
+    (void)::unlink(tmpl.c_str());
     throw;
   }
 }

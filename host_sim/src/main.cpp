@@ -485,6 +485,7 @@ int run_montecarlo_command(const MonteCarloOptions& opts) {
 struct IdentifyOptions {
   identify::LogRequest request;
   std::string out_file;
+  bool out_given = false;  ///< --out was on the command line (an empty name is refused, not ignored)
   bool quiet = false;
 };
 
@@ -500,7 +501,8 @@ CLI::App* add_identify(CLI::App& app, IdentifyOptions& o, std::vector<CLI::App*>
                                        "with named columns")
         ->required();
     sub->add_option("--out", o.out_file, "write the TOML block for `ballwheel-sim run` to this file (replaced only "
-                                         "if identify wrote it)");
+                                         "if identify wrote it)")
+        ->each([&o](const std::string&) { o.out_given = true; });
     sub->add_option("--confidence", q.confidence, "confidence of the intervals, default 0.95");
     sub->add_option("--time", q.time_column, "time column [s] (default t_s)");
     sub->add_flag("--quiet", o.quiet, "print only the TOML block");
@@ -546,6 +548,7 @@ CLI::App* add_identify(CLI::App& app, IdentifyOptions& o, std::vector<CLI::App*>
 
 int run_identify(IdentifyOptions o, const std::string& kind) {
   o.request.kind = kind;
+  if (o.out_given && o.out_file.empty()) throw OutputDirError("--out: the file name must not be empty");
   if (!o.out_file.empty()) {
     // Refuse an unusable destination before the work (write_identify_file checks again).
     std::error_code ec;

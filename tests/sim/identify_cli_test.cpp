@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
 
 #include "cli_runner.hpp"
 
@@ -96,6 +97,52 @@ TEST(IdentifyCli, LogsThatCannotGiveAnEstimateAreRefused) {
   expect_bad(run("identify sensor " + q(fig3()) + " --angle angle_rad --voltage v_b --out " + q(mine)),
              "not a file ballwheel-sim identify wrote");
   EXPECT_EQ(slurp(mine), "[run]\nduration_s = 2\n");
+}
+
+// Where identify writes: the file gets the umask's permissions (as any new
+// file does), an empty --out is refused instead of ignored, and a directory
+// it cannot write in (sysfs takes no new file, even from root) is named with
+// the reason.
+TEST(IdentifyCli, TheTomlFileFollowsTheUmaskAndAnUnwritableDestinationSaysWhy) {
+  const std::string args = "identify sensor " + q(fig3()) + " --angle angle_rad --voltage v_b --quiet --out ";
+  for (const auto& [mask, perms] : {std::pair{"077", fs::perms::owner_read | fs::perms::owner_write},
+                                    std::pair{"022", fs::perms::owner_read | fs::perms::owner_write |
+                                                          fs::perms::group_read | fs::perms::others_read},
+                                    std::pair{"002", fs::perms::owner_read | fs::perms::owner_write |
+                                                          fs::perms::group_read | fs::perms::group_write |
+                                                          fs::perms::others_read}}) {
+    SCOPED_TRACE(mask);
+    const fs::path out = work_dir() / (std::string("mask") + mask + ".toml");
+    fs::remove(out);
+    const Outcome o = run(args + q(out), std::string("umask ") + mask + ";");
+    ASSERT_EQ(o.exit_code, 0) << o.err;
+    EXPECT_EQ(fs::status(out).permissions() & fs::perms::all, perms);
+  }
+  expect_bad(run(args + "''"), "--out: the file name must not be empty");
+  const Outcome ro = run(args + "/sys/ballwheel_cal.toml");
+  EXPECT_EQ(ro.exit_code, 1) << ro.err;
+  EXPECT_NE(ro.err.find("cannot create a temporary file next to /sys/ballwheel_cal.toml: Permission denied"),
+            std::string::npos)
+      << ro.err;
+}
+
+// A log of more than 10^7 rows is refused before any row is read: the
+// count comes first, so the malformed fifth row of this one is never reached.
+TEST(IdentifyCli, TooManyRowsAreRefusedBeforeAnyIsRead) {
+  const fs::path big = work_dir() / "big.csv";
+  {
+    std::ofstream f(big, std::ios::binary);
+    f << "a,v\n0,0\n0,0\n0,0\noops\n";
+    const std::string block = [] {
+      std::string b;
+      for (int i = 0; i < 100000; ++i) b += "0,0\n";
+      return b;
+    }();
+    for (int i = 0; i < 100; ++i) f << block;  // 10^7 + 4 rows in all
+  }
+  expect_bad(run("identify sensor " + q(big) + " --angle a --voltage v"),
+             "big.csv:10000002: more than 10000000 rows (refused before reading them)");
+  fs::remove(big);
 }
 
 fs::path sim_run(const std::string& name, const std::string& sets) {

@@ -9,13 +9,17 @@
 // names of letters, digits and '_', '.', '-' (at most 64 characters each); then
 // one row per line with exactly as many fields. A field may be double-quoted
 // ("" inside is a quote); it holds printable ASCII only. Limits: 256 MiB, 1024
-// columns, 10^7 rows, 1024 characters per field. Numbers are read only from the
-// columns a command uses (number()), each field then a finite decimal number as
-// std::from_chars reads it (no hex, no inf or nan, no spaces).
+// columns, 10^7 rows (counted before any row is read: a longer file is refused
+// at once), 1024 characters per field. The table keeps the file's text and
+// where each row starts (about the file's size in memory, not a string per
+// field). Numbers are read only from the columns a command uses (number()),
+// each field then a finite decimal number as std::from_chars reads it (no
+// hex, no inf or nan, no spaces).
 //
 // Host only.
 
 #include <cstddef>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -38,7 +42,7 @@ class CsvTable {
 
   [[nodiscard]] const std::string& name() const { return name_; }
   [[nodiscard]] const std::vector<std::string>& columns() const { return header_; }
-  [[nodiscard]] std::size_t rows() const { return rows_.size(); }
+  [[nodiscard]] std::size_t rows() const { return row_begin_.size(); }
   [[nodiscard]] bool has(std::string_view column) const { return index(column) >= 0; }
   /// Every value of a column as a finite number; throws CsvError naming the
   /// file, the line and the column for a field that is not one, or for a
@@ -49,11 +53,13 @@ class CsvTable {
 
  private:
   [[nodiscard]] int index(std::string_view column) const;
+  static CsvTable parse_owned(std::string&& text, const std::string& name);
 
   std::string name_;
   std::vector<std::string> header_;
-  std::vector<std::vector<std::string>> rows_;
-  std::vector<std::size_t> lines_;  ///< the file's line number of each row (for messages)
+  std::string text_;                     ///< the file, as read
+  std::vector<std::uint32_t> row_begin_;  ///< where each row's line starts in text_ (< 256 MiB)
+  std::vector<std::uint32_t> lines_;      ///< the file's line number of each row (for messages)
 };
 
 /// text with every byte outside printable ASCII replaced by '?', at most max

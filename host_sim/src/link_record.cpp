@@ -146,7 +146,8 @@ RunResult recording_run(const Recording& rec) {
 }
 
 const std::vector<std::string>& simulation_only_summary_keys() {
-  static const std::vector<std::string> keys{"peak_abs_current_a", "current",     "friction_work_j",
+  static const std::vector<std::string> keys{"peak_abs_u_delivered_v", "peak_abs_u_delivered_time_s",
+                                             "peak_abs_current_a", "current",     "friction_work_j",
                                              "ball_left_wheel",    "separation",  "watchdog_reset",
                                              "final_state",        "integrator",  "scenario"};
   return keys;

@@ -52,7 +52,8 @@ const std::vector<Column>& columns() {
       {"est_theta1dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta1_dot_rad_s); }, true},
       {"est_theta2dot_rad_s", [](std::string& o, const Row& r) { put(o, r.est_theta2_dot_rad_s); }, true},
       {"est_N_N", [](std::string& o, const Row& r) { put(o, r.est_normal_force_n); }, true},
-      {"law_V", [](std::string& o, const Row& r) { put(o, r.law_v); }, true},
+      // As computed: the loop's float, the exact law's double.
+      {"law_V", [](std::string& o, const Row& r) { r.law_in_double ? put(o, r.law_v) : put(o, static_cast<float>(r.law_v)); }, true},
       {"cmd_V", [](std::string& o, const Row& r) { put(o, r.commanded_v); }, true},
       {"dac_code", [](std::string& o, const Row& r) { put(o, static_cast<unsigned long>(r.dac_code)); }, true},
       {"encoder_count",
@@ -74,6 +75,7 @@ const std::vector<Column>& columns() {
       {"ref_theta2_rad", [](std::string& o, const Row& r) { put(o, r.ref_theta2_rad); }},
       {"ref_u_V", [](std::string& o, const Row& r) { put(o, r.ref_u_v); }},
       {"err_theta2_rad", [](std::string& o, const Row& r) { put(o, r.err_theta2_rad); }},
+      {"u_delivered_V", [](std::string& o, const Row& r) { put(o, r.delivered_v); }},
   };
   return cols;
 }
@@ -353,8 +355,10 @@ nlohmann::ordered_json summary_json(const RunResult& r, const Summary& sm) {
   }
   settling["after_taps"] = taps;
   j["settling"] = settling;
-  j["peak_abs_u_v"] = sm.peak_abs_u_v;
+  j["peak_abs_u_v"] = sm.peak_abs_u_v;  // asked of the amplifier
   j["peak_abs_u_time_s"] = sm.peak_abs_u_time_s;
+  j["peak_abs_u_delivered_v"] = sm.peak_abs_delivered_v;  // what it delivered (less when its current limit acts)
+  j["peak_abs_u_delivered_time_s"] = sm.peak_abs_delivered_time_s;
   j["peak_abs_law_v"] = sm.peak_abs_law_v;
   j["saturated"] = sm.saturated;
   j["saturated_ticks"] = sm.saturated_ticks;

@@ -137,12 +137,16 @@ ArmatureState Plant::rig_armature(double t_s, const StateVector& xs) const {
   if (layout_.current < 0) {
     a.delivered_a = c.delivered_a;
     a.limited = c.limited;
+    a.delivered_v = c.limited ? P.armature_resistance_ohm * c.delivered_a + emf_v : d.voltage_v;
     return a;
   }
   a.delivered_a = xs[at(layout_.current)];
-  a.limited = hal::host::inductive_armature_current_rate(config_.power_stage, d.voltage_v, emf_v, a.delivered_a,
-                                                         P.armature_resistance_ohm, config_.rig.armature_inductance_h)
-                  .limited;
+  const hal::host::CurrentRate rate = hal::host::inductive_armature_current_rate(
+      config_.power_stage, d.voltage_v, emf_v, a.delivered_a, P.armature_resistance_ohm, config_.rig.armature_inductance_h);
+  a.limited = rate.limited;
+  a.delivered_v = rate.limited ? P.armature_resistance_ohm * a.delivered_a + emf_v +
+                                     config_.rig.armature_inductance_h * rate.rate_a_s
+                               : d.voltage_v;
   return a;
 }
 

@@ -959,14 +959,8 @@ control::LqrDesign lqr_design(const Scenario& s) {
   return control::lqr(control::jacobian_linearization(model::coefficients(s.loop.model)), s.lqr);
 }
 
-double reference_current_limit_a(const Scenario& s) {
-  // The simulated amplifier's limit (actuator.current_limit_a, issue 12); 0: none, not checked.
-  return s.sensors.power_stage.limits_current() ? s.sensors.power_stage.current_limit_a : 0.0;
-}
-
 std::string infeasibility_text(const Scenario& s, const control::FeasibilityReport<double>& rep) {
-  const double i_max = reference_current_limit_a(s);
-  const control::FeasibilityLimits<double> l = firmware::feasibility_limits(s.loop, i_max);
+  const control::FeasibilityLimits<double> l = firmware::feasibility_limits(s.loop);
   std::string why;
   const auto add = [&](const std::string& part) { why += (why.empty() ? "" : "; ") + part; };
   if ((rep.flags & control::kNoUprightState) != 0U) {
@@ -979,7 +973,8 @@ std::string infeasibility_text(const Scenario& s, const control::FeasibilityRepo
   }
   if ((rep.flags & control::kCurrentTooHigh) != 0U) {
     add("nominal |i| reaches " + num(rep.peak_abs_current_a) + " A at t = " + num(rep.peak_current_time_s) +
-        " s, above " + num(l.max_abs_current_a) + " A");
+        " s, above " + num(l.max_abs_current_a) + " A (of controller.amplifier_current_limit_a = " +
+        num(s.loop.amplifier_current_limit_a) + " A)");
   }
   if ((rep.flags & control::kNormalForceTooLow) != 0U) {
     add("nominal N falls to " + num(rep.min_normal_force_n) + " N at t = " + num(rep.min_normal_force_time_s) +
@@ -1131,7 +1126,7 @@ void validate(const Scenario& s) {
     throw ScenarioError("controller.lqr.q", firmware::to_string(firmware::ParamError::kUnstableStateFeedback));
   }
   if (s.loop.reference_kind != 0.0) {
-    const control::FeasibilityReport<double> rep = firmware::reference_feasibility(s.loop, reference_current_limit_a(s));
+    const control::FeasibilityReport<double> rep = firmware::reference_feasibility(s.loop);
     if (!rep.feasible()) throw ScenarioError("reference.kind", infeasibility_text(s, rep));
   }
   check_parameters(s.plant, "plant.");

@@ -35,6 +35,7 @@ void record_armature(const Plant& plant, const StateVector& xs, Row& row) {
   row.current_a = a.delivered_a;
   row.current_demand_a = a.demanded_a;
   row.current_limited = a.limited;
+  row.delivered_v = a.delivered_v;
 }
 
 }  // namespace

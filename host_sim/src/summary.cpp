@@ -45,7 +45,11 @@ void SummaryBuilder::add(const Row& row) {
       tracking_.final_abs_err_theta2_rad = e;
       tracking_.peak_abs_ref_u_v = std::max(tracking_.peak_abs_ref_u_v, std::fabs(row.ref_u_v));
     }
-    peak_abs_law_v_ = std::max(peak_abs_law_v_, static_cast<double>(std::fabs(row.law_v)));
+    peak_abs_law_v_ = std::max(peak_abs_law_v_, std::fabs(row.law_v));
+    if (std::fabs(row.delivered_v) > peak_abs_delivered_v_) {
+      peak_abs_delivered_v_ = std::fabs(row.delivered_v);
+      peak_abs_delivered_time_s_ = row.t_s;
+    }
     if ((row.law_flags & control::kLawSaturated) != 0U) {
       saturated_ = true;
       ++saturated_ticks_;
@@ -102,6 +106,8 @@ Summary SummaryBuilder::finish(const RunResult& r) {
   sm.peak_abs_u_v = peak_abs_u_v_;
   sm.peak_abs_u_time_s = peak_abs_u_time_s_;
   sm.peak_abs_law_v = peak_abs_law_v_;
+  sm.peak_abs_delivered_v = peak_abs_delivered_v_;
+  sm.peak_abs_delivered_time_s = peak_abs_delivered_time_s_;
   sm.saturated = saturated_;
   sm.saturated_ticks = saturated_ticks_;
   sm.peak_abs_current_a = peak_abs_current_a_;

@@ -101,7 +101,8 @@ class ExactLaw final : public TickEndpoint {
     row.u_v = out.voltage_v;
     row.amplifier_on = true;
     exact_measurements(c.x, row);
-    row.law_v = static_cast<float>(out.unsaturated_v);
+    row.law_v = out.unsaturated_v;
+    row.law_in_double = true;
     row.commanded_v = static_cast<float>(out.voltage_v);
     row.dac_code = board_.dac_code_for_voltage(static_cast<float>(out.voltage_v));
     row.mode = static_cast<std::uint8_t>(firmware::Mode::kBalancing);
@@ -113,7 +114,8 @@ class ExactLaw final : public TickEndpoint {
     if (held_) return;  // the held voltage of the last tick stays in the row
     const control::LawOutput<double> out = exact_law(law_, reference_, end.t_s, end.x);
     end.u_v = out.voltage_v;
-    end.law_v = static_cast<float>(out.unsaturated_v);
+    end.law_v = out.unsaturated_v;
+    end.law_in_double = true;
     end.commanded_v = static_cast<float>(out.voltage_v);
   }
 

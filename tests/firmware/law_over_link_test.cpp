@@ -131,4 +131,24 @@ TEST(LawOverTheLink, AReferenceIsCheckedBeforeItReachesTheLoop) {
   EXPECT_EQ(b.loop.config().law.saturation_v, 20.0F);
 }
 
+// The board checks a reference's current against its amplifier's rating
+// (controller.amplifier_current_limit_a, the paper's 2.75 A): one turn in 1 s
+// needs 2.69 V, well inside the voltage, but 2.91 A nominally, over 0.8 x 2.75 A:
+// refused with that bound; accepted once the rating is raised to 4 A.
+TEST(LawOverTheLink, AReferenceNeedingMoreCurrentThanTheAmplifierGivesIsRefused) {
+  Board b;
+  Host h(b.port);
+  b.run(5);
+  const auto turn = set_all({{"reference.kind", 1.0F}, {"reference.theta2_end_rad", 6.2831853F},
+                             {"reference.duration_s", 1.0F}});
+  const link::Nack n = ask<link::Nack>(b, h, turn);
+  EXPECT_EQ(n.reason, static_cast<std::uint8_t>(NackReason::kInfeasibleReference));
+  EXPECT_EQ(n.param_id, 37U);
+  EXPECT_NEAR(n.bound, 2.2F, 1e-5F);
+  EXPECT_EQ(b.loop.config().reference.kind, control::ReferenceKind::kNone);
+  (void)ask<link::ParamSetAck>(b, h, set_by_name("controller.amplifier_current_limit_a", 4.0F));
+  (void)ask<link::ParamSetAck>(b, h, turn);
+  EXPECT_EQ(b.loop.config().reference.kind, control::ReferenceKind::kPointToPoint);
+}
+
 }  // namespace

@@ -153,6 +153,7 @@ TEST(LoopReference, TheSetpointIsTheReferenceAtTheTimeSinceArming) {
   s.reference_theta2_start_rad = 0.5F;
   s.reference_theta2_end_rad = 2.0F;
   s.reference_duration_s = 0.5F;
+  s.amplifier_current_limit_a = 100.0F;  // a fast move (about 9 A nominally): the clock is the subject here
   ASSERT_TRUE(fw::validate(s).ok());
   FakePeripherals hw;
   ControlLoop loop(hw, fw::make_loop_config(s));

@@ -211,8 +211,9 @@ std::map<std::uint16_t, Reach> reaches() {
   return m;
 }
 
-/// Rows that live in validate() only (the feasibility check's headroom): tested below.
-bool lives_in_validation(std::uint16_t id) { return id == 45; }
+/// Rows that live in validate() only (the feasibility check's headroom and
+/// the amplifier's current rating): tested below.
+bool lives_in_validation(std::uint16_t id) { return id == 45 || id == 46; }
 
 TEST(ParameterTable, EachRowReachesTheFieldItLivesIn) {
   const std::map<std::uint16_t, Reach> m = reaches();
@@ -379,20 +380,24 @@ TEST(ParameterValidation, RefusesAnInfeasibleReferenceWithTheLimitItExceeds) {
   EXPECT_EQ(c.error, ParamError::kInfeasibleReference);
   EXPECT_EQ(c.id, 37U);
   EXPECT_NEAR(c.bound, 16.0F, 1e-5F);  // (1 - 0.2) x 20 V
-  // 17.6 V: refused with the default headroom, accepted without (the row that lives in validate()).
+  // 17.6 V: refused with the default headroom, accepted without (the row that lives in validate())
+  // on an amplifier rated for the 26 A it needs.
   s.reference_duration_s = 0.31F;
+  s.amplifier_current_limit_a = 100.0F;
   EXPECT_EQ(fw::validate(s).error, ParamError::kInfeasibleReference);
   s.reference_headroom = 0.0F;
   EXPECT_TRUE(fw::validate(s).ok());
-  // One turn in 1 s: 2.9 A nominally, so the paper's 2.75 A amplifier refuses it (bound 0.8 x 2.75 A).
+  // One turn in 1 s: 2.9 A nominally, so the paper's 2.75 A amplifier, the default rating, refuses
+  // it (bound 0.8 x 2.75 A); a 4 A one takes it.
   LoopSettings<float> turn{};
   turn.reference_kind = 1;
   turn.reference_theta2_end_rad = 6.2831853F;
   turn.reference_duration_s = 1.0F;
-  EXPECT_TRUE(fw::validate(turn).ok());
-  c = fw::validate(turn, 2.75F);
+  c = fw::validate(turn);
   EXPECT_EQ(c.error, ParamError::kInfeasibleReference);
   EXPECT_NEAR(c.bound, 2.2F, 1e-5F);
+  turn.amplifier_current_limit_a = 4.0F;
+  EXPECT_TRUE(fw::validate(turn).ok());
   // A smaller controller.saturation_v makes the same move infeasible: the check follows the rows.
   LoopSettings<float> low = turn;
   low.saturation_v = 3.0F;

@@ -44,9 +44,9 @@ sim::RunResult run_injected(const std::vector<std::string>& injection, double du
 void expect_all_finite(const sim::RunResult& r) {
   for (const sim::Row& row : r.rows) {
     for (const double v : row.x) ASSERT_TRUE(std::isfinite(v)) << row.tick;
-    for (const double v : {row.u_v, row.normal_force_n, row.current_a}) ASSERT_TRUE(std::isfinite(v)) << row.tick;
+    for (const double v : {row.u_v, row.normal_force_n, row.current_a, row.law_v}) ASSERT_TRUE(std::isfinite(v)) << row.tick;
     for (const float v : {row.meas_theta1_rad, row.meas_theta2_rad, row.est_theta1_dot_rad_s,
-                          row.est_theta2_dot_rad_s, row.est_normal_force_n, row.law_v, row.commanded_v}) {
+                          row.est_theta2_dot_rad_s, row.est_normal_force_n, row.commanded_v}) {
       ASSERT_TRUE(std::isfinite(v)) << row.tick;
     }
   }

@@ -11,12 +11,16 @@
 //  - an infeasible reference is refused before the run, with its numbers.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
+#include "ballwheel/sim/output.hpp"
 #include "ballwheel_test/report.hpp"
 #include "sim_helpers.hpp"
 
@@ -183,40 +187,82 @@ TEST(Tracking, AnInfeasibleReferenceIsRefusedBeforeTheRunWithItsNumbers) {
     EXPECT_EQ(e.key(), "reference.kind");
     EXPECT_NE(std::string(e.what()).find("cannot hold the ball"), std::string::npos) << e.what();
   }
-  // 1 rad in 0.31 s asks for 17.6 V: refused with the default headroom (16 V), accepted with none (20 V).
+  // 1 rad in 0.31 s asks for 17.6 V: refused with the default headroom (16 V), accepted with none
+  // (20 V) on an amplifier rated for the current it needs (26 A: the default 2.75 A refuses it too).
   const std::vector<std::string> move{"reference.kind=\"point_to_point\"", "reference.theta2_end_rad=1",
-                                      "reference.duration_s=0.31"};
+                                      "reference.duration_s=0.31", "controller.amplifier_current_limit_a=100"};
   EXPECT_THROW((void)sim::load_scenario("", move), sim::ScenarioError);
   std::vector<std::string> no_headroom = move;
   no_headroom.push_back("reference.headroom=0");
   EXPECT_NO_THROW((void)sim::load_scenario("", no_headroom));
 }
 
-// The check uses the simulated amplifier's current limit (actuator.current_limit_a, issue 12):
-// one turn in 1 s needs 2.69 V but 2.91 A nominally (docs/model-and-controller.md, from
-// (u - K_m theta2_dot) / R_a along the reference): accepted without a limit, refused with the
-// paper's 2.75 A (over 0.8 x 2.75 = 2.2 A), naming the current and the limit; in 2 s (0.48 A) accepted.
-TEST(Tracking, TheFeasibilityCheckUsesTheAmplifiersCurrentLimit) {
-  const auto turn = [](const char* duration_s) {
-    return std::vector<std::string>{"reference.kind=\"point_to_point\"",
-                                    "reference.theta2_end_rad=" + exact(2.0 * std::numbers::pi),
-                                    std::string("reference.duration_s=") + duration_s};
+// The check uses the amplifier's rating, controller.amplifier_current_limit_a (the paper's
+// 2.75 A by default), whether or not the simulated plant clamps its current
+// (actuator.current_limit_a): one turn in 1 s needs 2.69 V but 2.91 A nominally
+// (docs/model-and-controller.md, from (u - K_m theta2_dot) / R_a along the reference) and half a
+// turn in 0.5 s 14.2 A, so both are refused (over 0.8 x 2.75 = 2.2 A), naming the current and
+// the limit, with and without the plant's clamp; in 2 s (0.48 A) accepted; on a 4 A amplifier
+// (3.2 A with the headroom) the turn in 1 s is accepted.
+TEST(Tracking, TheFeasibilityCheckUsesTheAmplifiersRatingWhateverThePlantModels) {
+  const auto move = [](double end_rad, const char* duration_s, std::vector<std::string> extra) {
+    std::vector<std::string> v{"reference.kind=\"point_to_point\"", "reference.theta2_end_rad=" + exact(end_rad),
+                               std::string("reference.duration_s=") + duration_s};
+    v.insert(v.end(), extra.begin(), extra.end());
+    return v;
   };
-  EXPECT_NO_THROW((void)sim::load_scenario("", turn("1")));
-  std::vector<std::string> limited = turn("1");
-  limited.push_back("actuator.current_limit_a=2.75");
-  try {
-    (void)sim::load_scenario("", limited);
-    ADD_FAILURE() << "accepted";
-  } catch (const sim::ScenarioError& e) {
-    EXPECT_EQ(e.key(), "reference.kind");
-    const std::string what = e.what();
-    EXPECT_NE(what.find("nominal |i| reaches 2.9"), std::string::npos) << what;
-    EXPECT_NE(what.find("above 2.2"), std::string::npos) << what;  // 0.8 x 2.75 A
+  const double turn = 2.0 * std::numbers::pi;
+  for (const std::vector<std::string>& plant : {std::vector<std::string>{}, std::vector<std::string>{"actuator.current_limit_a=2.75"}}) {
+    for (const auto& [end, duration, current] : {std::tuple{turn, "1", "2.9"}, std::tuple{turn / 2, "0.5", "14."}}) {
+      SCOPED_TRACE(std::string(plant.empty() ? "no clamp" : "clamp") + " " + duration);
+      try {
+        (void)sim::load_scenario("", move(end, duration, plant));
+        ADD_FAILURE() << "accepted";
+      } catch (const sim::ScenarioError& e) {
+        EXPECT_EQ(e.key(), "reference.kind");
+        const std::string what = e.what();
+        EXPECT_NE(what.find(std::string("nominal |i| reaches ") + current), std::string::npos) << what;
+        EXPECT_NE(what.find("above 2.2 A (of controller.amplifier_current_limit_a = 2.75 A)"), std::string::npos) << what;
+      }
+    }
+    EXPECT_NO_THROW((void)sim::load_scenario("", move(turn, "2", plant)));
   }
-  std::vector<std::string> slow = turn("2");
-  slow.push_back("actuator.current_limit_a=2.75");
-  EXPECT_NO_THROW((void)sim::load_scenario("", slow));
+  EXPECT_NO_THROW((void)sim::load_scenario("", move(turn, "1", {"controller.amplifier_current_limit_a=4"})));
+}
+
+// Ideal and sampled mode: law_V is the exact law's double as computed (the
+// row's state through the same law), not a float of it; the CSV reads back
+// to it exactly, and summary.json's peak is the rows' (and between them).
+TEST(Laws, TheExactLawsVoltageIsRecordedInDouble) {
+  for (const char* mode : {"ideal", "sampled"}) {
+    SCOPED_TRACE(mode);
+    const sim::RunResult r = simtest::run_file("paper_experiment.toml", {std::string("run.mode=") + mode, "run.duration_s=0.5"});
+    const control::LawConfig<double> law = sim::ideal_law_config(r.scenario);
+    std::size_t not_a_float = 0;
+    double peak = 0.0;
+    for (const sim::Row& row : r.rows) {
+      if (row.event != sim::RowEvent::kTick) continue;
+      EXPECT_EQ(row.law_v, control::evaluate(law, row.x).unsaturated_v) << row.t_s;
+      not_a_float += static_cast<double>(static_cast<float>(row.law_v)) != row.law_v ? 1U : 0U;
+      peak = std::max(peak, std::fabs(row.law_v));
+    }
+    EXPECT_GT(not_a_float, r.rows.size() / 2);
+    const sim::Summary sm = sim::summarize(r);
+    EXPECT_EQ(sm.peak_abs_law_v, std::max(peak, r.peak_abs_law_between_rows_v));
+    std::ostringstream csv;
+    sim::write_csv(csv, r);
+    std::istringstream in(csv.str());
+    std::string line;
+    std::getline(in, line);
+    const std::vector<std::string> cols = sim::csv_columns(sim::ColumnSet::kSimulation);
+    const auto at = static_cast<std::size_t>(std::find(cols.begin(), cols.end(), "law_V") - cols.begin());
+    for (std::size_t i = 0; std::getline(in, line); ++i) {
+      std::istringstream cells(line);
+      std::string cell;
+      for (std::size_t k = 0; k <= at; ++k) std::getline(cells, cell, ',');
+      EXPECT_EQ(std::stod(cell), r.rows[i].law_v) << i;
+    }
+  }
 }
 
 }  // namespace

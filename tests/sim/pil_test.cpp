@@ -53,7 +53,7 @@ void expect_same_rows(const sim::RunResult& sil, const sim::RunResult& pil) {
     ASSERT_EQ(a.fault, b.fault) << "tick " << a.tick;
     ASSERT_EQ(a.law_flags, b.law_flags) << "tick " << a.tick;
     ASSERT_EQ(std::bit_cast<std::uint32_t>(a.commanded_v), std::bit_cast<std::uint32_t>(b.commanded_v)) << a.tick;
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.law_v), std::bit_cast<std::uint32_t>(b.law_v)) << a.tick;
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(a.law_v), std::bit_cast<std::uint64_t>(b.law_v)) << a.tick;
     ASSERT_EQ(std::bit_cast<std::uint32_t>(a.est_theta1_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta1_dot_rad_s));
     ASSERT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta2_rad), std::bit_cast<std::uint32_t>(b.meas_theta2_rad));
     for (std::size_t j = 0; j < 4; ++j) ASSERT_EQ(a.x[j], b.x[j]) << "tick " << a.tick;

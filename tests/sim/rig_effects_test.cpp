@@ -13,10 +13,12 @@
 //  - a limit that never acts changes nothing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
 
+#include "ballwheel/sim/output.hpp"
 #include "ballwheel/sim/plant_model.hpp"
 #include "sim_helpers.hpp"
 
@@ -192,6 +194,48 @@ TEST(RigEffects, ThePaperRigIsCurrentLimitedWhereTheDemandExceedsTheLimit) {
   EXPECT_EQ(sm.current_limited_rows, over);
   EXPECT_NEAR(sm.time_current_limited_s, static_cast<double>(over) * 1e-3, 1e-12);
   EXPECT_TRUE(sm.initial.settled);
+}
+
+// Asked and delivered: with the 2.75 A limit, u_V is the voltage the loop asked of the
+// amplifier and u_delivered_V what the stage put across the armature. LQR from the paper's
+// start (ideal mode) asks 2.81 V at t = 0, where theta2_dot = 0: the clamped current makes the
+// terminal voltage R_a I_max = 1.80 V. Wherever the limit acts, the delivered voltage is
+// R_a i + K_m theta2_dot of (17), below the asked one; elsewhere the two are one. The CSV and
+// summary.json carry both, the summary's peaks are the rows'.
+TEST(RigEffects, WithTheCurrentLimitTheAskedAndTheDeliveredVoltageAreBothReported) {
+  const sim::RunResult r = simtest::run_file("paper_rig.toml", {"run.mode=ideal", "controller.law=lqr",
+                                                                "run.duration_s=2"});
+  ASSERT_FALSE(r.rows.empty());
+  const sim::Row& first = r.rows.front();
+  EXPECT_NEAR(first.u_v, 2.81, 0.005);
+  EXPECT_TRUE(first.current_limited);
+  EXPECT_NEAR(first.delivered_v, Table1::Ra * 2.75, 1e-12);  // 1.803 V
+  std::size_t limited = 0;
+  double peak_asked = 0.0;
+  double peak_delivered = 0.0;
+  for (const sim::Row& row : r.rows) {
+    if (row.event != sim::RowEvent::kTick) continue;
+    peak_asked = std::max(peak_asked, std::fabs(row.u_v));
+    peak_delivered = std::max(peak_delivered, std::fabs(row.delivered_v));
+    if (row.current_limited) {
+      ++limited;
+      EXPECT_NEAR(row.delivered_v, Table1::Ra * row.current_a + Table1::Km * row.x[model::kTheta2Dot], 1e-12);
+      EXPECT_LT(std::fabs(row.delivered_v), std::fabs(row.u_v)) << row.t_s;
+    } else {
+      EXPECT_EQ(row.delivered_v, row.u_v) << row.t_s;
+    }
+  }
+  EXPECT_GT(limited, 10U);
+  const sim::Summary sm = sim::summarize(r);
+  EXPECT_EQ(sm.peak_abs_u_v, std::max(peak_asked, r.peak_abs_law_between_rows_v));  // ideal: peaks between rows count
+  EXPECT_EQ(sm.peak_abs_delivered_v, peak_delivered);
+  EXPECT_LT(sm.peak_abs_delivered_v, sm.peak_abs_u_v);
+  const nlohmann::ordered_json j = sim::summary_json(r, sm);
+  EXPECT_EQ(j["peak_abs_u_delivered_v"].get<double>(), peak_delivered);
+  EXPECT_EQ(j["peak_abs_u_v"].get<double>(), sm.peak_abs_u_v);
+  const std::vector<std::string> cols = sim::csv_columns(sim::ColumnSet::kSimulation);
+  EXPECT_NE(std::find(cols.begin(), cols.end(), "u_delivered_V"), cols.end());
+  EXPECT_NE(std::find(cols.begin(), cols.end(), "u_V"), cols.end());
 }
 
 // A limit far above every demand changes only rounding (sampled mode: no quantization to amplify it).

@@ -134,6 +134,7 @@ std::map<std::string, KeySpec> make_expected_keys() {
   number("reference.frequency_hz", {"0", "51"});
   number("reference.ramp_s", {"0", "601"});
   number("reference.headroom", {"-0.1", "0.95"});
+  number("controller.amplifier_current_limit_a", {"0", "0.05", "101", "-2.75"});
   // The loop's keys (firmware's parameter table): the ranges docs/link.md states.
   number("controller.saturation_v", {"0", "-1", "20.5"});
   number("controller.normal_force_margin_n", {"-1.5", "2"});

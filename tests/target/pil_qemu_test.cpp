@@ -111,7 +111,7 @@ TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
     ASSERT_EQ(std::bit_cast<std::uint32_t>(a.est_theta2_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta2_dot_rad_s))
         << a.tick;
     ASSERT_LE(ulps(a.est_normal_force_n, b.est_normal_force_n), kLawUlps) << a.tick;  // cosf
-    const std::int64_t d = ulps(a.law_v, b.law_v);
+    const std::int64_t d = ulps(static_cast<float>(a.law_v), static_cast<float>(b.law_v));
     ASSERT_LE(d, kLawUlps) << "tick " << a.tick << ": law " << a.law_v << " V against " << b.law_v << " V";
     ASSERT_LE(ulps(a.commanded_v, b.commanded_v), kLawUlps) << a.tick;
     if (d != 0) ++law_differs;

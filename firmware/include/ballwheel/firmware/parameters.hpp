@@ -168,11 +168,19 @@ struct LoopSettings {
   T reference_frequency_hz{T(0.5)};
   T reference_ramp_s{T(2)};
   /// The fraction of each limit the reference leaves to the feedback: its
-  /// nominal |u| may reach (1 - h) x saturation_v, its current (1 - h) x the
-  /// current limit where one is modelled, its |theta1| (1 - h) x
-  /// max_abs_theta1_rad, and N must stay above h x m_b g (and the loop's N
-  /// margin). Default 0.2.
+  /// nominal |u| may reach (1 - h) x saturation_v, its current (1 - h) x
+  /// amplifier_current_limit_a, its |theta1| (1 - h) x max_abs_theta1_rad,
+  /// and N must stay above h x m_b g (and the loop's N margin). Default 0.2.
   T reference_headroom{T(0.2)};
+
+  // ---- The rig's amplifier, as the loop plans with it ----
+  /// The current the motor amplifier can deliver [A], a fact of the board
+  /// (the paper's stage is "set to operate at up to +-20 V and 2.75 A"):
+  /// the reference feasibility check keeps a reference's nominal current
+  /// within (1 - reference_headroom) of it, whatever the simulator's plant
+  /// models (actuator.current_limit_a is the simulated amplifier's clamp).
+  /// Default 2.75 A.
+  T amplifier_current_limit_a{T(2.75)};
 };
 
 /// The names of controller.law's and reference.kind's values (ParamRow::choices).
@@ -229,9 +237,9 @@ struct ParamRow {
   .set = [](LoopSettings<T>& s, T v) { s.member = v; }
 
 // Rows are appended; an id is never reused or renumbered (docs/link.md:
-// "Adding a parameter"). The next free id is 46.
+// "Adding a parameter"). The next free id is 47.
 template <typename T>
-inline constexpr std::array<ParamRow<T>, 45> kParameterTable{{
+inline constexpr std::array<ParamRow<T>, 46> kParameterTable{{
     {.id = 1, .name = "controller.k1", .unit = "1/s^4", .type = ParamType::kFloat,
      .minimum = T(1e-3), .maximum = T(1e8), BALLWHEEL_PARAM_FIELD(gains[0]),
      .lives_in = "law.gains[0]",
@@ -415,6 +423,12 @@ inline constexpr std::array<ParamRow<T>, 45> kParameterTable{{
      .lives_in = "(the feasibility check)",
      .meaning = "the fraction of each limit (voltage, current, theta1; N: h m_b g) the reference leaves to the "
                 "feedback"},
+    {.id = 46, .name = "controller.amplifier_current_limit_a", .unit = "A", .type = ParamType::kFloat,
+     .minimum = T(0.1), .maximum = T(100), BALLWHEEL_PARAM_FIELD(amplifier_current_limit_a),
+     .lives_in = "(the feasibility check)",
+     .meaning = "the current the motor amplifier delivers at most (the paper's 2.75 A), which a reference's "
+                "nominal current must keep below by reference.headroom; a fact of the board, whatever the "
+                "simulated plant's actuator.current_limit_a"},
 }};
 
 #undef BALLWHEEL_PARAM_FIELD
@@ -572,16 +586,15 @@ template <typename T>
 }
 
 /// The limits a reference must keep (reference.headroom h of each of the
-/// loop's): |u| <= (1 - h) saturation_v, |i| <= (1 - h) current_limit_a
-/// (current_limit_a <= 0: none modelled, not checked), N >= max(h m_b g, the
-/// loop's N margin), |theta1| <= (1 - h) max_abs_theta1_rad.
+/// loop's): |u| <= (1 - h) saturation_v, |i| <= (1 - h)
+/// amplifier_current_limit_a, N >= max(h m_b g, the loop's N margin),
+/// |theta1| <= (1 - h) max_abs_theta1_rad.
 template <typename T>
-[[nodiscard]] constexpr control::FeasibilityLimits<T> feasibility_limits(const LoopSettings<T>& s,
-                                                                         T current_limit_a) {
+[[nodiscard]] constexpr control::FeasibilityLimits<T> feasibility_limits(const LoopSettings<T>& s) {
   const T keep = T(1) - s.reference_headroom;
   control::FeasibilityLimits<T> l{};
   l.max_abs_voltage_v = keep * s.saturation_v;
-  l.max_abs_current_a = current_limit_a > T(0) ? keep * current_limit_a : T(0);
+  l.max_abs_current_a = keep * s.amplifier_current_limit_a;
   const T n_min = s.reference_headroom * s.model.ball_mass_kg * s.model.gravity_m_s2;
   l.min_normal_force_n = n_min > s.normal_force_margin_n ? n_min : s.normal_force_margin_n;
   l.max_abs_theta1_rad = keep * s.max_abs_theta1_rad;
@@ -591,8 +604,8 @@ template <typename T>
 /// The reference's feasibility check on the controller's model (a report
 /// with every extreme; thread mode, ~1 ms on the board when a reference is set).
 template <typename T>
-[[nodiscard]] control::FeasibilityReport<T> reference_feasibility(const LoopSettings<T>& s, T current_limit_a) {
-  return control::check_feasibility(make_reference_spec(s), s.model, feasibility_limits(s, current_limit_a));
+[[nodiscard]] control::FeasibilityReport<T> reference_feasibility(const LoopSettings<T>& s) {
+  return control::check_feasibility(make_reference_spec(s), s.model, feasibility_limits(s));
 }
 
 /// The limit a report exceeds first (voltage, current, N, theta1), for ParamCheck::bound.
@@ -608,11 +621,10 @@ template <typename T>
 
 /// Every row's range, in table order, then the rules between rows: K1..K4
 /// stable (Routh-Hurwitz); with law lqr, A - B K_x on the controller's model
-/// stable; with a reference, its feasibility (current_limit_a: the amplifier's
-/// current limit where one is modelled, else 0). The first violation comes
-/// back (ok() when there is none). Thread mode.
+/// stable; with a reference, its feasibility (feasibility_limits()). The
+/// first violation comes back (ok() when there is none). Thread mode.
 template <typename T>
-[[nodiscard]] ParamCheck<T> validate(const LoopSettings<T>& s, T current_limit_a = T(0)) {
+[[nodiscard]] ParamCheck<T> validate(const LoopSettings<T>& s) {
   for (const ParamRow<T>& row : kParameterTable<T>) {
     const ParamCheck<T> c = check_value(row, row.get(s));
     if (!c.ok()) return c;
@@ -624,10 +636,10 @@ template <typename T>
     return {ParamError::kUnstableStateFeedback, parameter_id<T>("controller.lqr.k_theta1"), T(0)};
   }
   if (s.reference_kind != T(0)) {
-    const control::FeasibilityReport<T> rep = reference_feasibility(s, current_limit_a);
+    const control::FeasibilityReport<T> rep = reference_feasibility(s);
     if (!rep.feasible()) {
       return {ParamError::kInfeasibleReference, parameter_id<T>("reference.kind"),
-              violated_limit(rep, feasibility_limits(s, current_limit_a))};
+              violated_limit(rep, feasibility_limits(s))};
     }
   }
   return {};

@@ -60,6 +60,10 @@ struct ArmatureState {
   double demanded_a = 0.0;   ///< (u - K_m theta2_dot) / R_a: what the setpoint drives without a limit
   double delivered_a = 0.0;  ///< the current that flows
   bool limited = false;      ///< the stage's current limit acts
+  /// The voltage the stage puts across the armature [V]: its setpoint u,
+  /// unless the current limit holds it lower (R_a i + K_m theta2_dot, + L_a
+  /// di/dt with inductance); 0 with the amplifier off.
+  double delivered_v = 0.0;
 };
 
 struct FrictionWork {
@@ -107,6 +111,7 @@ class Plant final : public OdeSystem {
     const model::PlantParameters<double>& P = config_.parameters;
     a.demanded_a = (d.voltage_v - P.motor_constant_n_m_per_a * xs[model::kTheta2Dot]) / P.armature_resistance_ohm;
     a.delivered_a = a.demanded_a;
+    a.delivered_v = d.voltage_v;
     return a;
   }
   /// N of (16) [N] (0 without the ball), of the full state or of its (18).

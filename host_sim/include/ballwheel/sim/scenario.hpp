@@ -220,10 +220,6 @@ void validate(const Scenario& s);
 /// The LQR design for the scenario's weights on its controller's model.
 [[nodiscard]] control::LqrDesign lqr_design(const Scenario& s);
 
-/// The current limit the reference's feasibility check uses [A]: the
-/// simulated amplifier's where one is modelled, else 0 (not checked).
-[[nodiscard]] double reference_current_limit_a(const Scenario& s);
-
 /// The numbers of an infeasible reference, as validate() reports them.
 [[nodiscard]] std::string infeasibility_text(const Scenario& s, const control::FeasibilityReport<double>& rep);
 

@@ -54,7 +54,9 @@ struct Row {
   RowEvent event = RowEvent::kTick;
   double t_s = 0.0;
   model::State<double> x{};   ///< true plant state [rad, rad/s, rad, rad/s]
-  double u_v = 0.0;           ///< voltage applied from t_s to the next row [V]
+  double u_v = 0.0;           ///< voltage asked of the amplifier from t_s to the next row [V] (its setpoint)
+  double delivered_v = 0.0;   ///< voltage the amplifier delivered at t_s [V]: u_v unless its current limit
+                              ///< acts (ArmatureState::delivered_v); 0 when off
   bool amplifier_on = false;  ///< false: open circuit, zero torque
   double normal_force_n = 0.0;  ///< true N of (16) [N]
   double current_a = 0.0;       ///< armature current delivered at t_s [A] ((u - K_m theta2_dot) / R_a
@@ -68,7 +70,9 @@ struct Row {
   float est_theta1_dot_rad_s = 0.0F;
   float est_theta2_dot_rad_s = 0.0F;
   float est_normal_force_n = 0.0F;
-  float law_v = 0.0F;         ///< (37) before saturation
+  double law_v = 0.0;         ///< the law's output before saturation [V], as it was computed:
+                              ///< a float from the loop (firmware mode), a double (ideal, sampled)
+  bool law_in_double = false; ///< law_v is the exact law's double (ideal, sampled modes)
   float commanded_v = 0.0F;   ///< after saturation and the mode
   std::uint16_t dac_code = 0;
   std::uint16_t encoder_count = 0;

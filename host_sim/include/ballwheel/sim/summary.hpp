@@ -48,8 +48,10 @@ struct Summary {
   double band_rad = 0.0;
   Settling initial;              ///< from t = 0 to the first tap (or the end)
   std::vector<Settling> taps;    ///< one per tap inside the run
-  double peak_abs_u_v = 0.0;     ///< largest |applied voltage| at the ticks [V]
+  double peak_abs_u_v = 0.0;     ///< largest |voltage asked of the amplifier| at the ticks [V] (u_V)
   double peak_abs_u_time_s = 0.0;
+  double peak_abs_delivered_v = 0.0;  ///< largest |voltage the amplifier delivered| at the ticks [V] (u_delivered_V)
+  double peak_abs_delivered_time_s = 0.0;
   double peak_abs_law_v = 0.0;   ///< largest |(37) before saturation| (ticks and, ideal, internal steps)
   bool saturated = false;        ///< the law asked for more than controller.saturation_v
   std::size_t saturated_ticks = 0;
@@ -108,6 +110,8 @@ class SummaryBuilder {
   double peak_abs_u_v_ = 0.0;
   double peak_abs_u_time_s_ = 0.0;
   double peak_abs_law_v_ = 0.0;
+  double peak_abs_delivered_v_ = 0.0;
+  double peak_abs_delivered_time_s_ = 0.0;
   bool saturated_ = false;
   std::size_t saturated_ticks_ = 0;
   double peak_abs_current_a_ = 0.0;

@@ -2,10 +2,13 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 #include <vector>
 
 #include "ballwheel/control/linear_design.hpp"
+#include "ballwheel/control/sampled_loop.hpp"
+#include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/sim/scenario.hpp"
 
 namespace ballwheel::sim {
@@ -73,6 +76,38 @@ std::string design_report(const model::PlantParameters<double>& P, const control
   os << "closed-loop poles (eigenvalues of A_c - B_c K):" << sorted_poles(control::chain_closed_loop(K));
   os << "\n";
   return os.str();
+}
+
+double sampled_loop_spectral_radius(const Scenario& s, PlantMember p, double fraction) {
+  model::PlantParameters<double> plant = s.plant;
+  plant.*p *= 1.0 + fraction;
+  // The law's state gains as the loop's settings give them (linearizing and
+  // pole_placement: the same K_x; lqr: its own).
+  const control::LawConfig<double> law = firmware::make_law_config(s.loop);
+  const control::StateGains<double> Kx = law.kind == control::LawKind::kLinearizing
+                                             ? control::linearized_state_gains(law.coefficients, s.loop.gains)
+                                             : law.state_gains;
+  const double T = static_cast<double>(hal::kBoard.tick_period_s);
+  control::ButterworthLowPass<double> filter;
+  (void)filter.configure({s.loop.velocity_filter_cutoff_hz, static_cast<unsigned>(s.loop.velocity_filter_order), T});
+  return control::spectral_radius(control::sampled_closed_loop(model::coefficients(plant), Kx, filter, T));
+}
+
+double linear_mismatch_bound(const Scenario& s, PlantMember p, int direction, double limit) {
+  constexpr double kStep = 0.005;
+  double ok = 0.0;
+  for (double f = kStep * direction; direction * (f - limit) <= 1e-12; f += kStep * direction) {
+    if (sampled_loop_spectral_radius(s, p, f) >= 1.0) {
+      double bad = f;
+      while (std::fabs(bad - ok) > 1e-4) {
+        const double mid = 0.5 * (ok + bad);
+        (sampled_loop_spectral_radius(s, p, mid) >= 1.0 ? bad : ok) = mid;
+      }
+      return 0.5 * (ok + bad);
+    }
+    ok = f;
+  }
+  return std::nan("");
 }
 
 }  // namespace ballwheel::sim

@@ -5,20 +5,26 @@
 // paper's experiment (host_sim/scenarios/paper_experiment.toml without its
 // tap, 10 s) no longer balances.
 //
-//   build/<preset>/tests/sim/ballwheel_mismatch_tolerance [SCENARIO_DIR] [--set KEY=VALUE ...]
+//   build/<preset>/tests/sim/ballwheel_mismatch_tolerance [SCENARIO_DIR] [--set KEY=VALUE ...] [--linear-only]
 //
 // --set applies scenario keys to every run (controller.law=lqr: the table for
 // another law; docs/controllers.md).
 //
-// "Balances" is defined in ../mismatch_criterion.hpp. Prints the markdown
-// table of docs/safety.md. Not part of ctest (tests/sim/mismatch_test.cpp
-// checks the table's bounds on both sides).
+// "Balances" (the pass test: |theta1| < 2e-3 rad over the last second of the
+// 10 s run) is defined in ../mismatch_criterion.hpp. Beside each side's
+// bisected bound the table has the linear stability bound: where the sampled
+// loop linearized at the top (its filter, its 1 ms period; host_sim's
+// linear_mismatch_bound()) gets an eigenvalue on the unit circle.
+// --linear-only prints just those (no simulation; milliseconds). Prints the
+// markdown table of docs/safety.md. Not part of ctest
+// (tests/sim/mismatch_test.cpp checks the table's bounds on both sides).
 #include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
 
 #include "../mismatch_criterion.hpp"
+#include "ballwheel/sim/design.hpp"
 
 namespace {
 
@@ -75,12 +81,28 @@ void scan_band(const std::string& dir, const std::string& key, double crossing, 
 
 }  // namespace
 
+/// The linear bound's cell: "+27.7 %", or "none to +1000 %".
+std::string linear_cell(const ballwheel::sim::Scenario& s, ballwheel::sim::PlantMember p, int direction) {
+  const double limit = direction < 0 ? kFractionMin : kFractionMax;
+  const double b = ballwheel::sim::linear_mismatch_bound(s, p, direction, limit);
+  char buf[64];
+  if (std::isnan(b)) {
+    std::snprintf(buf, sizeof buf, "none to %+.0f %%", 100.0 * limit);
+  } else {
+    std::snprintf(buf, sizeof buf, "%+.1f %%", 100.0 * b);
+  }
+  return buf;
+}
+
 int main(int argc, char** argv) {
   std::string dir = BALLWHEEL_SCENARIO_DIR;
+  bool linear_only = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--set" && i + 1 < argc) {
       g_extra.emplace_back(argv[++i]);
+    } else if (a == "--linear-only") {
+      linear_only = true;
     } else if (a.rfind("--", 0) == 0) {
       std::fprintf(stderr,
                    "ballwheel_mismatch_tolerance: unknown option %s ([SCENARIO_DIR] [--set "
@@ -100,17 +122,29 @@ int main(int argc, char** argv) {
   struct Param {
     const char* key;
     const char* name;
+    ballwheel::sim::PlantMember which;
   };
-  const Param params[] = {{"wheel_inertia_fraction", "I_w"},
-                          {"motor_constant_fraction", "K_m"},
-                          {"armature_resistance_fraction", "R_a"},
-                          {"ball_mass_fraction", "m_b"},
-                          {"ball_radius_fraction", "r_b"}};
+  using P = ballwheel::model::PlantParameters<double>;
+  const Param params[] = {{"wheel_inertia_fraction", "I_w", &P::wheel_inertia_kg_m2},
+                          {"motor_constant_fraction", "K_m", &P::motor_constant_n_m_per_a},
+                          {"armature_resistance_fraction", "R_a", &P::armature_resistance_ohm},
+                          {"ball_mass_fraction", "m_b", &P::ball_mass_kg},
+                          {"ball_radius_fraction", "r_b", &P::ball_radius_m}};
+  std::vector<std::string> sets = g_extra;
+  sets.emplace_back("output.plots=false");
+  const ballwheel::sim::Scenario base = ballwheel::sim::load_scenario(dir + "/paper_experiment.toml", sets);
+  if (linear_only) {
+    std::printf("| parameter | below: linear stability bound | above: linear stability bound |\n|---|---|---|\n");
+    for (const Param& p : params) {
+      std::printf("| %s | %s | %s |\n", p.name, linear_cell(base, p.which, -1).c_str(), linear_cell(base, p.which, 1).c_str());
+    }
+    return 0;
+  }
   try {
     std::printf(
-        "| parameter | below: bisected | all balance to | all fail from | above: bisected | all "
-        "balance to | all fail from | failure beyond |\n");
-    std::printf("|---|---|---|---|---|---|---|---|\n");
+        "| parameter | below: bisected | all balance to | all fail from | below: linear stability bound | above: "
+        "bisected | all balance to | all fail from | above: linear stability bound | failure beyond |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
     for (const Param& p : params) {
       std::string cells[2][3];
       std::string why;
@@ -155,9 +189,9 @@ int main(int argc, char** argv) {
           cells[side][2] = "-";
         }
       }
-      std::printf("| %s | %s | %s | %s | %s | %s | %s | %s |\n", p.name, cells[0][0].c_str(),
-                  cells[0][1].c_str(), cells[0][2].c_str(), cells[1][0].c_str(),
-                  cells[1][1].c_str(), cells[1][2].c_str(), why.c_str());
+      std::printf("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n", p.name, cells[0][0].c_str(),
+                  cells[0][1].c_str(), cells[0][2].c_str(), linear_cell(base, p.which, -1).c_str(), cells[1][0].c_str(),
+                  cells[1][1].c_str(), cells[1][2].c_str(), linear_cell(base, p.which, 1).c_str(), why.c_str());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ballwheel_mismatch_tolerance: %s\n", e.what());

@@ -24,4 +24,19 @@ struct Scenario;
 /// LQR's Riccati residual.
 [[nodiscard]] std::string state_feedback_report(const Scenario& s);
 
+/// A parameter of the plant (&model::PlantParameters<double>::wheel_inertia_kg_m2, ...).
+using PlantMember = double model::PlantParameters<double>::*;
+
+/// The largest |eigenvalue| of the scenario's loop, sampled and linearized at
+/// the top (control/sampled_loop.hpp: its law's K_x on the controller's model,
+/// its velocity filter, the 1 ms period), on the scenario's plant with one
+/// parameter times (1 + fraction), as mismatch.*_fraction scales it: below 1, stable.
+[[nodiscard]] double sampled_loop_spectral_radius(const Scenario& s, PlantMember p, double fraction);
+
+/// Where that loop's stability ends on one side of 0 (direction -1 or +1):
+/// the fraction at which the spectral radius reaches 1, to 1e-4, scanning
+/// from 0 in 0.5 % steps to `limit` (the scenario's range, -0.99 or 10), or
+/// NaN if it stays below 1 up to there.
+[[nodiscard]] double linear_mismatch_bound(const Scenario& s, PlantMember p, int direction, double limit);
+
 }  // namespace ballwheel::sim

@@ -42,9 +42,10 @@ add_library(ballwheel::sim ALIAS ballwheel_sim)
 # The board's PIL classes are compiled without RTTI (target code): UBSan's
 # vptr check would need their typeinfo here.
 set_source_files_properties(src/in_process_board.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
-# --loop qemu's default image: the one the stm32f4 preset builds in this tree.
+# --loop qemu's default image: the one the stm32f4 preset builds in this
+# source tree, else the one the test suite (tests/target) builds in this tree.
 set_source_files_properties(src/pil_run.cpp PROPERTIES COMPILE_DEFINITIONS
-  "BALLWHEEL_DEFAULT_PIL_IMAGE=\"${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil.elf\";BALLWHEEL_DEFAULT_PIL_SEMIHOST_IMAGE=\"${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target/ballwheel_stm32f4_pil_semihost.elf\"")
+  "BALLWHEEL_STM32F4_PRESET_IMAGE_DIR=\"${PROJECT_SOURCE_DIR}/build/stm32f4/firmware/target\";BALLWHEEL_TEST_TREE_IMAGE_DIR=\"${PROJECT_BINARY_DIR}/tests/target/stm32f4-image/firmware/target\"")
 target_include_directories(ballwheel_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(ballwheel_sim

@@ -12,16 +12,20 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <string_view>
 #include <thread>
 #include <vector>
 
 #include "ballwheel/sim/in_process_board.hpp"
+#include "ballwheel/sim/input_checks.hpp"
 #include "ballwheel/sim/link_transport.hpp"
+#include "ballwheel/sim/result_directory.hpp"
 
 namespace ballwheel::sim {
 
@@ -71,12 +75,7 @@ class Fd {
 class SemihostFiles final : public ByteStream {
  public:
   SemihostFiles() {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string pattern = (tmp != nullptr && *tmp != '\0' ? std::string(tmp) : std::string("/tmp")) +
-                          "/ballwheel-pil-XXXXXX";
-    if (pattern.find_first_of(" ,") != std::string::npos) {
-      throw PilError("qemu: the temporary directory's path has a space or a comma (set TMPDIR): " + pattern);
-    }
+    std::string pattern = semihost_directory_pattern();
     std::vector<char> buf(pattern.begin(), pattern.end());
     buf.push_back('\0');
     if (::mkdtemp(buf.data()) == nullptr) {
@@ -96,6 +95,8 @@ class SemihostFiles final : public ByteStream {
       made_from_ = true;
       from_ = std::make_unique<Fd>(::open(from_board_.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC));
       if (from_->get() < 0) throw PilError("qemu: cannot open " + from_board_ + ": " + std::strerror(errno));
+      // A SIGINT, SIGTERM or SIGHUP from here on removes them too (QEMU dies with this process).
+      on_signal_ = std::make_unique<TemporaryFiles>(std::vector<std::string>{to_board_, from_board_}, dir_);
     } catch (...) {
       remove_files();
       throw;
@@ -107,6 +108,7 @@ class SemihostFiles final : public ByteStream {
     to_.reset();
     from_.reset();
     remove_files();
+    on_signal_.reset();
   }
   [[nodiscard]] const std::string& to_board() const { return to_board_; }
   [[nodiscard]] const std::string& from_board() const { return from_board_; }
@@ -165,7 +167,14 @@ class SemihostFiles final : public ByteStream {
   bool seen_writer_ = false;
   std::unique_ptr<Fd> to_;
   std::unique_ptr<Fd> from_;
+  std::unique_ptr<TemporaryFiles> on_signal_;
 };
+
+/// The image names the PIL images carry (firmware/target/main_pil.cpp's
+/// BALLWHEEL_IMAGE_NAME, in their Hello), NUL-terminated in their .rodata.
+constexpr std::string_view kSemihostImageName{"ballwheel_stm32f4_pil_semihost\0", 31};
+constexpr std::string_view kUsartImageName{"ballwheel_stm32f4_pil\0", 22};
+constexpr std::string_view kBoardImageName{"ballwheel_stm32f4\0", 18};
 
 /// A free TCP port on 127.0.0.1 (bound and released: QEMU takes it next).
 int free_port() {
@@ -189,7 +198,13 @@ int free_port() {
 RunResult run_remote(const Scenario& s, ByteStream& stream, const LoopRunOptions& o, LoopLocation where) {
   PilClient client(stream, o.link);
   const link::Hello h = client.hello();
-  where.board_image = std::string(h.image_name.view());
+  where.board_image = printable_line(h.image_name.view());
+  // The PIL images' build type ends in "+PIL" (main_pil.cpp): another image
+  // (the board's own, whose loop drives a motor) would refuse the session.
+  if (!h.build_type.view().ends_with("+PIL")) {
+    throw PilError("PIL: the board runs " + quote_input(h.image_name.view()) + " (build " +
+                   quote_input(h.build_type.view()) + "), not a PIL image: flash ballwheel_stm32f4_pil.elf (docs/pil.md)");
+  }
   client.set_parameters(board_settings(s));
   const double setup_wait_s = client.stats().wait_s;  // Hello and parameters: not the run's
   const Clock::time_point t0 = Clock::now();
@@ -269,13 +284,88 @@ struct QemuBoard::Impl {
   std::unique_ptr<TransportStream> stream;  ///< usart
 };
 
+std::string semihost_directory_pattern() {
+  const char* tmp = std::getenv("TMPDIR");
+  std::error_code ec;
+  const std::string base = tmp != nullptr && *tmp != '\0' ? std::filesystem::absolute(tmp, ec).string() : "/tmp";
+  const std::string pattern = base + "/ballwheel-pil-XXXXXX";
+  if (pattern.find_first_of(" ,") != std::string::npos) {
+    throw PilError("qemu: the temporary directory's path has a space or a comma (set TMPDIR): " + pattern);
+  }
+  // The image reads "IN OUT" (SYS_GET_CMDLINE) into kImageCommandLineBytes,
+  // its NUL included, and QEMU refuses a longer line: both paths must fit.
+  constexpr std::size_t kFixed = std::string_view("/to_board").size() + std::string_view("/from_board").size() + 2;
+  const std::size_t line = 2 * pattern.size() + kFixed;
+  if (line > kImageCommandLineBytes) {
+    const std::size_t most = (kImageCommandLineBytes - kFixed) / 2 - std::string_view("/ballwheel-pil-XXXXXX").size();
+    throw PilError("qemu: $TMPDIR (" + std::to_string(base.size()) + " characters) is too long for the image: its two "
+                   "files' paths would take " + std::to_string(line) + " of the " +
+                   std::to_string(kImageCommandLineBytes) + " bytes it reads them into; use one of at most " +
+                   std::to_string(most) + " characters");
+  }
+  return pattern;
+}
+
+void check_pil_image(const std::string& image, QemuTransport transport) {
+  const auto bad = [&](const std::string& why) { return ScenarioError("--image", quote_input(image, 200) + ": " + why); };
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(image, ec)) throw bad("no such file (or not a regular file)");
+  const std::string elf = read_input_file(image, 64U << 20U, "--image");  // an image is ~100 KB
+  const auto u8 = [&](std::size_t at) { return static_cast<std::uint8_t>(elf[at]); };
+  const auto u16 = [&](std::size_t at) { return static_cast<std::uint32_t>(u8(at) | (u8(at + 1) << 8U)); };
+  const auto u32 = [&](std::size_t at) { return u16(at) | (u16(at + 2) << 16U); };
+  // ELF32, little-endian, ARM, an executable: an image for the M4's core.
+  if (elf.size() < 52 || elf.compare(0, 4, "\x7f" "ELF") != 0) throw bad("not an ELF file");
+  if (u8(4) != 1 || u8(5) != 1 || u16(16) != 2 || u16(18) != 40) {
+    throw bad("not a 32-bit little-endian ARM executable (an image for another machine?)");
+  }
+  const std::uint64_t phoff = u32(28);
+  const std::uint64_t phentsize = u16(42);
+  const std::uint64_t phnum = u16(44);
+  if (phentsize < 32 || phnum == 0 || phoff + phentsize * phnum > elf.size()) throw bad("truncated (its program headers are cut off)");
+  for (std::uint64_t i = 0; i < phnum; ++i) {
+    const std::size_t ph = static_cast<std::size_t>(phoff + i * phentsize);
+    const std::uint64_t type = u32(ph);
+    const std::uint64_t offset = u32(ph + 4);
+    const std::uint64_t filesz = u32(ph + 16);
+    if (type == 1 && offset + filesz > elf.size()) {
+      throw bad("truncated (a loadable segment ends at byte " + std::to_string(offset + filesz) + " of " +
+                std::to_string(elf.size()) + ")");
+    }
+  }
+  const std::uint64_t shoff = u32(32);
+  if (shoff != 0 && shoff + std::uint64_t{u16(46)} * u16(48) > elf.size()) {
+    throw bad("truncated (its section headers, the file's last part, are cut off)");
+  }
+  const bool semihost = elf.find(kSemihostImageName) != std::string::npos;
+  const bool usart = elf.find(kUsartImageName) != std::string::npos;
+  if (transport == QemuTransport::kSemihost && !semihost) {
+    throw bad(usart ? "the USART PIL image: give --qemu-transport usart, or the semihosting image "
+                      "ballwheel_stm32f4_pil_semihost.elf"
+                    : std::string("this is not a PIL image") +
+                          (elf.find(kBoardImageName) != std::string::npos ? " (the board's image: its loop drives a motor)"
+                                                                           : "") +
+                          "; --loop qemu runs ballwheel_stm32f4_pil_semihost.elf (docs/pil.md)");
+  }
+  if (transport == QemuTransport::kUsart && !usart) {
+    throw bad(semihost ? "the semihosting PIL image: leave --qemu-transport at semihost, or give ballwheel_stm32f4_pil.elf"
+                       : std::string("this is not a PIL image") +
+                             (elf.find(kBoardImageName) != std::string::npos ? " (the board's image: its loop drives a motor)"
+                                                                              : "") +
+                             "; --qemu-transport usart runs ballwheel_stm32f4_pil.elf (docs/pil.md)");
+  }
+}
+
 QemuBoard::QemuBoard(const std::string& qemu, const std::string& image, std::chrono::milliseconds connect_timeout,
                      QemuTransport transport, int icount_shift) {
+  if (transport == QemuTransport::kSemihost) (void)semihost_directory_pattern();  // $TMPDIR: before anything starts
+  const std::vector<std::string> places = pil_image_candidates(transport);
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(image, ec)) {
-    throw PilError("qemu: no PIL image at " + image +
+  if (std::find(places.begin(), places.end(), image) != places.end() && !std::filesystem::exists(image, ec)) {
+    throw PilError("qemu: no PIL image at " + places.front() + " nor at " + places.back() +
                    " (build it: cmake --preset stm32f4 && cmake --build --preset stm32f4, or give --image)");
   }
+  check_pil_image(image, transport);
   std::vector<std::string> args{qemu, "-M", "netduinoplus2", "-nographic", "-monitor", "none"};
   std::unique_ptr<SemihostFiles> files;
   if (transport == QemuTransport::kSemihost) {
@@ -322,8 +412,19 @@ ByteStream& QemuBoard::stream() {
   return *impl_->stream;
 }
 
+std::vector<std::string> pil_image_candidates(QemuTransport transport) {
+  const char* file = transport == QemuTransport::kSemihost ? "ballwheel_stm32f4_pil_semihost.elf" : "ballwheel_stm32f4_pil.elf";
+  return {std::string(BALLWHEEL_STM32F4_PRESET_IMAGE_DIR) + "/" + file,
+          std::string(BALLWHEEL_TEST_TREE_IMAGE_DIR) + "/" + file};
+}
+
 std::string default_pil_image(QemuTransport transport) {
-  return transport == QemuTransport::kSemihost ? BALLWHEEL_DEFAULT_PIL_SEMIHOST_IMAGE : BALLWHEEL_DEFAULT_PIL_IMAGE;
+  const std::vector<std::string> places = pil_image_candidates(transport);
+  for (const std::string& p : places) {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(p, ec)) return p;
+  }
+  return places.front();
 }
 
 const char* to_string(QemuTransport transport) {

@@ -17,6 +17,8 @@
 #   target.link_tool             the same image driven by ballwheel-link over QEMU's TCP serial (link_tool_e2e.py):
 #                                hello, params list/set/get, arm refused with its reason, a 2000-tick record in
 #                                sequence with nothing dropped, a burst of 50 commands acknowledged
+#   target.pil.cli               ballwheel-sim run --loop qemu from the command line: the default image,
+#                                --image checks, $TMPDIR's length, signals (pil_cli_test.cpp)
 #   target.tick_cost             instructions per tick with telemetry on, under -icount: the default law,
 #                                then each controller.law and sinusoid tracking set through the link
 #   target.board_image_boots     the board image in QEMU: idle until commanded, commands work,
@@ -99,6 +101,19 @@ foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTrip
       ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
   endif()
 endforeach()
+# `ballwheel-sim run --loop qemu` from the command line (pil_cli_test.cpp): the
+# default image found in the test tree, --image checked before QEMU starts,
+# $TMPDIR's length, the files removed on SIGINT, SIGTERM, SIGHUP (about 10 s).
+add_executable(pil_cli_test pil_cli_test.cpp)
+target_link_libraries(pil_cli_test PRIVATE ballwheel::sim GTest::gtest GTest::gtest_main)
+target_include_directories(pil_cli_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+ballwheel_warnings(pil_cli_test)
+target_compile_definitions(pil_cli_test PRIVATE BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios"
+  BALLWHEEL_SIM_EXE="$<TARGET_FILE:ballwheel-sim>")
+add_dependencies(pil_cli_test ballwheel-sim)
+add_test(NAME target.pil.cli COMMAND pil_cli_test)
+set_tests_properties(target.pil.cli PROPERTIES TIMEOUT 180 LABELS target FIXTURES_REQUIRED stm32f4_image
+  ENVIRONMENT "BALLWHEEL_IMAGE_DIR=${elf_dir}")
 # The semihosting transport's files: their own directory, removed after the run.
 add_test(NAME target.pil.semihosting_files COMMAND pil_qemu_test
   --gtest_filter=PilQemu.SemihostingFilesLiveInADirectoryOfTheirOwnAndAreRemoved)

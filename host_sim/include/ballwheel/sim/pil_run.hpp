@@ -20,9 +20,11 @@
 // Host only (POSIX). Throws PilError / LinkError with a one-line message.
 
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "ballwheel/sim/pil.hpp"
 #include "ballwheel/sim/simulator.hpp"
@@ -82,10 +84,30 @@ class QemuBoard {
   std::unique_ptr<Impl> impl_;
 };
 
-/// The PIL image for `transport` the stm32f4 preset builds in this source tree
-/// (the default of --image): ballwheel_stm32f4_pil.elf (usart) or
-/// ballwheel_stm32f4_pil_semihost.elf (semihost).
+/// Where a PIL image for `transport` (ballwheel_stm32f4_pil.elf for usart,
+/// ballwheel_stm32f4_pil_semihost.elf for semihost) is built, in order: the
+/// stm32f4 preset's tree of this source tree (build/stm32f4/firmware/target),
+/// then the one the test suite builds in this build tree
+/// (tests/target/stm32f4-image/firmware/target).
+[[nodiscard]] std::vector<std::string> pil_image_candidates(QemuTransport transport);
+/// The default of --image: the first of the candidates that exists (the first
+/// if none does).
 [[nodiscard]] std::string default_pil_image(QemuTransport transport = QemuTransport::kUsart);
+
+/// The size of the PIL image's buffer for QEMU's semihosting command line
+/// "IN OUT" (firmware/target/main_pil.cpp, open_port()) [bytes, its NUL included].
+inline constexpr std::size_t kImageCommandLineBytes = 256;
+/// The mkdtemp() pattern of the semihosting files' directory: $TMPDIR (made
+/// absolute; /tmp without it) + /ballwheel-pil-XXXXXX. Throws PilError if the
+/// path has a space or a comma, or if the two files' paths would not fit the
+/// image's command line (kImageCommandLineBytes).
+[[nodiscard]] std::string semihost_directory_pattern();
+/// Checks that `image` is a PIL image for `transport`: an ELF32 ARM
+/// executable, whole (every loadable segment inside the file), holding that
+/// transport's PIL image name. Throws ScenarioError("--image", why): not a
+/// file, not ELF, another machine's, truncated, the other transport's image,
+/// not a PIL image (the board's image named as such).
+void check_pil_image(const std::string& image, QemuTransport transport);
 [[nodiscard]] const char* to_string(QemuTransport transport);
 
 /// The scenario's loop settings as the board holds them (floats, the

@@ -15,12 +15,17 @@ loop with the rig's sensors and every supervisor check):
      theta2_dot(0) = 0, 10 s runs (`ballwheel-sim sweep`): its area is the
      number of settled grid points times the cell's area;
   2. the largest recoverable theta1(0) from rest, on a 0.001 rad line;
-  3. settling time and peak voltage from the paper's initial state (without
-     its tap);
+  3. settling time, peak voltage (asked of the amplifier and delivered by it)
+     and current from the paper's initial state (without its tap);
   4. firmware mode only: the model mismatch each law tolerates (the tool behind
-     docs/safety.md's table).
+     docs/safety.md's table: the pass test's bisected bounds and the sampled
+     loop's linear stability bounds);
+  5. firmware mode only: the wheel's tracking error over a range of moves
+     (tracking_move.toml with other ends and durations), each checked for
+     feasibility first (a refused move is listed with the reason).
 With --current-limit A (and a simulator that has actuator.current_limit_a),
-every run also has the amplifier's current limit.
+every run also has the amplifier's current limit. --parts picks some of
+region, rest, paper, mismatch, tracking (default: all).
 
 Writes OUT/report.md (the tables of docs/controllers.md), OUT/roa.png (the six
 regions side by side), OUT/from_rest.png (what each law does from rest), and
@@ -130,18 +135,66 @@ def paper_start(a, law, mode, extra, out):
         s = json.load(f)
     st = s["settling"]["initial"]
     return {"settled": st["settled"], "settling_time_s": st["settling_time_s"], "peak_abs_u_v": s["peak_abs_u_v"],
-            "peak_abs_current_a": s["peak_abs_current_a"], "min_normal_force_n": s["min_normal_force_n"],
+            "peak_abs_u_delivered_v": s["peak_abs_u_delivered_v"],
+            "peak_abs_current_a": s["peak_abs_current_a"], "peak_demanded_a": s["current"]["peak_demanded_a"],
+            "min_normal_force_n": s["min_normal_force_n"],
             "peak_abs_theta2_rad": None, "fault": s["fault"], "wall_s": wall}
+
+
+# The moves of the tracking table: (end angle [rad], duration [s]) from theta2 = 0, each
+# tracking_move.toml's point-to-point polynomial; the slow default is (pi, 3).
+MOVES = [(3.14159265, 3.0), (3.14159265, 2.0), (3.14159265, 1.5), (3.14159265, 1.0), (6.2831853, 3.0),
+         (6.2831853, 2.0), (1.5707963, 1.0), (1.5707963, 0.7), (3.14159265, 0.5)]
+
+
+def tracking(a, law, extra, out):
+    rows = []
+    start = time.monotonic()
+    for end, duration in MOVES:
+        d = os.path.join(out, f"track-{law}-{end:.3f}-{duration:g}")
+        cmd = [a.sim, "run", os.path.join(a.scenarios, "tracking_move.toml"),
+               *sets([f"controller.law={law}", f"reference.theta2_end_rad={end}", f"reference.duration_s={duration}",
+                      f"run.duration_s={duration + 3.0:g}"] + extra), "--no-plots", "--quiet", "--out", d]
+        p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        row = {"end_rad": end, "duration_s": duration}
+        if p.returncode == 2 and "infeasible" in p.stderr:
+            row["refused"] = p.stderr.strip().split("the reference is infeasible: ", 1)[-1]
+        elif p.returncode != 0:
+            sys.exit(f"compare_laws: tracking {law} {end} {duration} failed (exit {p.returncode}): {p.stderr.strip()}")
+        else:
+            with open(os.path.join(d, "summary.json")) as f:
+                s = json.load(f)
+            t = s["tracking"]
+            row.update({"max_abs_err_rad": t["max_abs_err_theta2_rad"], "rms_err_rad": t["rms_err_theta2_rad"],
+                        "final_abs_err_rad": t["final_abs_err_theta2_rad"], "peak_abs_ref_u_v": t["peak_abs_ref_u_v"],
+                        "peak_abs_u_v": s["peak_abs_u_v"], "peak_abs_current_a": s["peak_abs_current_a"],
+                        "fault": s["fault"]["reason"] if s["fault"] else "none"})
+        rows.append(row)
+    return {"rows": rows, "wall_s": time.monotonic() - start}
 
 
 def mismatch(a, law, extra):
     out, wall = run([a.mismatch, a.scenarios, *sets([f"controller.law={law}"] + extra)], f"mismatch {law}")
     table = [line for line in out.splitlines() if line.startswith("|")]
+    # Cells: below (bisected, all balance to, all fail from, linear bound), above (the same four), why.
     rows = {}
     for line in table[2:]:
         cells = [c.strip() for c in line.strip("|").split("|")]
         rows[cells[0]] = cells[1:]
     return {"rows": rows, "wall_s": wall}
+
+
+def mismatch_table(L, results, title, cols):
+    L.append(title)
+    L.append("| parameter | " + " | ".join(f"{law}: below | {law}: above" for law in LAWS) + " |")
+    L.append("|---|" + "---|---|" * len(LAWS))
+    names = list(results["mismatch"][LAWS[0]]["rows"].keys())
+    for name in names:
+        cells = []
+        for law in LAWS:
+            row = results["mismatch"][law]["rows"].get(name, ["?"] * 9)
+            cells += [row[cols[0]], row[cols[1]]]
+        L.append(f"| {name} | " + " | ".join(cells) + " |")
 
 
 def fmt(v, digits=3):
@@ -192,10 +245,63 @@ def rest_plot(out, results):
 def report(results, a, wall_s):
     L = []
     L.append("# Comparison of the laws (written by tests/sim/tools/compare_laws.py)\n")
-    L.append(f"Grid {a.nx} x {a.ny} over theta1(0) in [-{a.theta1_max}, {a.theta1_max}] rad, theta1_dot(0) in "
-             f"[-{a.rate_max}, {a.rate_max}] rad/s, theta2(0) = theta2_dot(0) = 0, 10 s runs, +-20 V"
+    L.append(f"Parts {','.join(a.parts)}; grid {a.nx} x {a.ny} over theta1(0) in [-{a.theta1_max}, {a.theta1_max}] rad, "
+             f"theta1_dot(0) in [-{a.rate_max}, {a.rate_max}] rad/s, theta2(0) = theta2_dot(0) = 0, 10 s runs, +-20 V"
              + (f", current limit {a.current_limit} A" if a.current_limit else "") +
              f"; {a.threads} threads; {wall_s:.0f} s in all.\n")
+    if "region" in a.parts:
+        region_report(L, results)
+    if "rest" in a.parts:
+        rest_report(L, results)
+    if "paper" in a.parts:
+        paper_report(L, results)
+    if "mismatch" in a.parts:
+        mismatch_table(L, results, "\n## Model mismatch tolerated (firmware mode; the pass test, docs/safety.md: |theta1| < "
+                       "2e-3 rad over the last second of the 10 s run; bisected bounds)\n", (0, 4))
+        mismatch_table(L, results, "\n## Linear stability bounds (the sampled loop at the top with its velocity filter: "
+                       "where an eigenvalue reaches the unit circle)\n", (3, 7))
+        L.append("\nFull mismatch tables (below: bisected, all balance to, all fail from, linear; above: the same; why):\n")
+        for law in LAWS:
+            L.append(f"- {law}:")
+            for name, row in results["mismatch"][law]["rows"].items():
+                L.append(f"  - {name}: " + " | ".join(row))
+    if "tracking" in a.parts:
+        tracking_report(L, results)
+    L.append("\n## Wall time per step (s)\n")
+    for key in ["region", "rest", "paper"]:
+        if key not in a.parts:
+            continue
+        for mode in MODES:
+            L.append(f"- {key} {mode}: " + ", ".join(f"{law} {results[key][mode][law]['wall_s']:.1f}" for law in LAWS))
+    for key in ["mismatch", "tracking"]:
+        if key in a.parts:
+            L.append(f"- {key}: " + ", ".join(f"{law} {results[key][law]['wall_s']:.1f}" for law in LAWS))
+    return "\n".join(L) + "\n"
+
+
+def tracking_report(L, results):
+    L.append("\n## Tracking a wheel move (firmware mode, tracking_move.toml: from theta2 = 0 at 1 s, 5e-4 rad of "
+             "sensor noise; the error is true theta2 - x3_ref from the move's start)\n")
+    L.append("| move | " + " | ".join(f"{law}: max abs(err)" for law in LAWS) + " | nominal peak abs(u_ref) | "
+             "peak abs(i) (lqr) |")
+    L.append("|---|" + "---|" * len(LAWS) + "---|---|")
+    for k, (end, duration) in enumerate(MOVES):
+        cells = []
+        note = "-"
+        current = "-"
+        for law in LAWS:
+            r = results["tracking"][law]["rows"][k]
+            if "refused" in r:
+                cells.append("refused")
+                note = "refused: " + r["refused"]
+            else:
+                cells.append(f"{r['max_abs_err_rad']:.4f} rad" + (f" ({r['fault']})" if r["fault"] != "none" else ""))
+                note = f"{r['peak_abs_ref_u_v']:.2f} V"
+                current = f"{r['peak_abs_current_a']:.2f} A"
+        L.append(f"| {end:.4g} rad in {duration:g} s | " + " | ".join(cells) + f" | {note} | {current} |")
+
+
+def region_report(L, results):
     L.append("## Region of attraction (area of the settled grid points, rad^2/s)\n")
     L.append("| law | ideal: area | ideal: widest theta1(0) | firmware: area | firmware: widest theta1(0) |")
     L.append("|---|---|---|---|---|")
@@ -213,6 +319,9 @@ def report(results, a, wall_s):
             c = results["region"][mode][law]["counts"]
             L.append(f"| {law} | {mode} | " + " | ".join(str(c.get(k, 0)) for k in
                      ["settled", "settled_after_saturating", "ball_left", "fault", "not_settled", "not_armed"]) + " |")
+
+
+def rest_report(L, results):
     L.append("\n## From rest (theta1_dot(0) = theta2(0) = theta2_dot(0) = 0), 0.001 rad steps from 0.001 rad\n")
     L.append("| law | mode | largest recoverable theta1(0) | saturates from | first failure |")
     L.append("|---|---|---|---|---|")
@@ -223,35 +332,22 @@ def report(results, a, wall_s):
             fail = "-" if ff is None else f"{ff['theta1']:.3f} rad: {ff['outcome']}" + (
                 f" ({ff['fault']})" if ff["fault"] != "none" else "")
             L.append(f"| {law} | {mode} | {r['largest']:.3f} rad | {fmt(r['first_saturating'], 4)} rad | {fail} |")
+
+
+def paper_report(L, results):
     L.append("\n## From the paper's initial state (theta1(0) = -0.08 rad, theta2(0) = 0.08 rad, no tap)\n")
-    L.append("| law | mode | settling time | peak abs(u) | peak abs(i) | min N |")
-    L.append("|---|---|---|---|---|---|")
+    L.append("Peak abs(u) asked: the voltage the loop asked of the amplifier (u_V); delivered: what the amplifier put "
+             "across the armature (u_delivered_V: less where its current limit acts); peak abs(i): the current that "
+             "flowed (i_A), demanded: what the asked voltage would have driven without the limit.\n")
+    L.append("| law | mode | settling time | peak abs(u) asked | peak abs(u) delivered | peak abs(i) | "
+             "peak abs(i) demanded | min N |")
+    L.append("|---|---|---|---|---|---|---|---|")
     for mode in MODES:
         for law in LAWS:
             p = results["paper"][mode][law]
             L.append(f"| {law} | {mode} | {fmt(p['settling_time_s'], 4)} s | {p['peak_abs_u_v']:.3f} V | "
-                     f"{p['peak_abs_current_a']:.3f} A | {p['min_normal_force_n']:.4f} N |")
-    L.append("\n## Model mismatch tolerated (firmware mode, docs/safety.md's criterion; bisected bounds)\n")
-    L.append("| parameter | " + " | ".join(f"{law}: below | {law}: above" for law in LAWS) + " |")
-    L.append("|---|" + "---|---|" * len(LAWS))
-    names = list(results["mismatch"][LAWS[0]]["rows"].keys())
-    for name in names:
-        cells = []
-        for law in LAWS:
-            row = results["mismatch"][law]["rows"].get(name, ["?"] * 7)
-            cells += [row[0], row[3]]
-        L.append(f"| {name} | " + " | ".join(cells) + " |")
-    L.append("\nFull mismatch tables (below: bisected, all balance to, all fail from; above: the same; why):\n")
-    for law in LAWS:
-        L.append(f"- {law}:")
-        for name, row in results["mismatch"][law]["rows"].items():
-            L.append(f"  - {name}: " + " | ".join(row))
-    L.append("\n## Wall time per step (s)\n")
-    for key in ["region", "rest", "paper"]:
-        for mode in MODES:
-            L.append(f"- {key} {mode}: " + ", ".join(f"{law} {results[key][mode][law]['wall_s']:.1f}" for law in LAWS))
-    L.append("- mismatch: " + ", ".join(f"{law} {results['mismatch'][law]['wall_s']:.1f}" for law in LAWS))
-    return "\n".join(L) + "\n"
+                     f"{p['peak_abs_u_delivered_v']:.3f} V | {p['peak_abs_current_a']:.3f} A | "
+                     f"{p['peak_demanded_a']:.3f} A | {p['min_normal_force_n']:.4f} N |")
 
 
 def main():
@@ -268,7 +364,15 @@ def main():
     p.add_argument("--current-limit", type=float, default=0.0,
                    help="the amplifier's current limit in A (actuator.current_limit_a); 0: none")
     p.add_argument("--skip-mismatch", action="store_true", help="leave out the mismatch tables (the slow part)")
+    p.add_argument("--parts", default="region,rest,paper,mismatch,tracking",
+                   help="comma-separated parts to measure: region, rest, paper, mismatch, tracking (default: all)")
     a = p.parse_args()
+    a.parts = [x for x in a.parts.split(",") if x]
+    if a.skip_mismatch:
+        a.parts = [x for x in a.parts if x != "mismatch"]
+    unknown = [x for x in a.parts if x not in ("region", "rest", "paper", "mismatch", "tracking")]
+    if unknown:
+        sys.exit(f"compare_laws: unknown --parts {','.join(unknown)} (region, rest, paper, mismatch, tracking)")
 
     out = os.path.realpath(a.out)
     if os.path.exists(out):
@@ -284,25 +388,32 @@ def main():
     start = time.monotonic()
     tmp = tempfile.mkdtemp(prefix=".compare_laws.", dir=os.path.dirname(out) or ".")
     try:
-        results = {"region": {}, "rest": {}, "paper": {}, "mismatch": {}}
+        results = {"region": {}, "rest": {}, "paper": {}, "mismatch": {}, "tracking": {}}
         for mode in MODES:
-            results["region"][mode] = {law: region(a, law, mode, extra, tmp) for law in LAWS}
-            results["rest"][mode] = {law: from_rest(a, law, mode, extra, tmp) for law in LAWS}
-            results["paper"][mode] = {law: paper_start(a, law, mode, extra, tmp) for law in LAWS}
-        if a.skip_mismatch:
-            results["mismatch"] = {law: {"rows": {}, "wall_s": 0.0} for law in LAWS}
-        else:
+            if "region" in a.parts:
+                results["region"][mode] = {law: region(a, law, mode, extra, tmp) for law in LAWS}
+            if "rest" in a.parts:
+                results["rest"][mode] = {law: from_rest(a, law, mode, extra, tmp) for law in LAWS}
+            if "paper" in a.parts:
+                results["paper"][mode] = {law: paper_start(a, law, mode, extra, tmp) for law in LAWS}
+        if "mismatch" in a.parts:
             results["mismatch"] = {law: mismatch(a, law, extra) for law in LAWS}
+        if "tracking" in a.parts:
+            results["tracking"] = {law: tracking(a, law, extra, tmp) for law in LAWS}
         wall = time.monotonic() - start
         with open(os.path.join(tmp, "report.md"), "w") as f:
             f.write(report(results, a, wall))
-        with open(os.path.join(tmp, "roa.gp"), "w") as f:
-            f.write(roa_plot(tmp, results, a))
-        with open(os.path.join(tmp, "from_rest.gp"), "w") as f:
-            f.write(rest_plot(tmp, results))
+        scripts = []
+        if "region" in a.parts:
+            scripts.append(("roa.gp", roa_plot(tmp, results, a)))
+        if "rest" in a.parts:
+            scripts.append(("from_rest.gp", rest_plot(tmp, results)))
+        for name, text in scripts:
+            with open(os.path.join(tmp, name), "w") as f:
+                f.write(text)
         gnuplot = shutil.which("gnuplot")
         if gnuplot:
-            for gp in ["roa.gp", "from_rest.gp"]:
+            for gp, _ in scripts:
                 subprocess.run([gnuplot, gp], cwd=tmp, check=False)
         else:
             print("compare_laws: gnuplot not found: no PNG (the .gp scripts are written)", file=sys.stderr)
@@ -319,7 +430,8 @@ def main():
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    print(f"compare_laws: {wall:.0f} s; {out}/report.md, roa.png, from_rest.png")
+    print(f"compare_laws: {wall:.0f} s; {out}/report.md" + (", roa.png" if "region" in a.parts else "") +
+          (", from_rest.png" if "rest" in a.parts else ""))
 
 
 if __name__ == "__main__":

@@ -94,9 +94,9 @@ def fmt(v, digits=3):
 def paper_table(sim, work):
     print("### The paper's experiment (firmware mode, 14 s, the tap at 7.6 s; Figs. 6-9)\n")
     print("| effect | settles by [s] | residual abs(theta1) before the tap [mrad] | back in the band after the tap [s] | "
-          "peak abs(u) [V] | min N [N] | current demanded / delivered, peak [A] | current-limited [ms] | "
-          "friction work [J] | max difference from the paper's model before the tap: theta1 [mrad] (ball [mm]), "
-          "theta2 [rad], u [V] | fault |")
+          "peak abs(u) asked / delivered [V] | min N [N] | current demanded / delivered, peak [A] | "
+          "current-limited [ms] | friction work [J] | max difference from the paper's model before the tap: "
+          "theta1 [mrad] (ball [mm]), theta2 [rad], u asked [V] | fault |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     base_rows = None
     for label, extra in EFFECTS:
@@ -116,7 +116,7 @@ def paper_table(sim, work):
         d1 = dmax("theta1_rad")
         print(f"| {label} | {fmt(st['settling_time_s'] if st['settled'] else 'not settled')} | "
               f"{fmt(1e3 * st['residual_abs_theta1_rad'])} | {fmt(after if after is not None else 'not settled')} | "
-              f"{fmt(sm['peak_abs_u_v'])} | {fmt(sm['min_normal_force_n'], 4)} | "
+              f"{fmt(sm['peak_abs_u_v'])} / {fmt(sm['peak_abs_u_delivered_v'])} | {fmt(sm['min_normal_force_n'], 4)} | "
               f"{fmt(cur['peak_demanded_a'])} / {fmt(cur['peak_delivered_a'])} | {fmt(1e3 * cur['time_limited_s'])} | "
               f"{fmt(sm['friction_work_j']['total'])} | {fmt(1e3 * d1)} ({fmt(1e3 * d1 * R_BALL_PATH_M, 2)}), "
               f"{fmt(dmax('theta2_rad'))}, {fmt(dmax('u_V'))} | {fault} |")

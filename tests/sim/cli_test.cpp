@@ -152,6 +152,23 @@ TEST(CliRun, WithoutGnuplotSaysSoAndStillWritesTheCsv) {
   EXPECT_FALSE(fs::exists(out / "theta1.png"));
 }
 
+// A figure gnuplot refuses (its exit status 1 with a complaint; a gnuplot that
+// always complains stands in for a script it disagrees with): the run is
+// written without the figures from that one on, says which, and exits 4.
+TEST(CliRun, AFigureGnuplotRefusesLeavesTheRestWrittenAndExitsFour) {
+  const fs::path bin = work_dir() / "complaining_gnuplot";
+  fs::create_directories(bin);
+  std::ofstream(bin / "gnuplot") << "#!/bin/sh\necho '\"plot.gp\" line 20: undefined variable: x' >&2\nexit 1\n";
+  fs::permissions(bin / "gnuplot", fs::perms::owner_all);
+  const fs::path out = work_dir() / "refused_figure";
+  const Outcome o = run("run '" + kScenarios + "/fig10_ball_leaves.toml' --out '" + out.string() + "'",
+                        "env PATH=" + bin.string() + ":/usr/bin:/bin");
+  EXPECT_EQ(o.exit_code, 4) << o.err;
+  EXPECT_NE(o.err.find("a plot failed: gnuplot stopped on plot.gp at theta1.png"), std::string::npos) << o.err;
+  for (const char* f : {"trajectory.csv", "summary.json", "plot.gp"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  EXPECT_FALSE(fs::exists(out / "theta1.png"));
+}
+
 TEST(CliDesign, PrintsThePapersGainsAndPoles) {
   const Outcome o = run("design");
   ASSERT_EQ(o.exit_code, 0) << o.err;

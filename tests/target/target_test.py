@@ -319,7 +319,7 @@ def link_hello(a, b, boot):
     table = docs_parameter_table(a.source)
     check_hello(boot, "ballwheel_stm32f4_emulator", "+RAMflash")
     check(boot["_sequence"] == 0 and boot["uptime_ticks"] <= 1, "the boot Hello is the board's first frame, before the first tick")
-    check(boot["param_count"] == len(table) == 45, f"{len(table)} parameters, as docs/link.md lists")
+    check(boot["param_count"] == len(table) == 46, f"{len(table)} parameters, as docs/link.md lists")
     check(boot["param_source"] == 0 and boot["param_load_detail"] == 0 and boot["param_generation"] == 0,
           "parameters: the defaults (the emulator's RAM-backed sectors start erased: no valid slot)")
     want = set_hash([(r[0], f32(r[6])) for r in table])

@@ -22,6 +22,7 @@
 
 #include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel_test/process.hpp"
+#include "ballwheel_test/scratch.hpp"
 
 namespace {
 
@@ -30,6 +31,7 @@ namespace fw = ballwheel::firmware;
 using ballwheel::test::Process;
 using ballwheel::test::ProcessResult;
 using ballwheel::test::run_process;
+using ballwheel::test::slurp;
 using std::chrono::milliseconds;
 
 const std::string kTool = BALLWHEEL_LINK_EXE;
@@ -37,37 +39,16 @@ const std::string kSim = BALLWHEEL_SIM_EXE;
 const std::string kBoard = BALLWHEEL_HOSTILE_BOARD_EXE;
 
 fs::path scratch() {
-  struct Dir {
-    fs::path p = fs::temp_directory_path() / ("ballwheel_hostile_test_" + std::to_string(::getpid()));
-    Dir() {
-      fs::remove_all(p);
-      fs::create_directories(p);
-    }
-    ~Dir() {
-      std::error_code ec;
-      fs::remove_all(p, ec);
-    }
-  };
-  static const Dir d;
-  return d.p;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
+  static const ballwheel::test::ScratchDir d("ballwheel_hostile_test_");
+  return d.path();
 }
 
 /// The fake board; killed when the test ends.
 class Hostile {
  public:
   explicit Hostile(std::vector<std::string> args = {}) {
-    std::vector<std::string> argv{kBoard, "--max-seconds", "30"};
-    argv.insert(argv.end(), args.begin(), args.end());
-    proc_ = std::make_unique<Process>(argv);
-    const auto line = proc_->read_line(milliseconds(10000));
-    if (line && line->starts_with("port ")) port_ = "tcp:127.0.0.1:" + line->substr(5);
+    args.insert(args.begin(), {kBoard, "--max-seconds", "30"});
+    port_ = ballwheel::test::start_tcp_server(proc_, args);
   }
   [[nodiscard]] const std::string& port() const { return port_; }
   [[nodiscard]] std::vector<std::string> argv(std::vector<std::string> args) const {

@@ -32,6 +32,7 @@
 #include "ballwheel/sim/link_record.hpp"
 #include "ballwheel/sim/link_transport.hpp"
 #include "ballwheel_test/process.hpp"
+#include "ballwheel_test/scratch.hpp"
 
 namespace {
 
@@ -40,6 +41,7 @@ namespace fw = ballwheel::firmware;
 using ballwheel::test::Process;
 using ballwheel::test::ProcessResult;
 using ballwheel::test::run_process;
+using ballwheel::test::slurp;
 using std::chrono::milliseconds;
 
 const std::string kTool = BALLWHEEL_LINK_EXE;
@@ -48,26 +50,8 @@ const std::string kSim = BALLWHEEL_SIM_EXE;
 
 /// This process's scratch directory, removed at exit.
 fs::path scratch() {
-  struct Dir {
-    fs::path p = fs::temp_directory_path() / ("ballwheel_link_test_" + std::to_string(::getpid()));
-    Dir() {
-      fs::remove_all(p);
-      fs::create_directories(p);
-    }
-    ~Dir() {
-      std::error_code ec;
-      fs::remove_all(p, ec);
-    }
-  };
-  static const Dir d;
-  return d.p;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
+  static const ballwheel::test::ScratchDir d("ballwheel_link_test_");
+  return d.path();
 }
 
 /// A test board process; killed when the test ends.

@@ -22,6 +22,7 @@
 
 #include "ballwheel/sim/pil_run.hpp"
 #include "ballwheel_test/process.hpp"
+#include "ballwheel_test/scratch.hpp"
 
 namespace {
 
@@ -40,19 +41,8 @@ std::string image_dir() {
 }
 
 fs::path scratch() {
-  struct Dir {
-    fs::path p = fs::temp_directory_path() / ("ballwheel_pil_cli_" + std::to_string(::getpid()));
-    Dir() {
-      fs::remove_all(p);
-      fs::create_directories(p);
-    }
-    ~Dir() {
-      std::error_code ec;
-      fs::remove_all(p, ec);
-    }
-  };
-  static const Dir d;
-  return d.p;
+  static const ballwheel::test::ScratchDir d("ballwheel_pil_cli_");
+  return d.path();
 }
 
 std::vector<std::string> run_args(const std::string& out, std::vector<std::string> extra = {}) {

@@ -11,6 +11,7 @@
 
 #include <array>
 #include <chrono>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -138,6 +139,15 @@ class Process {
   std::string out_text_;
   std::string err_text_;
 };
+
+/// Starts a test server (argv) that prints "port N" on its first line once it
+/// listens on 127.0.0.1; returns "tcp:127.0.0.1:N", or "" if it did not say so
+/// within 10 s. The server runs until `server` is destroyed.
+inline std::string start_tcp_server(std::unique_ptr<Process>& server, const std::vector<std::string>& argv) {
+  server = std::make_unique<Process>(argv);
+  const auto line = server->read_line(std::chrono::milliseconds(10000));
+  return line && line->starts_with("port ") ? "tcp:127.0.0.1:" + line->substr(5) : std::string();
+}
 
 /// Runs argv to its end (at most `timeout`).
 inline ProcessResult run_process(const std::vector<std::string>& argv,

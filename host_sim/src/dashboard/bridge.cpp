@@ -298,7 +298,7 @@ struct Bridge::Impl {
       link::CommandRequest r{};
       r.command = static_cast<std::uint8_t>(*cmd);
       r.arg = *cmd == link::Command::kStartExperiment ? 1 : 0;
-      const Answer<link::CommandAck> a = client->request<link::CommandAck>(r);
+      const Answer<link::CommandAck> a = command_answer(*client, client->send(r), *cmd);
       if (const auto* n = std::get_if<link::Nack>(&a)) {
         answer(nack_json(*n));
         return;
@@ -436,7 +436,7 @@ struct Bridge::Impl {
       link::CommandRequest c{};
       c.command = static_cast<std::uint8_t>(link::Command::kStartExperiment);
       c.arg = 1;
-      const Answer<link::CommandAck> a = client->request<link::CommandAck>(c);
+      const Answer<link::CommandAck> a = command_answer(*client, client->send(c), link::Command::kStartExperiment);
       if (const auto* n = std::get_if<link::Nack>(&a)) {
         recording.reset();
         answer(nack_json(*n));
@@ -475,11 +475,19 @@ struct Bridge::Impl {
       json j = {{"type", "recorded"}, {"name", r->name}};
       try {
         std::ostringstream quiet;
-        write_recording(*r->dir, r->rec, true, &quiet);
+        const WriteOutcome written = write_recording(*r->dir, r->rec, true, &quiet);
+        // The samples and the summary are written whatever gnuplot did; a
+        // figure it refused is named, and only the drawn ones are linked.
         j["ok"] = true;
         j["missing_ticks"] = missing_ticks(r->rec);
         j["samples"] = r->rec.samples.size();
-        j["files"] = {"trajectory.csv", "summary.json", "theta1.png", "theta2.png", "voltage.png", "normal_force.png"};
+        json files = {"trajectory.csv", "summary.json"};
+        for (const std::string& png : written.ok() ? run_plot_files() : written.pngs) {
+          if (png == written.failed_png) break;
+          files.push_back(png);
+        }
+        j["files"] = files;
+        if (!written.ok()) j["plot_failed"] = printable_line(written.line());
       } catch (const std::exception& e) {
         j["ok"] = false;
         j["text"] = printable_line(e.what());

@@ -294,6 +294,7 @@
       a.target = "_blank";
       el.append(a, " ");
     }
+    if (m.plot_failed) { el.append(`(${m.plot_failed})`); el.className = "message bad"; }
     listResults();
   }
   async function listResults() {

@@ -35,6 +35,7 @@ const char* to_string(FaultReason r) {
     case FaultReason::kMainLoopStalled: return "main_loop_stalled";
     case FaultReason::kLinkTimeout: return "link_timeout";
     case FaultReason::kLinkCorrupt: return "link_corrupt";
+    case FaultReason::kSupplyLow: return "supply_low";
   }
   return "unknown";
 }
@@ -46,6 +47,8 @@ const char* to_string(ArmResult a) {
     case ArmResult::kRefusedFault: return "refused_fault";
     case ArmResult::kRefusedTheta1: return "refused_theta1";
     case ArmResult::kRefusedRate: return "refused_rate";
+    case ArmResult::kRefusedSupplyLow: return "refused_supply_low";
+    case ArmResult::kRefusedClock: return "refused_clock";
   }
   return "unknown";
 }
@@ -257,8 +260,13 @@ void ControlLoop::update_arming(float theta1, float theta1_dot) {
   if (t.mode == Mode::kFault) {
     t.arm = ArmResult::kRefusedFault;
   } else if (t.mode == Mode::kIdle) {
-    // Written so that a NaN is refused too.
-    if (!(std::fabs(theta1) <= cfg_.arm_max_abs_theta1_rad)) {
+    // The board first: its supply and its clock. Then the measurement,
+    // written so that a NaN is refused too.
+    if (hw_.supply_low()) {
+      t.arm = ArmResult::kRefusedSupplyLow;
+    } else if (!hw_.clock_as_planned()) {
+      t.arm = ArmResult::kRefusedClock;
+    } else if (!(std::fabs(theta1) <= cfg_.arm_max_abs_theta1_rad)) {
       t.arm = ArmResult::kRefusedTheta1;
     } else if (!(std::fabs(theta1_dot) <= cfg_.arm_max_abs_theta1_dot_rad_s)) {
       t.arm = ArmResult::kRefusedRate;
@@ -463,6 +471,7 @@ void ControlLoop::tick() {
         t.main_loop_silent_ticks > cfg_.max_main_loop_silence_ticks) {
       reason = FaultReason::kMainLoopStalled;
     }
+    if (reason == FaultReason::kNone && hw_.supply_low()) reason = FaultReason::kSupplyLow;
     // A stale code says nothing about this tick: no check on it can be trusted.
     if (reason == FaultReason::kNone && !sample_fresh) reason = FaultReason::kSensorTimeout;
     if (reason == FaultReason::kNone) reason = check_sensors(adc, encoder_step, frozen);

@@ -56,6 +56,10 @@ class FakePeripherals final : public ballwheel::hal::Peripherals {
 
   bool fresh = true;           // the ADC delivered this tick's conversion
   bool main_ran = true;        // the thread-mode loop ran since the previous tick
+  bool supply_is_low = false;  // the PVD's output
+  bool planned_clock = true;   // the board runs on its planned clock
+  bool supply_low() override { return supply_is_low; }
+  bool clock_as_planned() override { return planned_clock; }
   bool index_pending = false;  // an index edge latched ...
   std::uint16_t index_count = 0;  // ... at this count
   std::uint16_t encoder_count() override { return encoder; }
@@ -930,6 +934,46 @@ TEST(ControlLoopWheelOrigin, AReferenceGivesTheRightAngleForAnyBootCountAndIsRef
     loop.tick();
     EXPECT_NEAR(loop.telemetry().theta2_rad, 111.0 * kEncoderRadPerCount, 1e-6) << c;
   }
+}
+
+// ---------------------------------------------------------------------------
+// The board's own state: its supply and its clock
+
+TEST(ControlLoopArming, ALowSupplyIsRefusedWithItsOwnReasonAndArmsOnceItRecovers) {
+  // The PVD's output set (VDD below 2.8 V, e.g. from boot): an arm at the
+  // paper's start, inside the window, is refused for the supply, 0 V, off.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  hw.supply_is_low = true;
+  EXPECT_EQ(arm_at(hw, loop, -0.08), ArmResult::kRefusedSupplyLow);
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_EQ(hw.dac, kZeroVoltCode);
+  EXPECT_FALSE(hw.amplifier);
+  hw.supply_is_low = false;
+  EXPECT_EQ(arm_at(hw, loop, -0.08), ArmResult::kArmed);
+}
+
+TEST(ControlLoopArming, AClockOtherThanThePlannedOneIsRefused) {
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  hw.planned_clock = false;
+  EXPECT_EQ(arm_at(hw, loop, 0.0), ArmResult::kRefusedClock);
+  EXPECT_EQ(loop.mode(), Mode::kIdle);
+  EXPECT_FALSE(hw.amplifier);
+  // Both: the supply is named first.
+  hw.supply_is_low = true;
+  EXPECT_EQ(arm_at(hw, loop, 0.0), ArmResult::kRefusedSupplyLow);
+}
+
+TEST(ControlLoopSupervisor, ASupplyFallingWhileBalancingTripsInThatTick) {
+  // The PVD's interrupt is the fault path; the tick checks the output as well
+  // (an edge lost, or cleared at boot): supply_low in the tick that sees it.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  hw.supply_is_low = true;
+  loop.tick();
+  expect_safe(loop, hw, FaultReason::kSupplyLow);
 }
 
 }  // namespace

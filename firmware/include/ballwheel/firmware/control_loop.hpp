@@ -59,6 +59,7 @@ enum class FaultReason : std::uint8_t {
   kMainLoopStalled = 13,   ///< the board's thread-mode loop (telemetry, commands) has not run for longer than the bound
   kLinkTimeout = 14,       ///< processor in the loop: no sensor frame within the session's time-out (report_fault())
   kLinkCorrupt = 15,       ///< processor in the loop: a corrupt or out-of-order frame on the link (report_fault())
+  kSupplyLow = 16,         ///< the supply fell below its supervisor's threshold while balancing (hal::Peripherals::supply_low())
 };
 
 /// What became of the latest arm() request (telemetry and the status line).
@@ -68,6 +69,8 @@ enum class ArmResult : std::uint8_t {
   kRefusedFault = 2,   ///< a fault is latched: reset_fault() first
   kRefusedTheta1 = 3,  ///< |theta1| outside the arming window
   kRefusedRate = 4,    ///< |theta1_dot| outside the arming window
+  kRefusedSupplyLow = 5,  ///< the supply is below its supervisor's threshold (hal::Peripherals::supply_low())
+  kRefusedClock = 6,      ///< the board does not run on the planned clock (hal::Peripherals::clock_as_planned())
 };
 
 /// Where the wheel's origin theta2 = 0 comes from (telemetry and the status line).

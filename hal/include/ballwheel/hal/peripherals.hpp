@@ -87,6 +87,21 @@ class Peripherals {
   /// amplifier off); the host counts the calls.
   virtual void tick_completed() = 0;
 
+  /// Whether the board's supply is below its supervisor's threshold now
+  /// (board: the PVD's output PWR_CSR.PVDO, 2.8 V; hal/stm32f4/power.hpp).
+  /// The loop refuses to arm while it is (ArmResult::kRefusedSupplyLow) and
+  /// latches FaultReason::kSupplyLow at a balancing tick that finds it. Called
+  /// at an arm's evaluation and once per balancing tick; one register read.
+  /// Default: false (no supervisor).
+  virtual bool supply_low() { return false; }
+
+  /// Whether the board runs on the clock the loop was designed for (board:
+  /// the crystal through the PLL, its 1 kHz tick and the link's baud within
+  /// tolerance; an emulator image, on QEMU's clock, says true and Hello says
+  /// so). The loop refuses to arm otherwise (ArmResult::kRefusedClock).
+  /// Called at an arm's evaluation only; a load. Default: true.
+  virtual bool clock_as_planned() { return true; }
+
   /// Test seam for the simulator's quantization-free runs (hal/host only; the
   /// board's backend keeps this default). Returning true hands the loop the
   /// exact angles [rad] of this tick's sample, which it then uses instead of

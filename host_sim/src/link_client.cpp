@@ -17,7 +17,7 @@ using link::MessageId;
 /// enumerations values this host knows.
 bool decode_telemetry(const link::FrameView& f, link::Telemetry& t) {
   return link::decode_payload(f, t) && t.mode <= static_cast<std::uint8_t>(firmware::Mode::kFault) &&
-         t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedRate);
+         t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedClock);
 }
 
 /// Whether the payload is exactly a valid message of its (board -> host) id;
@@ -79,6 +79,7 @@ const char* nack_reason_text(std::uint8_t reason) {
       return "unstable state feedback (controller.lqr.k_* do not stabilize the board's model)";
     case link::NackReason::kInfeasibleReference:
       return "infeasible reference (it would exceed the limit given as the bound)";
+    case link::NackReason::kNoSession: return "no processor-in-the-loop session (PilStart first)";
   }
   return "unknown reason";
 }
@@ -200,8 +201,9 @@ void LinkClient::pump(std::chrono::milliseconds timeout) {
   }
 }
 
-LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std::uint8_t id) {
-  const auto deadline = std::chrono::steady_clock::now() + reply_timeout_;
+LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std::uint8_t id,
+                                             std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
   const auto nack = static_cast<std::uint8_t>(MessageId::kNack);
   for (;;) {
     for (auto it = answers_.begin(); it != answers_.end(); ++it) {
@@ -214,7 +216,7 @@ LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) {
       throw LinkError(transport_.name() + ": no answer to request " + std::to_string(request_sequence) + " within " +
-                      std::to_string(reply_timeout_.count()) + " ms (is the board running this protocol?); " +
+                      std::to_string(timeout.count()) + " ms (is the board running this protocol?); " +
                       counters_.line());
     }
     pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));

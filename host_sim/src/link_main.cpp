@@ -161,6 +161,31 @@ std::string value_text(float v, std::uint8_t type) {
 }
 
 // ---------------------------------------------------------------- hello
+/// "hse_pll, core 168.000 MHz, tick 1000.000 Hz, link 923077 baud (+0.16 %)".
+std::string clock_text(const link::Hello& h) {
+  static constexpr const char* kSources[] = {"unknown", "hse_pll (the crystal)", "hsi_pll (the crystal failed)",
+                                             "hsi (no PLL)"};
+  std::ostringstream o;
+  o << (h.clock_source < 4 ? kSources[h.clock_source] : "unknown") << std::fixed << std::setprecision(3);
+  if (h.core_clock_hz != 0U) o << ", core " << h.core_clock_hz * 1e-6 << " MHz";
+  o << ", tick " << (h.tick_rate_millihz == 0U ? std::string("none") : "");
+  if (h.tick_rate_millihz != 0U) o << h.tick_rate_millihz * 1e-3 << " Hz";
+  if (h.uart_baud != 0U) {
+    const double error = (static_cast<double>(h.uart_baud) - ballwheel::hal::kHostLink.baud) / ballwheel::hal::kHostLink.baud * 100.0;
+    o << ", link " << h.uart_baud << " baud (" << std::showpos << std::setprecision(2) << error << std::noshowpos
+      << " %" << ((h.board_flags & link::kBoardBaudOk) != 0U ? "" : ", beyond the tolerance") << ")";
+  }
+  return o.str();
+}
+
+std::string arming_text(const link::Hello& h) {
+  if ((h.board_flags & link::kBoardClockPlanned) != 0U) return "allowed: the planned clock";
+  if ((h.board_flags & link::kBoardClockCheckWaived) != 0U) {
+    return "allowed on any clock: an emulator or PIL image (no clock tree under QEMU; no motor in PIL)";
+  }
+  return "refused: not the planned clock (the crystal through the PLL at 168 MHz, the 1 kHz tick, the baud)";
+}
+
 int run_hello(const ConnOptions& o) {
   Session s = open_session(o);
   const link::Hello& h = s.hello;
@@ -177,6 +202,13 @@ int run_hello(const ConnOptions& o) {
             << "\n"
             << "last fault  " << (h.last_fault.valid ? "a fault record from the previous boot (pc " + hex32(h.last_fault.pc) + ")"
                                                      : std::string("none"))
+            << "\n"
+            << "clock       " << clock_text(h) << "\n"
+            << "arming      " << arming_text(h) << "\n"
+            << "supply      "
+            << ((h.board_flags & link::kBoardSupplyLowAtBoot) != 0U
+                    ? "low at boot: below the PVD's 2.8 V (the loop refuses to arm while it stays low)"
+                    : "not low at boot")
             << "\n";
   report_bad_frames(*s.client);
   return 0;
@@ -322,7 +354,10 @@ int run_params(const std::string& verb, const ParamsOptions& o) {
     std::cout << "set " << int{ack.count} << " value(s); in the loop from tick " << ack.tick << "; set hash "
               << hex32(ack.param_set_hash) << " (not saved: params save)\n";
   } else if (verb == "save") {
-    const Answer<link::ParamSaveAck> a = c.request<link::ParamSaveAck>(link::ParamSaveRequest{});
+    // The board erases a flash sector meanwhile, deaf to the link: its answer
+    // may take up to link::kParamSaveMaxMs beyond the usual round trip.
+    const Answer<link::ParamSaveAck> a =
+        c.await<link::ParamSaveAck>(c.send(link::ParamSaveRequest{}), milliseconds(link::kParamSaveMaxMs));
     if (const auto* n = std::get_if<link::Nack>(&a)) throw Refused("params save: " + nack_text(*n));
     const auto& ack = std::get<link::ParamSaveAck>(a);
     std::cout << "saved to flash slot " << int{ack.slot} << ", generation " << ack.generation << ", set hash "
@@ -354,11 +389,13 @@ bool describe(const link::CommandAck& ack, std::ostream& os) {
   bool ok = ack.status == static_cast<std::uint8_t>(link::CommandStatus::kApplied);
   if (c == link::Command::kArm || c == link::Command::kStartExperiment) {
     const auto arm = static_cast<fw::ArmResult>(ack.arm);
-    os << ", arm " << (ack.arm <= 4 ? fw::to_string(arm) : "unknown");
+    os << ", arm " << (ack.arm <= static_cast<std::uint8_t>(fw::ArmResult::kRefusedClock) ? fw::to_string(arm) : "unknown");
     switch (arm) {
       case fw::ArmResult::kRefusedFault: os << " (a fault is latched: reset first)"; break;
       case fw::ArmResult::kRefusedTheta1: os << " (|theta1| outside the arming window, controller.arm_max_abs_theta1_rad)"; break;
       case fw::ArmResult::kRefusedRate: os << " (|theta1_dot| outside the arming window, controller.arm_max_abs_theta1_dot_rad_s)"; break;
+      case fw::ArmResult::kRefusedSupplyLow: os << " (the supply is below 2.8 V: the PVD's output is set)"; break;
+      case fw::ArmResult::kRefusedClock: os << " (not on the planned clock: see `hello`)"; break;
       default: break;
     }
     ok = ok && arm == fw::ArmResult::kArmed;
@@ -439,7 +476,8 @@ int run_counters(const ConnOptions& o) {
       {"malformed", c.malformed},         {"replayed", c.replayed},
       {"rx_overruns", c.rx_overruns},     {"telemetry_dropped", c.telemetry_dropped},
       {"tx_frames", c.tx_frames},         {"commands_received", c.commands_received},
-      {"commands_applied", c.commands_applied}, {"nacks", c.nacks}};
+      {"commands_applied", c.commands_applied}, {"nacks", c.nacks},
+      {"tick_isr_max_cycles", c.tick_isr_max_cycles}, {"uart_isr_max_cycles", c.uart_isr_max_cycles}};
   std::cout << "what the board counted since boot:\n";
   for (const auto& [name, v] : rows) std::cout << "  " << std::left << std::setw(24) << name << std::right << v << "\n";
   report_bad_frames(*s.client);

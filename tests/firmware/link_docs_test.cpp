@@ -75,11 +75,13 @@ TEST(LinkDocs, TheMessageTableIsTheCodes) {
   t += row<link::PilSensor>("PilSensor",
                             "processor in the loop: the host's sensors for one tick -> PilActuator (docs/pil.md)");
   t += row<link::PilStart>("PilStart", "processor in the loop: a new session (clock, time-out, wheel reference, arm) -> PilStartAck, or Nack");
+  t += row<link::PilStop>("PilStop", "processor in the loop: the session ends -> PilStopAck, after the answers to the frames before it");
   t += row<link::Hello>("Hello",
-                        "the image, the parameters' source and hash, the next sequence number, the last fault");
+                        "the image, the parameters' source and hash, the next sequence number, the last fault, the clock "
+                        "and the supply at boot");
   t += row<link::CommandAck>("CommandAck", "a command applied: the tick it was applied at, its status, an arm's result");
   t += row<link::Telemetry>("Telemetry", "one tick of the loop, every log-decimation-th tick");
-  t += row<link::Counters>("Counters", "what the board counted on the link since boot");
+  t += row<link::Counters>("Counters", "what the board counted on the link since boot, its interrupts' largest costs");
   t += row<link::Nack>("Nack", "a refused request: the reason, the parameter, the violated bound");
   t += row<link::LogAck>("LogAck", "the new decimation and the first tick logged at it");
   t += row<link::ParamInfo>("ParamInfo", "one parameter: id, type, value, minimum, maximum, default, name, unit");
@@ -88,6 +90,7 @@ TEST(LinkDocs, TheMessageTableIsTheCodes) {
   t += row<link::ParamListEnd>("ParamListEnd", "the end of a list: the count and the set's hash");
   t += row<link::PilActuator>("PilActuator", "processor in the loop: the tick's DAC code, amplifier enable, late frames, the board's frame work and telemetry");
   t += row<link::PilStartAck>("PilStartAck", "processor in the loop: the session's clock and time-out, the parameters' hash");
+  t += row<link::PilStopAck>("PilStopAck", "processor in the loop: how the session ended (this stop, its time-out, none) and its ticks");
   expect_section("messages", t);
 }
 

@@ -35,6 +35,7 @@ int decode_everything(const link::FrameView& f) {
   try_one(link::ParamDefaultsRequest{});
   try_one(link::PilSensor{});
   try_one(link::PilStart{});
+  try_one(link::PilStop{});
   try_one(link::Hello{});
   try_one(link::CommandAck{});
   try_one(link::Telemetry{});
@@ -47,6 +48,7 @@ int decode_everything(const link::FrameView& f) {
   try_one(link::ParamListEnd{});
   try_one(link::PilActuator{});
   try_one(link::PilStartAck{});
+  try_one(link::PilStopAck{});
   return ok;
 }
 

@@ -176,7 +176,7 @@ TEST(LinkFrame, LayoutIsVersionIdSequencePayloadCrcLittleEndian) {
   bool ok = false;
   const Bytes body = uncobs(Bytes(wire.begin(), wire.end() - 1), ok);
   ASSERT_TRUE(ok);
-  const Bytes head{0x02, 0x02, 0x34, 0x12, 0x05, 0x03, 0x02};  // version 2, id 0x02, seq LE, command, arg LE
+  const Bytes head{0x03, 0x02, 0x34, 0x12, 0x05, 0x03, 0x02};  // version 3, id 0x02, seq LE, command, arg LE
   ASSERT_EQ(body.size(), head.size() + 2);
   EXPECT_EQ(Bytes(body.begin(), body.begin() + 7), head);
   const std::uint16_t crc = reference_crc16(head);
@@ -272,6 +272,7 @@ TEST(LinkMessages, EveryMessageRoundTripsFieldByField) {
   expect_round_trip<link::ParamDefaultsRequest>(9);
   expect_round_trip<link::PilSensor>(10);
   expect_round_trip<link::PilStart>(21);
+  expect_round_trip<link::PilStop>(23);
   expect_round_trip<link::Hello>(11);
   expect_round_trip<link::CommandAck>(12);
   expect_round_trip<link::Telemetry>(13);
@@ -284,6 +285,7 @@ TEST(LinkMessages, EveryMessageRoundTripsFieldByField) {
   expect_round_trip<link::ParamListEnd>(20);
   expect_round_trip<link::PilActuator>(0xFFFF);
   expect_round_trip<link::PilStartAck>(22);
+  expect_round_trip<link::PilStopAck>(24);
 }
 
 TEST(LinkMessages, APayloadMustBeExactlyItsMessage) {

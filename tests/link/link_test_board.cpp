@@ -24,6 +24,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <chrono>
@@ -154,6 +155,8 @@ int main(int argc, char** argv) {
   const std::size_t bytes_per_tick = hal::kHostLink.bytes_per_second() / 1000U;  // 92 at 921600 baud
   int client = -1;
   std::vector<std::uint8_t> unsent;  // accepted by the line, not yet by the socket
+  bool mid_frame = false;            // a host that connected inside a frame hears the line from the next one on
+  bool at_boundary = true;           // the line's last byte ended a frame (or none went out yet)
   const auto start = std::chrono::steady_clock::now();
   auto next = start;
   for (;;) {
@@ -164,6 +167,7 @@ int main(int argc, char** argv) {
         const int one = 1;
         (void)::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
         unsent.clear();
+        mid_frame = !at_boundary;
       }
     }
     if (client >= 0) {
@@ -187,8 +191,18 @@ int main(int argc, char** argv) {
     if (loop.telemetry().mode == fw::Mode::kBalancing) plant.advance(dt, drive);  // else the hand holds the ball
     // The line: 92 bytes a millisecond; what no one listens to is lost.
     std::vector<std::uint8_t> out = uart.transmit(bytes_per_tick);
+    if (!out.empty()) at_boundary = out.back() == 0U;
     if (client >= 0) {
-      unsent.insert(unsent.end(), out.begin(), out.end());
+      // A frame the host connected in the middle of is not its: from the next delimiter on.
+      auto from = out.begin();
+      if (mid_frame) {
+        from = std::find(out.begin(), out.end(), std::uint8_t{0});
+        if (from != out.end()) {
+          ++from;
+          mid_frame = false;
+        }
+      }
+      unsent.insert(unsent.end(), from, out.end());
       while (!unsent.empty()) {
         const ssize_t n = ::send(client, unsent.data(), unsent.size(), MSG_NOSIGNAL);
         if (n <= 0) break;

@@ -136,7 +136,7 @@ TEST(LinkTool, HelloSaysWhatTheBoardIs) {
   ASSERT_BOARD(b);
   const ProcessResult r = b.tool({"hello"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("image       link_test_board (git 0000000000000000, host), protocol 2"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("image       link_test_board (git 0000000000000000, host), protocol 3"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("ticks of 1000 us"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("parameters  " + std::to_string(fw::kParamCount) + " from defaults"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("reset cause power_on"), std::string::npos) << r.out;

@@ -11,7 +11,7 @@ headers, so that a wrong layout on either side shows as a test failure.
 
 import struct
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 MAX_ENCODED = 258  # bytes before the 0x00 delimiter (docs/link.md: longest frame 259 B)
 
 
@@ -196,6 +196,7 @@ REQUESTS = {
     "ParamSetRequest": (0x12, [("values", ("list", 4, SELECTOR + [("value", "f")]))]),
     "ParamSaveRequest": (0x13, []),
     "ParamDefaultsRequest": (0x14, []),
+    "PilStop": (0x22, []),
 }
 ANSWERS = {
     0x41: ("Hello", [("protocol_version", "B"), ("image_name", ("text", 32)), ("git_hash", ("text", 40)),
@@ -203,13 +204,16 @@ ANSWERS = {
                      ("uptime_ticks", "I"), ("next_rx_sequence", "H"), ("param_count", "H"),
                      ("param_set_hash", "I"), ("param_source", "B"), ("param_generation", "I"),
                      ("param_load_detail", "B"), ("log_decimation", "H")] +
-     [("fault_" + n, k) for n, k in FAULT_RECORD]),
+     [("fault_" + n, k) for n, k in FAULT_RECORD] +
+     [("clock_source", "B"), ("core_clock_hz", "I"), ("tick_rate_millihz", "I"), ("uart_baud", "I"),
+      ("board_flags", "B")]),
     0x42: ("CommandAck", [("request_sequence", "H"), ("command", "B"), ("status", "B"), ("tick", "I"), ("arm", "B")]),
     0x43: ("Telemetry", TELEMETRY),
     0x44: ("Counters", [(n, "I") for n in ("rx_bytes", "frames_ok", "cobs_errors", "too_short", "crc_errors",
                                           "oversized", "wrong_version", "unknown_message", "malformed",
                                           "replayed", "rx_overruns", "telemetry_dropped", "tx_frames",
-                                          "commands_received", "commands_applied", "nacks")]),
+                                          "commands_received", "commands_applied", "nacks",
+                                          "tick_isr_max_cycles", "uart_isr_max_cycles")]),
     0x45: ("Nack", [("request_sequence", "H"), ("request_id", "B"), ("reason", "B"), ("param_id", "H"),
                     ("bound_kind", "B"), ("bound", "f")]),
     0x46: ("LogAck", [("request_sequence", "H"), ("decimation", "H"), ("tick", "I")]),
@@ -219,21 +223,26 @@ ANSWERS = {
     0x51: ("ParamSetAck", [("request_sequence", "H"), ("count", "B"), ("tick", "I"), ("param_set_hash", "I")]),
     0x52: ("ParamSaveAck", [("request_sequence", "H"), ("slot", "B"), ("generation", "I"), ("param_set_hash", "I")]),
     0x53: ("ParamListEnd", [("request_sequence", "H"), ("count", "H"), ("param_set_hash", "I")]),
+    0x62: ("PilStopAck", [("request_sequence", "H"), ("ended", "B"), ("ticks", "I")]),
 }
 
 # Enumerations (docs/link.md; control_loop.hpp's stable numbers).
 MODES = {0: "idle", 1: "balancing", 2: "fault"}
-ARM = {0: "none", 1: "armed", 2: "refused_fault", 3: "refused_theta1", 4: "refused_rate"}
+ARM = {0: "none", 1: "armed", 2: "refused_fault", 3: "refused_theta1", 4: "refused_rate",
+       5: "refused_supply_low", 6: "refused_clock"}
 FAULTS = {0: "none", 1: "normal_force_low", 2: "theta1_out_of_range", 3: "non_finite", 4: "law_outside_domain",
           5: "ball_sensor_rail", 6: "ball_sensor_jump", 7: "ball_sensor_frozen", 8: "encoder_jump",
           9: "tick_skipped", 10: "tick_overrun", 11: "saturation_too_long", 12: "sensor_timeout",
-          13: "main_loop_stalled"}
+          13: "main_loop_stalled", 14: "link_timeout", 15: "link_corrupt", 16: "supply_low"}
 COMMANDS = {"arm": 1, "disarm": 2, "reset": 3, "zero": 4, "start": 5}
 NACK_REASONS = {1: "unknown_message", 2: "malformed", 3: "wrong_version", 4: "replayed", 5: "unknown_command",
                 6: "unknown_parameter", 7: "below_minimum", 8: "above_maximum", 9: "not_finite",
                 10: "not_integer", 11: "not_a_sign", 12: "unstable_gains", 13: "refused_balancing",
                 14: "flash_error", 15: "bad_value", 16: "unstable_state_feedback",
-                17: "infeasible_reference"}
+                17: "infeasible_reference", 18: "no_session"}
+# Hello::clock_source and Hello::board_flags bits.
+CLOCK_SOURCES = {0: "unknown", 1: "hse_pll", 2: "hsi_pll", 3: "hsi"}
+BOARD_CLOCK_PLANNED, BOARD_CLOCK_CHECK_WAIVED, BOARD_BAUD_OK, BOARD_SUPPLY_LOW_AT_BOOT = 1, 2, 4, 8
 
 
 def request(_name: str, sequence: int, **values) -> bytes:

@@ -30,6 +30,12 @@ static_assert(static_cast<int>(fw::ParamOrigin::kDefaults) == static_cast<int>(l
               static_cast<int>(fw::ParamOrigin::kSlot1) == static_cast<int>(link::ParamSource::kSlot1));
 
 constexpr std::uint8_t u8(MessageId id) { return static_cast<std::uint8_t>(id); }
+
+/// Requests the tick applies and answers (in order, after those before them).
+constexpr bool answered_by_tick(std::uint8_t id) {
+  return id == u8(MessageId::kCommand) || id == u8(MessageId::kLogControl) || id == u8(MessageId::kParamSet) ||
+         id == u8(MessageId::kParamSave) || id == u8(MessageId::kParamDefaults);
+}
 constexpr std::uint8_t u8(CommandStatus s) { return static_cast<std::uint8_t>(s); }
 constexpr std::uint8_t u8(link::Command c) { return static_cast<std::uint8_t>(c); }
 
@@ -179,13 +185,29 @@ void Application::tick_begin() {
   }
 }
 
+void Application::release_held() {
+  if (!holding_) return;
+  held_.arm = static_cast<std::uint8_t>(loop_.telemetry().arm);
+  (void)results_.push(held_);
+  holding_ = false;
+}
+
+void Application::apply_requests() {
+  // tick_begin() stops at an arm; what follows it waits for the next call.
+  tick_begin();
+  release_held();
+  loop_replaced();
+}
+
+void Application::loop_replaced() {
+  const fw::Telemetry& t = loop_.telemetry();
+  mode_.store(static_cast<std::uint8_t>(t.mode), std::memory_order_relaxed);
+  tick_.store(t.tick, std::memory_order_relaxed);
+}
+
 void Application::tick_end(std::uint32_t tick_cycles) {
   const fw::Telemetry& t = loop_.telemetry();
-  if (holding_) {
-    held_.arm = static_cast<std::uint8_t>(t.arm);
-    (void)results_.push(held_);
-    holding_ = false;
-  }
+  release_held();
   mode_.store(static_cast<std::uint8_t>(t.mode), std::memory_order_relaxed);
   tick_.store(t.tick, std::memory_order_relaxed);
   if (tick_decimation_ == 0U) return;
@@ -209,6 +231,8 @@ link::Counters Application::counters() const {
   c.rx_overruns = port_.rx_overruns();
   c.commands_applied = commands_applied_.load(std::memory_order_relaxed);
   c.telemetry_dropped = telemetry_dropped_.load(std::memory_order_relaxed);
+  c.tick_isr_max_cycles = tick_isr_max_.load(std::memory_order_relaxed);
+  c.uart_isr_max_cycles = port_.interrupt_max_cycles();
   return c;
 }
 
@@ -324,7 +348,10 @@ bool Application::handle(const link::FrameView& f) {
     return true;
   }
   bool taken = true;
-  const bool pil = f.message_id >= 0x20U && f.message_id <= 0x2FU;  // issue 11's ids
+  const bool pil = f.message_id >= 0x20U && f.message_id <= 0x2FU;  // the processor-in-the-loop ids
+  // Answers come in the order of their requests: one answered here waits
+  // while the tick has not yet answered the requests before it.
+  if (!pil && in_flight_ != 0U && !answered_by_tick(f.message_id)) return false;
   if (pil && extension_ != nullptr) {
     taken = extension_->handle(f);
   } else {
@@ -645,6 +672,11 @@ link::Hello Application::hello() const {
   h.param_load_detail = static_cast<std::uint8_t>(boot_.parameters.detail);
   h.log_decimation = decimation_.load(std::memory_order_relaxed);
   h.last_fault = boot_.last_fault;
+  h.clock_source = static_cast<std::uint8_t>(boot_.board.clock_source);
+  h.core_clock_hz = boot_.board.core_clock_hz;
+  h.tick_rate_millihz = boot_.board.tick_rate_millihz;
+  h.uart_baud = boot_.board.uart_baud;
+  h.board_flags = boot_.board.flags;
   return h;
 }
 

@@ -28,7 +28,10 @@
 // Nothing is lost silently: a request that cannot be taken now (its queue
 // full, a reply not yet written) stays where it is (the received bytes in the
 // port's buffer) until it can; every command of a burst is applied in order and
-// acknowledged. Telemetry that does not fit (queue full) is dropped and
+// acknowledged. Answers come in the order of the requests: one that thread
+// mode answers (Hello, counters, a parameter read or list) waits until the
+// tick has answered the requests before it (a Nack for a refused request may
+// come at once). Telemetry that does not fit (queue full) is dropped and
 // counted. Frames that are corrupt, truncated, oversized, of another protocol
 // version, replayed (sequence not newer than the last accepted) or carry a bad
 // payload are counted and never acted on; only those with a good CRC get a
@@ -72,12 +75,23 @@ using ConfigAdjust = void (*)(firmware::LoopConfig&);
 [[nodiscard]] firmware::LoopConfig loop_config_for(const firmware::LoopSettings<float>& s,
                                                    const hal::BoardDescription& board, ConfigAdjust adjust);
 
+/// The clock and supply the board booted on, as Hello reports them
+/// (link::Hello::clock_source .. board_flags); all zero on the host.
+struct BoardState {
+  link::ClockSource clock_source = link::ClockSource::kUnknown;
+  std::uint32_t core_clock_hz = 0;      ///< SYSCLK as configured
+  std::uint32_t tick_rate_millihz = 0;  ///< the tick timer's rate as configured (0: no tick)
+  std::uint32_t uart_baud = 0;          ///< the link's baud as its divider gives it
+  std::uint8_t flags = 0;               ///< link::kBoard* flags
+};
+
 /// What the boot found: the parameters the store loaded (or the defaults),
-/// the reset cause and the previous boot's fault record (issue 10).
+/// the reset cause, the previous boot's fault record, the clock and supply.
 struct BootInfo {
   firmware::StoredParameters parameters{};
   std::string_view reset_cause;
   link::FaultRecord last_fault{};
+  BoardState board{};
 };
 
 /// The Telemetry message of a tick: firmware::Telemetry plus the tick's cost.
@@ -121,6 +135,19 @@ class Application {
   /// tick's telemetry into the queue (every log-decimation-th tick while on).
   /// tick_cycles: the interrupt's cost so far, as the board measures it.
   void tick_end(std::uint32_t tick_cycles);
+  /// Where no loop tick is due (the PIL image between sessions): applies the
+  /// queued requests as tick_begin() does; an arm's ack carries the loop's
+  /// latest arm result. No telemetry. Same context and budget as tick_begin().
+  void apply_requests();
+  /// The loop was rebuilt outside a tick (the PIL image's session ended): its
+  /// mode and tick counter are read again. A few stores.
+  void loop_replaced();
+  /// The very end of the tick interrupt: its whole cost [core cycles], kept
+  /// as the largest since boot (Counters::tick_isr_max_cycles). A compare
+  /// and a store.
+  void note_interrupt_cycles(std::uint32_t cycles) {
+    if (cycles > tick_isr_max_.load(std::memory_order_relaxed)) tick_isr_max_.store(cycles, std::memory_order_relaxed);
+  }
 
   // ---- Thread mode ----
   /// Moves bytes and frames; returns after a bounded amount of work (at most
@@ -128,6 +155,25 @@ class Application {
   void poll();
   /// Queues an unsolicited Hello (at boot; sent by the next poll()).
   void announce();
+  /// Whether poll() has nothing to do: no received byte it holds, no frame
+  /// waiting, no answer, result, Hello, listing or telemetry to send. The
+  /// main loop checks it, and the port's receive ring, with interrupts masked
+  /// before it sleeps (WFI), so that work the tick queued after poll()
+  /// returned is not left until the next interrupt. Inline loads only (no
+  /// call, no port access): its instructions are part of the longest stretch
+  /// with interrupts masked (docs/performance.md "Interrupts").
+  [[nodiscard]] bool idle() const {
+    return !frame_waiting_ && rx_pos_ == rx_size_ && reply_size_ == 0U && results_.empty() && !hello_queued_ &&
+           !listing_ && telemetry_.empty();
+  }
+  /// Requests queued that the tick has not taken yet (the PIL image pends its
+  /// tick for them when no tick is due).
+  [[nodiscard]] bool requests_waiting() const { return !requests_.empty(); }
+  /// Requests the tick has not answered yet, or a change or save in progress.
+  [[nodiscard]] bool requests_in_flight() const { return in_flight_ != 0U || pending_ != Pending::kNone; }
+  /// The loop's configuration for the parameters in use (what a new loop is
+  /// built from). Thread mode; make_loop_config()'s cost.
+  [[nodiscard]] firmware::LoopConfig loop_config() const { return loop_config_for(settings_, board_, adjust_); }
 
   /// The PIL server (nullptr: none; frames 0x20..0x2F get Nack kUnknownMessage).
   /// Before the first poll().
@@ -217,6 +263,7 @@ class Application {
   std::atomic<std::uint32_t> tick_{0};             ///< the loop's tick counter after the latest tick
   std::atomic<std::uint32_t> commands_applied_{0};
   std::atomic<std::uint32_t> telemetry_dropped_{0};
+  std::atomic<std::uint32_t> tick_isr_max_{0};     ///< note_interrupt_cycles()
 
   // Tick-interrupt state.
   std::uint16_t tick_decimation_ = 0;
@@ -224,6 +271,7 @@ class Application {
   bool save_lock_ = false;
   bool holding_ = false;  ///< an arm or start whose ack waits for this tick's arm result
   TickResult held_{};
+  void release_held();  ///< the held arm's result with the loop's arm result now
 
   // Thread-mode state.
   firmware::LoopSettings<float> settings_{};  ///< the set the loop runs with

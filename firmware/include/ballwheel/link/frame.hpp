@@ -31,7 +31,7 @@
 namespace ballwheel::link {
 
 /// Bumped whenever a message's layout or meaning changes (docs/link.md).
-inline constexpr std::uint8_t kProtocolVersion = 2;
+inline constexpr std::uint8_t kProtocolVersion = 3;
 
 inline constexpr std::size_t kHeaderSize = 4;    ///< version, id, sequence
 inline constexpr std::size_t kCrcSize = 2;

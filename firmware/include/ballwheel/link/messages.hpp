@@ -34,7 +34,8 @@ enum class MessageId : std::uint8_t {
   kParamDefaults = 0x14,   ///< -> ParamSetAck or Nack
   kPilSensor = 0x20,       ///< processor in the loop: one tick's sensors -> PilActuator
   kPilStart = 0x21,        ///< processor in the loop: a new session -> PilStartAck or Nack
-  // 0x22..0x2F: reserved for issue 11
+  kPilStop = 0x22,         ///< processor in the loop: the session ends -> PilStopAck
+  // 0x23..0x2F: reserved for processor-in-the-loop messages
   // board -> host
   kHello = 0x41,
   kCommandAck = 0x42,
@@ -48,7 +49,8 @@ enum class MessageId : std::uint8_t {
   kParamListEnd = 0x53,
   kPilActuator = 0x60,     ///< processor in the loop: one tick's outputs and telemetry
   kPilStartAck = 0x61,     ///< processor in the loop: the session started
-  // 0x62..0x6F: reserved for issue 11
+  kPilStopAck = 0x62,      ///< processor in the loop: the session ended
+  // 0x63..0x6F: reserved for processor-in-the-loop messages
 };
 
 /// Command codes of the Command message.
@@ -90,6 +92,7 @@ enum class NackReason : std::uint8_t {
   kBadValue = 15,          ///< out of range for another reason (e.g. decimation 0 or above 1000)
   kUnstableStateFeedback = 16,  ///< controller.law lqr: A - B K_x on the board's model would be unstable
   kInfeasibleReference = 17,    ///< the reference would exceed a limit; Nack::bound is that limit (V, A, N or rad)
+  kNoSession = 18,              ///< a PilSensor without a processor-in-the-loop session (none started, or it ended: PilStop, its time-out)
 };
 
 /// Nack::bound_kind.
@@ -191,6 +194,16 @@ struct ParamSetRequest {
   friend constexpr bool operator==(const ParamSetRequest&, const ParamSetRequest&) = default;
 };
 
+/// How long the board may take to answer a ParamSave [ms], beyond the link's
+/// usual round trip (docs/link.md "Saving"): the STM32F405/407's worst sector
+/// erase and programming (DS8626 "Flash memory programming": a 128 KB sector
+/// at x32 2 s at most, a byte 100 us at most, 404 B at most: 2.04 s) is well
+/// inside it; the flash driver reports an erase past 4 s as a failure once the
+/// flash is idle, and at 8 s stops waiting (the watchdog resets the board).
+/// So the answer, a ParamSaveAck or a Nack, comes within 8 s plus the
+/// record's 40 ms. The USART is deaf meanwhile: a host sends nothing else.
+inline constexpr std::uint32_t kParamSaveMaxMs = 8100;
+
 struct ParamSaveRequest {
   static constexpr MessageId kId = MessageId::kParamSave;
   template <class S, class V>
@@ -268,6 +281,18 @@ struct PilStart {
 };
 inline constexpr std::uint16_t kMaxPilTimeoutTicks = 10000;
 
+/// Processor in the loop: the session ends. The board answers, after the
+/// answers to every sensor frame sent before it, with PilStopAck; from then on
+/// it takes no PilSensor (Nack kNoSession) until the next PilStart, and it
+/// serves the other requests as between sessions. Answered also when no
+/// session runs (PilStopAck::ended says how the last one ended).
+struct PilStop {
+  static constexpr MessageId kId = MessageId::kPilStop;
+  template <class S, class V>
+  static constexpr void fields(S& /*self*/, V& /*v*/) {}
+  friend constexpr bool operator==(const PilStop&, const PilStop&) = default;
+};
+
 // ---------------------------------------------------------------- board -> host
 
 /// The previous boot's fault record: hal/stm32f4's FaultRecord (issue 10)
@@ -303,6 +328,19 @@ struct FaultRecord {
   friend constexpr bool operator==(const FaultRecord&, const FaultRecord&) = default;
 };
 
+/// Hello::clock_source: what the core clock runs from (hal/stm32f4/clock.hpp).
+enum class ClockSource : std::uint8_t {
+  kUnknown = 0,  ///< not a board (the host's in-process images)
+  kHsePll = 1,   ///< the crystal through the PLL: the planned clock
+  kHsiPll = 2,   ///< the crystal failed: the internal RC (+-1 %) through the PLL
+  kHsi = 3,      ///< no PLL: the internal 16 MHz RC
+};
+/// Hello::board_flags.
+inline constexpr std::uint8_t kBoardClockPlanned = 1U << 0U;  ///< the clock, tick and baud are the planned ones: the loop may arm
+inline constexpr std::uint8_t kBoardClockCheckWaived = 1U << 1U;  ///< the image arms on any clock (emulator: QEMU models no clock tree; PIL: no motor)
+inline constexpr std::uint8_t kBoardBaudOk = 1U << 2U;  ///< the USART's divider gives the baud within tolerance
+inline constexpr std::uint8_t kBoardSupplyLowAtBoot = 1U << 3U;  ///< the supply was below the PVD's threshold at boot
+
 struct Hello {
   static constexpr MessageId kId = MessageId::kHello;
   std::uint8_t protocol_version = kProtocolVersion;
@@ -320,6 +358,11 @@ struct Hello {
   std::uint8_t param_load_detail = 0; ///< firmware::LoadDetail: why these parameters
   std::uint16_t log_decimation = 0;   ///< 0: telemetry off
   FaultRecord last_fault{};
+  std::uint8_t clock_source = 0;       ///< ClockSource
+  std::uint32_t core_clock_hz = 0;     ///< SYSCLK as configured (0: unknown)
+  std::uint32_t tick_rate_millihz = 0;     ///< the tick timer's rate as configured [millihertz] (1000000: 1 kHz; 0: no tick)
+  std::uint32_t uart_baud = 0;         ///< the link's baud as its divider gives it (0: unknown)
+  std::uint8_t board_flags = 0;        ///< kBoard* flags
   template <class S, class V>
   static constexpr void fields(S& s, V& v) {
     v(s.protocol_version);
@@ -337,6 +380,11 @@ struct Hello {
     v(s.param_load_detail);
     v(s.log_decimation);
     FaultRecord::fields(s.last_fault, v);
+    v(s.clock_source);
+    v(s.core_clock_hz);
+    v(s.tick_rate_millihz);
+    v(s.uart_baud);
+    v(s.board_flags);
   }
   friend constexpr bool operator==(const Hello&, const Hello&) = default;
 };
@@ -423,6 +471,8 @@ struct Counters {
   std::uint32_t commands_received = 0;  ///< Command frames accepted
   std::uint32_t commands_applied = 0;   ///< ... applied by the tick
   std::uint32_t nacks = 0;
+  std::uint32_t tick_isr_max_cycles = 0;  ///< the tick interrupt's largest cost since boot, entry to return [core cycles; 0: not measured]
+  std::uint32_t uart_isr_max_cycles = 0;  ///< the USART interrupt's largest cost per entry since boot [core cycles; 0: not measured]
   template <class S, class V>
   static constexpr void fields(S& s, V& v) {
     v(s.rx_bytes);
@@ -441,6 +491,8 @@ struct Counters {
     v(s.commands_received);
     v(s.commands_applied);
     v(s.nacks);
+    v(s.tick_isr_max_cycles);
+    v(s.uart_isr_max_cycles);
   }
   friend constexpr bool operator==(const Counters&, const Counters&) = default;
 };
@@ -605,6 +657,28 @@ struct PilStartAck {
     v(s.param_set_hash);
   }
   friend constexpr bool operator==(const PilStartAck&, const PilStartAck&) = default;
+};
+
+/// PilStopAck::ended.
+enum class PilEnd : std::uint8_t {
+  kStopped = 0,    ///< this PilStop ended the session
+  kTimedOut = 1,   ///< the session had already ended at its link time-out (kLinkTimeout)
+  kNoSession = 2,  ///< no session since boot or since the previous PilStop
+};
+
+/// The answer to PilStop: the session is over (its every answer sent before this).
+struct PilStopAck {
+  static constexpr MessageId kId = MessageId::kPilStopAck;
+  std::uint16_t request_sequence = 0;
+  std::uint8_t ended = 0;           ///< PilEnd
+  std::uint32_t ticks = 0;          ///< ticks the ended session ran (0 with kNoSession)
+  template <class S, class V>
+  static constexpr void fields(S& s, V& v) {
+    v(s.request_sequence);
+    v(s.ended);
+    v(s.ticks);
+  }
+  friend constexpr bool operator==(const PilStopAck&, const PilStopAck&) = default;
 };
 
 static_assert(max_payload_size<Hello>() <= kMaxPayload);

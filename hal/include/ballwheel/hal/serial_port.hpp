@@ -16,7 +16,10 @@
 //  - write_space(): how many bytes write() would take now. The link writes a
 //    frame only when it fits whole, so a frame is never cut;
 //  - rx_overruns(): received bytes the backend had to drop before read() took
-//    them (a full ring buffer, a UART overrun), counted since boot.
+//    them (a full ring buffer, a UART overrun), counted since boot;
+//  - interrupt_max_cycles(): the largest cost of one entry of the backend's
+//    interrupt since boot, in core cycles (0 where it has none or does not
+//    measure it): the figure docs/performance.md's interrupt analysis bounds.
 //
 // Calling context: thread mode (the main loop), never the tick interrupt. Each
 // call is a copy of at most its span: a few microseconds. No heap, no
@@ -37,6 +40,7 @@ class SerialPort {
   virtual std::size_t write(std::span<const std::uint8_t> bytes) = 0;
   [[nodiscard]] virtual std::size_t write_space() const = 0;
   [[nodiscard]] virtual std::uint32_t rx_overruns() const = 0;
+  [[nodiscard]] virtual std::uint32_t interrupt_max_cycles() const { return 0; }
 
  protected:
   SerialPort() = default;

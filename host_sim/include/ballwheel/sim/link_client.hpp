@@ -84,10 +84,12 @@ class LinkClient {
   /// Raw bytes (for tests of the board's handling of bad input).
   void write_bytes(std::span<const std::uint8_t> bytes);
 
-  /// Waits for the answer of type R (or a Nack) to request `sequence`.
+  /// Waits for the answer of type R (or a Nack) to request `sequence`, at
+  /// most the reply time-out plus `extra` (a request the board takes longer
+  /// over: ParamSave, link::kParamSaveMaxMs).
   template <class R>
-  Answer<R> await(std::uint16_t sequence) {
-    const Received f = await_frame(sequence, static_cast<std::uint8_t>(R::kId));
+  Answer<R> await(std::uint16_t sequence, std::chrono::milliseconds extra = std::chrono::milliseconds(0)) {
+    const Received f = await_frame(sequence, static_cast<std::uint8_t>(R::kId), reply_timeout_ + extra);
     if (f.id == static_cast<std::uint8_t>(link::MessageId::kNack)) return decode<link::Nack>(f);
     return decode<R>(f);
   }
@@ -125,7 +127,7 @@ class LinkClient {
     return m;
   }
   void take(const link::FrameView& f);
-  Received await_frame(std::uint16_t request_sequence, std::uint8_t id);
+  Received await_frame(std::uint16_t request_sequence, std::uint8_t id, std::chrono::milliseconds timeout);
   Received await_id(std::uint8_t id);
 
   Transport& transport_;

@@ -72,8 +72,8 @@ void InProcessBoard::inject_bytes(std::span<const std::uint8_t> bytes) { write(b
 std::size_t InProcessBoard::read(std::span<std::uint8_t> out, std::chrono::milliseconds /*timeout*/) {
   pump();
   if (impl_->port.tx.empty()) {
-    // Nothing to say yet: one period of the board's clock passes (a parameter
-    // change waits for a tick, the link time-out counts).
+    // Nothing to say yet: one period of the board's clock passes (the link
+    // time-out counts; real time: the tick runs).
     advance_periods(1);
   }
   std::deque<std::uint8_t>& tx = impl_->port.tx;
@@ -85,12 +85,15 @@ std::size_t InProcessBoard::read(std::span<std::uint8_t> out, std::chrono::milli
 
 void InProcessBoard::advance_periods(std::uint32_t n) {
   for (std::uint32_t i = 0; i < n; ++i) {
+    ++periods_;
     impl_->server.timer_period();
+    impl_->server.run_pending();  // the timer's interrupt runs both
     pump();
   }
 }
 
 firmware::Telemetry InProcessBoard::telemetry() const { return impl_->loop->telemetry(); }
 std::uint32_t InProcessBoard::ticks_run() const { return impl_->server.ticks_run(); }
+std::uint32_t InProcessBoard::stale_frames() const { return impl_->server.stale_frames(); }
 
 }  // namespace ballwheel::sim

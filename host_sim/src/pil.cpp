@@ -1,9 +1,9 @@
 #include "ballwheel/sim/pil.hpp"
 
 #include <algorithm>
-
 #include <bit>
 #include <cstring>
+#include <type_traits>
 
 namespace ballwheel::sim {
 
@@ -57,6 +57,16 @@ std::optional<link::FrameView> PilClient::next_frame(std::chrono::milliseconds t
   }
 }
 
+namespace {
+
+/// Whether n is the board's Nack kNoSession to `sequence` (a sensor frame
+/// after its session ended).
+bool no_session_nack(const link::Nack& n, std::uint16_t sequence) {
+  return n.request_sequence == sequence && n.reason == static_cast<std::uint8_t>(link::NackReason::kNoSession);
+}
+
+}  // namespace
+
 template <class M>
 M PilClient::await(std::uint16_t sequence, const char* what) {
   const Clock::time_point t0 = Clock::now();
@@ -73,9 +83,21 @@ M PilClient::await(std::uint16_t sequence, const char* what) {
       throw PilError("PIL: the board speaks protocol version " + std::to_string(f->version) + ", this tool " +
                      std::to_string(link::kProtocolVersion));
     }
+    const bool hello = f->message_id == static_cast<std::uint8_t>(link::MessageId::kHello);
+    if (hello && f->sequence == 0U && seen_hello_) {
+      // A board announces itself with its first frame at boot only.
+      throw PilError(std::string("PIL: the board reset (its boot Hello came while waiting for the ") + what + ")");
+    }
+    if (hello) seen_hello_ = true;
     if (f->message_id == static_cast<std::uint8_t>(link::MessageId::kNack)) {
       link::Nack n{};
       if (link::decode_payload(*f, n) && n.request_sequence == sequence) {
+        if constexpr (std::is_same_v<M, link::PilActuator>) {
+          if (no_session_nack(n, sequence) && timed_out_) {
+            session_over_ = true;
+            return *timed_out_;  // the caller repeats the board's last answer
+          }
+        }
         throw PilError(std::string("PIL: the board refused the ") + what + ": " + nack_text(n));
       }
       ++stats_.frames_skipped;
@@ -84,10 +106,16 @@ M PilClient::await(std::uint16_t sequence, const char* what) {
     if (f->message_id == static_cast<std::uint8_t>(M::kId)) {
       M m{};
       if (!link::decode_payload(*f, m)) throw PilError(std::string("PIL: a malformed ") + what);
+      if constexpr (requires { m.request_sequence; }) {
+        if (m.request_sequence != sequence) {  // a late answer to an earlier request
+          ++stats_.frames_skipped;
+          continue;
+        }
+      }
       stats_.wait_s += std::chrono::duration<double>(Clock::now() - t0).count();
       return m;
     }
-    ++stats_.frames_skipped;  // telemetry, an unsolicited Hello, ...
+    ++stats_.frames_skipped;  // telemetry, a Hello asked for earlier, ...
   }
 }
 
@@ -131,6 +159,8 @@ void PilClient::start(const link::PilStart& start) {
   link::PilStart m = start;
   m.clock = static_cast<std::uint8_t>(options_.clock);
   m.timeout_ticks = options_.timeout_ticks;
+  session_over_ = false;
+  timed_out_.reset();
   const std::uint16_t seq = tx_sequence_;
   send(m);
   const link::PilStartAck ack = await<link::PilStartAck>(seq, "PilStart acknowledgement");
@@ -140,10 +170,22 @@ void PilClient::start(const link::PilStart& start) {
 }
 
 link::PilActuator PilClient::exchange(const link::PilSensor& s) {
+  if (session_over_) {
+    // The board's time-out ended the session: its outputs stay at its last answer.
+    link::PilActuator a = *timed_out_;
+    a.sensor_tick = s.tick;
+    ++stats_.ticks_after_timeout;
+    return a;
+  }
   const std::uint16_t seq = tx_sequence_;
   send(s);
   for (;;) {
-    const link::PilActuator a = await<link::PilActuator>(seq, "actuator frame");
+    link::PilActuator a = await<link::PilActuator>(seq, "actuator frame");
+    if (session_over_) {
+      a.sensor_tick = s.tick;
+      ++stats_.ticks_after_timeout;
+      return a;
+    }
     if (a.sensor_tick == s.tick && (a.flags & link::kPilUnsolicited) == 0U) {
       ++stats_.ticks;
       stats_.late_frames = a.late_frames;
@@ -161,12 +203,24 @@ link::PilActuator PilClient::exchange(const link::PilSensor& s) {
     }
     if ((a.flags & link::kPilUnsolicited) != 0U) {
       // The board ran a tick on its own clock: its link time-out (0 V, the
-      // fault latched). Counted; the answer to this frame carries the fault.
+      // fault latched), which ended the session. Counted; the answer to
+      // this frame is its Nack kNoSession, and this tick gets these outputs.
       ++stats_.board_timeouts;
+      a.flags = static_cast<std::uint8_t>(a.flags & ~link::kPilUnsolicited);
+      timed_out_ = a;
       continue;
     }
     ++stats_.frames_skipped;  // an answer to an earlier tick (real-time clock)
   }
+}
+
+link::PilStopAck PilClient::stop() {
+  const std::uint16_t seq = tx_sequence_;
+  send(link::PilStop{});
+  const link::PilStopAck ack = await<link::PilStopAck>(seq, "PilStop acknowledgement");
+  session_over_ = false;
+  timed_out_.reset();
+  return ack;
 }
 
 std::optional<link::PilActuator> PilClient::await_unsolicited(std::chrono::milliseconds timeout) {
@@ -180,6 +234,8 @@ std::optional<link::PilActuator> PilClient::await_unsolicited(std::chrono::milli
     if (f->message_id == static_cast<std::uint8_t>(link::MessageId::kPilActuator) && link::decode_payload(*f, a) &&
         (a.flags & link::kPilUnsolicited) != 0U) {
       ++stats_.board_timeouts;
+      timed_out_ = a;
+      timed_out_->flags = static_cast<std::uint8_t>(a.flags & ~link::kPilUnsolicited);
       return a;
     }
     ++stats_.frames_skipped;

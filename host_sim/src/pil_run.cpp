@@ -195,6 +195,9 @@ RunResult run_remote(const Scenario& s, ByteStream& stream, const LoopRunOptions
   const Clock::time_point t0 = Clock::now();
   RunResult r = simulate(s, {}, &client);
   where.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  // The session ends here (the board serves requests again, and the next
+  // run's PilStart finds no session); after a board time-out it had ended already.
+  (void)client.stop();
   const PilStats& st = client.stats();
   where.ticks = st.ticks;
   where.wait_s = st.wait_s - setup_wait_s;

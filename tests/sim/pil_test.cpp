@@ -8,6 +8,7 @@
 
 #include <bit>
 
+#include "ballwheel/hal/host/simulated_peripherals.hpp"
 #include "ballwheel/link/frame.hpp"
 #include "ballwheel/sim/in_process_board.hpp"
 #include "ballwheel/sim/pil.hpp"
@@ -259,6 +260,208 @@ TEST(PilInProcess, NoSensorFrameWithoutASession) {
   link::PilSensor s{};
   EXPECT_THROW((void)client.exchange(s), sim::PilError);
   EXPECT_EQ(board.ticks_run(), 0U);
+}
+
+// ---------------------------------------------------------------------------
+// Sessions: their end, what the board serves between them
+
+/// One run as `ballwheel-sim run --loop pil` does it: a new host (client) on
+/// the running board: Hello, the parameters, the session, its stop.
+sim::RunResult run_on(sim::InProcessBoard& board, const sim::Scenario& s, link::PilStopAck* ack = nullptr) {
+  sim::PilClient client(board, sim::PilOptions{});
+  (void)client.hello();
+  client.set_parameters(sim::board_settings(s));
+  sim::RunResult r = sim::simulate(s, {}, &client);
+  const link::PilStopAck a = client.stop();
+  if (ack != nullptr) *ack = a;
+  return r;
+}
+
+TEST(PilSessions, ThreeRunsInARowOnOneBoardEachGiveTheLocalLoopsRows) {
+  // The board keeps running between the runs; each run is a new host, a new
+  // session. Each must give the local loop's rows as the first does.
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.4"});
+  const sim::RunResult sil = sim::simulate(s);
+  sim::InProcessBoard board;
+  for (int run = 0; run < 3; ++run) {
+    SCOPED_TRACE(run);
+    link::PilStopAck ack{};
+    const sim::RunResult pil = run_on(board, s, &ack);
+    expect_same_rows(sil, pil);
+    EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kStopped));
+    EXPECT_EQ(ack.ticks, sil.rows.size());
+  }
+  EXPECT_EQ(board.ticks_run(), 3 * sil.rows.size());
+}
+
+TEST(PilSessions, RequestsBetweenSessionsAreAnsweredWithoutWaitingForATimerPeriod) {
+  // After a session (it ended balancing), a parameter change is applied at
+  // once: no period of the board's timer passes before its ack.
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.2"});
+  sim::InProcessBoard board;
+  (void)run_on(board, s);
+  ASSERT_EQ(board.telemetry().mode, firmware::Mode::kIdle) << "the stop leaves the loop idle";
+  sim::PilClient client(board, sim::PilOptions{});
+  (void)client.hello();
+  const std::uint64_t periods = board.periods();
+  firmware::LoopSettings<float> st = sim::board_settings(s);
+  st.saturation_v = 12.5F;
+  client.set_parameters(st);  // twelve changes, each acknowledged, then read back
+  EXPECT_EQ(board.periods(), periods);
+}
+
+TEST(PilSessions, TheTimeOutEndsTheSessionTheBoardServesRequestsAndTheNextRunIsClean) {
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.3"});
+  const sim::RunResult sil = sim::simulate(s);
+  sim::InProcessBoard board;
+  {
+    sim::PilClient client(board, sim::PilOptions{});
+    (void)client.hello();
+    client.set_parameters(sim::board_settings(s));
+    link::PilStart start{};
+    start.flags = link::kPilArm;
+    client.start(start);
+    for (std::uint32_t k = 0; k < 10; ++k) {
+      link::PilSensor f{};
+      f.tick = k;
+      f.period_count = static_cast<std::uint16_t>(k + 1U);
+      f.adc_code = hal::host::SimulatedPeripherals::adc_code_for(hal::kBoard, 0.0);
+      (void)client.exchange(f);
+    }
+    board.advance_periods(sim::PilOptions{}.timeout_ticks + 1U);  // the host falls silent
+    const std::optional<link::PilActuator> own = client.await_unsolicited(std::chrono::milliseconds(100));
+    ASSERT_TRUE(own);
+    EXPECT_EQ(own->telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkTimeout));
+    // The session is over: the next sensor frame is refused with its reason.
+    sim::PilClient late(board, sim::PilOptions{});
+    (void)late.hello();
+    link::PilSensor f{};
+    f.tick = 10;
+    try {
+      (void)late.exchange(f);
+      ADD_FAILURE() << "a sensor frame after the time-out was taken";
+    } catch (const sim::PilError& e) {
+      EXPECT_NE(std::string(e.what()).find("reason 18"), std::string::npos) << e.what();
+    }
+    (void)client.hello();  // on from the sequence number the other host left
+    const link::PilStopAck ack = client.stop();
+    EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kTimedOut));
+    EXPECT_EQ(ack.ticks, 11U);  // ten frames and the board's own tick
+  }
+  const sim::RunResult pil = run_on(board, s);
+  expect_same_rows(sil, pil);
+}
+
+TEST(PilSessions, AStopDropsRealTimeFramesNotYetTickedAndTheNextSessionNeverRunsThem) {
+  // Real-time frames wait for the board's timer; a stop before it ends the
+  // session with them queued: they are dropped, not run as the next
+  // session's first ticks (which would be out of sequence: link_corrupt).
+  sim::InProcessBoard board;
+  sim::PilOptions o{};
+  o.clock = link::PilClock::kRealTime;
+  sim::PilClient client(board, o);
+  (void)client.hello();
+  client.start(link::PilStart{});
+  link::FrameBuffer buf{};
+  std::vector<std::uint8_t> burst;
+  for (std::uint32_t k = 0; k < 3; ++k) {
+    link::PilSensor f{};
+    f.tick = 100 + k;
+    const std::size_t n = link::encode_frame(f, static_cast<std::uint16_t>(0x100 + k), buf);
+    burst.insert(burst.end(), buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(n));
+  }
+  board.write(burst);  // no period passes: they stay queued
+  sim::PilClient host(board, sim::PilOptions{});  // lockstep
+  (void)host.hello();
+  const link::PilStopAck ack = host.stop();
+  EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kStopped));
+  EXPECT_EQ(ack.ticks, 0U);
+  EXPECT_EQ(board.stale_frames(), 3U);
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.2"});
+  const sim::RunResult pil = run_on(board, s);
+  EXPECT_FALSE(pil.fault) << "the next session ran a stale frame";
+  expect_same_rows(sim::simulate(s), pil);
+}
+
+TEST(PilSessions, AStopWithoutASessionIsAnsweredAndSaysSo) {
+  sim::InProcessBoard board;
+  sim::PilClient client(board, sim::PilOptions{});
+  (void)client.hello();
+  const link::PilStopAck ack = client.stop();
+  EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kNoSession));
+  EXPECT_EQ(ack.ticks, 0U);
+}
+
+/// A byte stream that delivers an extra frame once, after `after` frames from the board.
+class InjectingStream final : public sim::ByteStream {
+ public:
+  InjectingStream(sim::InProcessBoard& board, std::vector<std::uint8_t> frame, std::size_t after)
+      : board_(board), frame_(std::move(frame)), after_(after) {}
+  void write(std::span<const std::uint8_t> bytes) override { board_.write(bytes); }
+  std::size_t read(std::span<std::uint8_t> out, std::chrono::milliseconds timeout) override {
+    if (!pending_.empty()) return take(out);
+    const std::size_t n = board_.read(out, timeout);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (out[i] == 0U && ++frames_ == after_) {
+        // The frame goes in after this delimiter; what came after it waits.
+        pending_.assign(frame_.begin(), frame_.end());
+        pending_.insert(pending_.end(), out.begin() + static_cast<std::ptrdiff_t>(i + 1),
+                        out.begin() + static_cast<std::ptrdiff_t>(n));
+        return i + 1;
+      }
+    }
+    return n;
+  }
+
+ private:
+  std::size_t take(std::span<std::uint8_t> out) {
+    const std::size_t n = std::min(out.size(), pending_.size());
+    std::copy_n(pending_.begin(), n, out.begin());
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(n));
+    return n;
+  }
+  sim::InProcessBoard& board_;
+  std::vector<std::uint8_t> frame_;
+  std::size_t after_;
+  std::size_t frames_ = 0;
+  std::vector<std::uint8_t> pending_;
+};
+
+template <class M>
+std::vector<std::uint8_t> frame_of(const M& m, std::uint16_t sequence) {
+  link::FrameBuffer buf{};
+  const std::size_t n = link::encode_frame(m, sequence, buf);
+  return {buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(n)};
+}
+
+TEST(PilSessions, AHelloDuringARunIsReportedAsTheBoardsReset) {
+  // A board announces itself only at boot, with its first sequence number: one
+  // in the middle of a run is a reset (a fault, the watchdog), never skipped.
+  sim::InProcessBoard board;
+  link::Hello boot{};
+  InjectingStream stream(board, frame_of(boot, 0), 30);  // among the parameters' answers
+  sim::PilClient client(stream, sim::PilOptions{});
+  (void)client.hello();
+  try {
+    client.set_parameters(firmware::LoopSettings<float>{});
+    ADD_FAILURE() << "a boot Hello in the middle went unnoticed";
+  } catch (const sim::PilError& e) {
+    EXPECT_NE(std::string(e.what()).find("the board reset"), std::string::npos) << e.what();
+  }
+}
+
+TEST(PilSessions, AnAnswerToAnotherRequestIsNotTakenForTheAwaitedOne) {
+  // A late ParamSetAck to an earlier request (e.g. one a host gave up on) is
+  // skipped: the awaited ack is the one that echoes the request's sequence.
+  sim::InProcessBoard board;
+  link::ParamSetAck stale{};
+  stale.request_sequence = 0x7777;
+  stale.count = 4;
+  InjectingStream stream(board, frame_of(stale, 0x6000), 1);  // after Hello, before the first ack
+  sim::PilClient client(stream, sim::PilOptions{});
+  (void)client.hello();
+  client.set_parameters(firmware::LoopSettings<float>{});
+  EXPECT_GE(client.stats().frames_skipped, 1U);
 }
 
 }  // namespace

@@ -79,25 +79,20 @@ add_executable(pil_qemu_test pil_qemu_test.cpp)
 target_link_libraries(pil_qemu_test PRIVATE ballwheel::sim GTest::gtest GTest::gtest_main)
 ballwheel_warnings(pil_qemu_test)
 target_compile_definitions(pil_qemu_test PRIVATE BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
-# Every case over semihosting: target.pil.CASE (ballwheel_stm32f4_pil_semihost.elf,
-# --loop qemu's default; about 8 s in all). Over USART1 (the flashable image's
-# path): target.pil.usart.CASE for the DAC comparison and the silent host only.
-# The other three cases passed over USART too, but one USART run in about 40 of
-# the full suite lost a parameter exchange (no ParamSetAck within 2 s, not yet
-# explained; docs/pil.md): run them by hand with
-#   BALLWHEEL_PIL_TRANSPORT=usart BALLWHEEL_PIL_IMAGE=.../ballwheel_stm32f4_pil.elf pil_qemu_test
-set(pil_usart_cases PaperExperimentDacCodeEqualsSilAtEveryTickOf2s ASilentHostGetsLinkTimeoutWithinTheStatedTicks)
+# Every case over both transports: target.pil.CASE over semihosting
+# (ballwheel_stm32f4_pil_semihost.elf, --loop qemu's default; about 8 s in
+# all) and target.pil.usart.CASE over USART1 (the flashable image's path;
+# about 25 s). Every wait on the board has a time-out; requests are served at
+# once when no tick is due, so none waits for QEMU's slow timer period.
 foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTripsAtTheSameTickAsSil
              InjectedEncoderJumpTripsAtTheSameTickAsSil ASilentHostGetsLinkTimeoutWithinTheStatedTicks
-             ACorruptFrameGivesLinkCorruptAtTheNextTick)
+             ACorruptFrameGivesLinkCorruptAtTheNextTick ThreeRunsInARowAgainstOneRunningImageEachAgreeWithSil)
   add_test(NAME target.pil.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
   set_tests_properties(target.pil.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
     ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
-  if(case IN_LIST pil_usart_cases)
-    add_test(NAME target.pil.usart.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
-    set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
-      ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
-  endif()
+  add_test(NAME target.pil.usart.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
+  set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
+    ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 endforeach()
 # The semihosting transport's files: their own directory, removed after the run.
 add_test(NAME target.pil.semihosting_files COMMAND pil_qemu_test

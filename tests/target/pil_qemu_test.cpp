@@ -20,8 +20,10 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
+#include <utility>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -82,6 +84,41 @@ std::int64_t ulps(float a, float b) {
 /// The law's voltage may differ by this many ulp (docs/pil.md: libm's sinf/cosf).
 constexpr std::int64_t kLawUlps = 4;
 
+/// The board's rows against SIL's, tick by tick (the file's header says
+/// what must be equal and what may differ by kLawUlps); returns the ticks at
+/// which the law's voltage differs and the largest difference [ulp].
+std::pair<std::size_t, std::int64_t> expect_like_sil(const sim::RunResult& sil, const sim::RunResult& pil) {
+  std::size_t law_differs = 0;
+  std::int64_t worst = 0;
+  EXPECT_EQ(pil.rows.size(), sil.rows.size());
+  for (std::size_t i = 0; i < sil.rows.size() && i < pil.rows.size(); ++i) {
+    const sim::Row& a = sil.rows[i];
+    const sim::Row& b = pil.rows[i];
+    EXPECT_EQ(a.dac_code, b.dac_code) << "tick " << a.tick;
+    EXPECT_EQ(a.amplifier_on, b.amplifier_on) << "tick " << a.tick;
+    EXPECT_EQ(a.mode, b.mode) << "tick " << a.tick;
+    EXPECT_EQ(a.fault, b.fault) << "tick " << a.tick;
+    EXPECT_EQ(a.law_flags, b.law_flags) << "tick " << a.tick;
+    EXPECT_EQ(a.encoder_count, b.encoder_count) << "tick " << a.tick;
+    EXPECT_EQ(a.adc_code, b.adc_code) << "tick " << a.tick;
+    // The measurement, the estimates and N: the same float operations on both.
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta1_rad), std::bit_cast<std::uint32_t>(b.meas_theta1_rad)) << a.tick;
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta2_rad), std::bit_cast<std::uint32_t>(b.meas_theta2_rad)) << a.tick;
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(a.est_theta1_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta1_dot_rad_s))
+        << a.tick;
+    EXPECT_EQ(std::bit_cast<std::uint32_t>(a.est_theta2_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta2_dot_rad_s))
+        << a.tick;
+    EXPECT_LE(ulps(a.est_normal_force_n, b.est_normal_force_n), kLawUlps) << a.tick;  // cosf
+    const std::int64_t d = ulps(a.law_v, b.law_v);
+    EXPECT_LE(d, kLawUlps) << "tick " << a.tick << ": law " << a.law_v << " V against " << b.law_v << " V";
+    EXPECT_LE(ulps(a.commanded_v, b.commanded_v), kLawUlps) << a.tick;
+    if (d != 0) ++law_differs;
+    worst = std::max(worst, d);
+    if (::testing::Test::HasFailure()) break;  // the first tick that differs is the one to read
+  }
+  return {law_differs, worst};
+}
+
 TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
   const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=2"});
   const sim::RunResult sil = sim::simulate(s);
@@ -91,32 +128,7 @@ TEST(PilQemu, PaperExperimentDacCodeEqualsSilAtEveryTickOf2s) {
   ASSERT_EQ(sil.rows.size(), 2001U);
   ASSERT_EQ(pil.rows.size(), sil.rows.size());
   EXPECT_EQ(pil.arm, firmware::ArmResult::kArmed);
-  std::size_t law_differs = 0;
-  std::int64_t worst = 0;
-  for (std::size_t i = 0; i < sil.rows.size(); ++i) {
-    const sim::Row& a = sil.rows[i];
-    const sim::Row& b = pil.rows[i];
-    ASSERT_EQ(a.dac_code, b.dac_code) << "tick " << a.tick;
-    ASSERT_EQ(a.amplifier_on, b.amplifier_on) << "tick " << a.tick;
-    ASSERT_EQ(a.mode, b.mode) << "tick " << a.tick;
-    ASSERT_EQ(a.fault, b.fault) << "tick " << a.tick;
-    ASSERT_EQ(a.law_flags, b.law_flags) << "tick " << a.tick;
-    ASSERT_EQ(a.encoder_count, b.encoder_count) << "tick " << a.tick;
-    ASSERT_EQ(a.adc_code, b.adc_code) << "tick " << a.tick;
-    // The measurement, the estimates and N: the same float operations on both.
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta1_rad), std::bit_cast<std::uint32_t>(b.meas_theta1_rad)) << a.tick;
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.meas_theta2_rad), std::bit_cast<std::uint32_t>(b.meas_theta2_rad)) << a.tick;
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.est_theta1_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta1_dot_rad_s))
-        << a.tick;
-    ASSERT_EQ(std::bit_cast<std::uint32_t>(a.est_theta2_dot_rad_s), std::bit_cast<std::uint32_t>(b.est_theta2_dot_rad_s))
-        << a.tick;
-    ASSERT_LE(ulps(a.est_normal_force_n, b.est_normal_force_n), kLawUlps) << a.tick;  // cosf
-    const std::int64_t d = ulps(a.law_v, b.law_v);
-    ASSERT_LE(d, kLawUlps) << "tick " << a.tick << ": law " << a.law_v << " V against " << b.law_v << " V";
-    ASSERT_LE(ulps(a.commanded_v, b.commanded_v), kLawUlps) << a.tick;
-    if (d != 0) ++law_differs;
-    worst = std::max(worst, d);
-  }
+  const auto [law_differs, worst] = expect_like_sil(sil, pil);
   // Recorded for docs/pil.md (the bound is asserted above).
   std::printf("%s: law_V differs at %zu of %zu ticks, at most %lld ulp; real-time factor %.3f\n",
               sim::to_string(transport()), law_differs, sil.rows.size(), static_cast<long long>(worst),
@@ -239,6 +251,37 @@ link::PilSensor at_rest(std::uint32_t k) {
   return s;
 }
 
+/// One run as `ballwheel-sim run --loop pil` makes it on a running board: a
+/// new host (client): Hello, the parameters sent and read back, the session,
+/// its stop.
+sim::RunResult run_on(sim::ByteStream& stream, const sim::Scenario& s, link::PilStopAck& ack) {
+  sim::PilClient client(stream, sim::PilOptions{});
+  (void)client.hello();
+  client.set_parameters(sim::board_settings(s));
+  sim::RunResult r = sim::simulate(s, {}, &client);
+  ack = client.stop();
+  return r;
+}
+
+TEST(PilQemu, ThreeRunsInARowAgainstOneRunningImageEachAgreeWithSil) {
+  // The image keeps running between the runs, as a board does between two
+  // `ballwheel-sim run --loop pil`: each run gets a new session, and the
+  // parameters (only served between sessions) are taken each time.
+  const sim::Scenario s = scenario("paper_experiment.toml", {"run.duration_s=0.5"});
+  const sim::RunResult sil = sim::simulate(s);
+  sim::QemuBoard board{qemu(), image(), std::chrono::milliseconds(10000), transport()};
+  for (int run = 0; run < 3; ++run) {
+    SCOPED_TRACE(run);
+    link::PilStopAck ack{};
+    const sim::RunResult pil = run_on(board.stream(), s, ack);
+    (void)expect_like_sil(sil, pil);
+    EXPECT_EQ(pil.arm, firmware::ArmResult::kArmed);
+    EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kStopped));
+    EXPECT_EQ(ack.ticks, sil.rows.size());
+    if (HasFailure()) break;
+  }
+}
+
 TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
   Session t(5);
   (void)t.client.hello();
@@ -257,13 +300,26 @@ TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
   EXPECT_FALSE(own->amplifier_enabled);
   EXPECT_EQ(own->dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
   EXPECT_EQ(own->sensor_tick, 49U);  // it ran on the last frame it had
-  // The host resumes: the fault stays latched.
+  // The time-out ended the session: the host's next frame is refused
+  // (kNoSession), and the tick keeps the board's last outputs.
   a = t.client.exchange(at_rest(50));
   EXPECT_EQ(t.client.stats().board_timeouts, 1U);
+  EXPECT_EQ(t.client.stats().ticks_after_timeout, 1U);
   EXPECT_EQ(a.telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkTimeout));
   EXPECT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kFault));
   EXPECT_FALSE(a.amplifier_enabled);
   EXPECT_EQ(a.dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
+  const link::PilStopAck ack = t.client.stop();
+  EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kTimedOut));
+  EXPECT_EQ(ack.ticks, 51U);  // fifty frames and the board's own tick
+  // The board serves requests again, and a new session balances.
+  firmware::LoopSettings<float> st{};
+  st.saturation_v = 15.0F;
+  t.client.set_parameters(st);
+  t.client.start(start);
+  for (std::uint32_t k = 0; k < 20; ++k) a = t.client.exchange(at_rest(k));
+  EXPECT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kBalancing));
+  EXPECT_EQ(a.telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kNone));
 }
 
 TEST(PilQemu, ACorruptFrameGivesLinkCorruptAtTheNextTick) {

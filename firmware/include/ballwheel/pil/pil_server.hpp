@@ -9,6 +9,16 @@
 //             <------------------------ PilStartAck   the wheel's reference, arm
 //   PilSensor k ----------------------> LinkPeripherals::load(), ControlLoop::tick()
 //             <------------------------ PilActuator k (DAC code, enable, telemetry)
+//   PilStop   ------------------------> the session ends, the loop idle again
+//             <------------------------ PilStopAck (after every answer before it)
+//
+// A session lasts from its PilStart to a PilStop, to the link's time-out, or
+// to the next PilStart (which ends a session that is not balancing). Between
+// sessions and after them the application's requests (parameters, commands)
+// are served as on the rig: at the next tick, or at once when no tick is due
+// (take_tick_request() pends the tick interrupt for them). A sensor frame
+// outside a session gets Nack kNoSession; frames queued for a session that
+// ended are dropped, never run in the next one.
 //
 // Two clocks (PilStart::clock):
 //   lockstep   a tick runs when a sensor frame arrives: handle() queues it, the
@@ -22,15 +32,19 @@
 //   kLinkTimeout  no sensor frame for more than PilStart::timeout_ticks board
 //                 periods (timer_period() counts them in both clocks); the
 //                 board then runs one tick on its own (kPilUnsolicited) so
-//                 that its 0 V is written and reported at once;
+//                 that its 0 V is written and reported at once, and the
+//                 session ends there;
 //   kLinkCorrupt  a frame the deframer drops (COBS, CRC, truncated, oversized),
 //                 a sensor payload that is not a PilSensor, or a sensor tick
 //                 out of sequence (a frame lost or repeated), during a session.
 //
-// Contexts: handle(), corrupt_frame() and poll() in thread mode (the main
-// loop, inside and after Application::poll()); timer_period() and
-// run_pending() in the tick interrupt (one priority: they never preempt each
-// other). Between them only SPSC queues and atomics. No heap, no exceptions,
+// Contexts: handle(), corrupt_frame(), poll(), take_tick_request() and
+// idle() in thread mode (the main loop, inside and after
+// Application::poll()); timer_period() and run_pending() in the tick
+// interrupt (one priority: they never preempt each other; the tick runs to
+// its end before thread mode goes on). Between them only SPSC queues and
+// atomics. A new session's loop is prepared (filter design, ~1 KB of stack)
+// in thread mode; the tick only copies it in. No heap, no exceptions,
 // float only; compiles for the host, where the tests run it over an
 // in-process byte link. handle() makes no indirect call (it only queues; the
 // answers go out from poll()), so the image's stack bound stays computable.
@@ -95,26 +109,36 @@ class PilServer final : public app::LinkExtension {  // NOLINT(cppcoreguidelines
   static constexpr std::size_t kActuatorQueue = 8;  ///< answers waiting for the port
 
   /// `loop` holds the ControlLoop on `hw` that `app` drives; a PilStart
-  /// rebuilds it in place from its own configuration (the parameters in use).
+  /// rebuilds it in place from the parameters in use (app.loop_config()).
   PilServer(std::optional<firmware::ControlLoop>& loop, LinkPeripherals& hw, app::Application& app);
 
   // ---- thread mode ----
   bool handle(const link::FrameView& f) override;
   void corrupt_frame() override;
-  /// Sends a PilStartAck and the queued answers that fit the port (after
-  /// Application::poll()).
+  /// Prepares a started session's loop (the filter design) and hands it to
+  /// the tick, then sends the PilStartAck, the queued answers that fit the
+  /// port and the PilStopAck, in that order (after Application::poll()).
   void poll();
-  /// Whether a sensor frame waits for its tick: the caller then pends the
-  /// tick interrupt (board: NVIC set-pending of TIM2). Clears the request.
+  /// Whether the tick interrupt has work now: a sensor frame waiting for its
+  /// tick (lockstep), a session to start or stop, or the application's
+  /// requests when no tick is due (between sessions, or a lockstep session
+  /// waiting for its host). The caller then pends the tick interrupt (board:
+  /// NVIC set-pending of TIM2), whose run_pending() does it.
   [[nodiscard]] bool take_tick_request();
+  /// Whether poll() has nothing it could send now (the main loop's check
+  /// before it sleeps, with take_tick_request() false). A few loads.
+  [[nodiscard]] bool idle() const;
 
   // ---- tick interrupt ----
   /// Every period of the board's tick timer (TIM2 update, 1 ms): the link's
   /// time-out in both clocks; with the real-time clock, the tick itself.
   /// Budget: the tick's (~1000 instructions) plus ~150 for the frame's copy.
   void timer_period();
-  /// Lockstep: runs the tick of the oldest queued sensor frame, if any (and
-  /// pends itself again when more wait). Same budget.
+  /// Every entry of the tick interrupt, after timer_period(): applies a
+  /// pending start or stop, runs the tick of the oldest queued sensor frame
+  /// (lockstep; it pends itself again when more wait), or else applies the
+  /// application's queued requests. Same budget; a start or a stop copies
+  /// the prepared configuration into a new loop (~400 B, no filter design).
   void run_pending();
 
   /// The board's cycle counter (optional; without it the answers carry 0):
@@ -140,33 +164,62 @@ class PilServer final : public app::LinkExtension {  // NOLINT(cppcoreguidelines
   [[nodiscard]] std::uint32_t tick_cycles_total() const { return tick_cycles_total_.load(std::memory_order_relaxed); }
 
   // ---- either (relaxed atomics) ----
-  [[nodiscard]] bool session_active() const { return active_.load(std::memory_order_relaxed); }
+  /// Whether the tick runs a session now.
+  [[nodiscard]] bool session_active() const { return running_.load(std::memory_order_relaxed) != 0U; }
   [[nodiscard]] std::uint32_t late_frames() const { return late_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint32_t answers_dropped() const { return dropped_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint32_t ticks_run() const { return ticks_.load(std::memory_order_relaxed); }
+  /// Sensor frames of an ended session that its tick never ran (discarded).
+  [[nodiscard]] std::uint32_t stale_frames() const { return stale_.load(std::memory_order_relaxed); }
 
  private:
+  /// A sensor frame and the session it was received in (thread mode's number).
+  struct Queued {
+    link::PilSensor sensor{};
+    std::uint8_t session = 0;
+  };
+  /// Thread mode: a session started and not ended (the tick may not have applied the start yet).
+  [[nodiscard]] bool in_session() const;
+  [[nodiscard]] bool handle_sensor(const link::FrameView& f);
+  [[nodiscard]] bool handle_start(const link::FrameView& f);
+  [[nodiscard]] bool handle_stop(const link::FrameView& f);
+  /// Tick, while a session runs: the oldest queued frame of it (those of an
+  /// ended session, still queued, are dropped and counted).
+  bool pop_current(link::PilSensor& s);
   void run_tick(const link::PilSensor& s, bool new_frame, bool unsolicited);
   void apply_start();
+  /// Tick: the running session ends; the loop is rebuilt idle, as a start leaves it.
+  void end_session(link::PilEnd how);
 
   std::optional<firmware::ControlLoop>& loop_;
   LinkPeripherals& hw_;
   app::Application& app_;
 
   // Thread mode -> tick.
-  firmware::SpscQueue<link::PilSensor, kSensorQueue> sensors_{};
-  link::PilStart start_{};  ///< written by thread mode only while start_pending_ is false
+  firmware::SpscQueue<Queued, kSensorQueue> sensors_{};
+  /// The session to start, its number and its loop's configuration, prepared
+  /// in thread mode (the filter design); written by thread mode only while no
+  /// session runs and start_pending_ is false, read by the tick only while
+  /// one runs or start_pending_ is true.
+  link::PilStart start_{};
+  std::uint8_t start_session_ = 0;
+  firmware::PreparedConfig prepared_{};
   std::atomic<bool> start_pending_{false};
+  std::atomic<bool> stop_pending_{false};
   std::atomic<bool> corrupt_{false};  ///< a corrupt frame during the session
   std::atomic<bool> tick_requested_{false};
   // Tick -> thread mode.
   firmware::SpscQueue<link::PilActuator, kActuatorQueue> answers_{};
-  std::atomic<bool> active_{false};  ///< a session started (and the loop rebuilt)
-  std::atomic<bool> lockstep_{true};  ///< the session's clock (mirror of clock_ for thread mode)
+  /// The session the tick runs (start_session_ once applied; 0: none).
+  /// apply_start() stores it before it clears start_pending_.
+  std::atomic<std::uint8_t> running_{0};
+  std::atomic<std::uint8_t> last_end_{static_cast<std::uint8_t>(link::PilEnd::kNoSession)};  ///< link::PilEnd
+  std::atomic<std::uint32_t> session_ticks_{0};  ///< ticks of the running or the latest session
   std::atomic<bool> balancing_{false};
   std::atomic<std::uint32_t> late_{0};
   std::atomic<std::uint32_t> dropped_{0};
   std::atomic<std::uint32_t> ticks_{0};
+  std::atomic<std::uint32_t> stale_{0};
 
   // Cost measurement (set_cycle_counter()).
   CycleCounter cycles_{};
@@ -176,21 +229,27 @@ class PilServer final : public app::LinkExtension {  // NOLINT(cppcoreguidelines
   std::uint32_t answers_out_ = 0;  ///< thread mode: answers written
 
   // Thread-mode state.
+  bool start_requested_ = false;  ///< a PilStart taken; poll() prepares its loop and publishes it
+  std::uint8_t session_ = 0;     ///< the latest session started (1..255, then 1 again)
+  bool open_ = false;            ///< session_ started and no PilStop since
+  bool lockstep_ = true;         ///< session_'s clock
   link::PilActuator answer_{};  ///< popped, not yet written
   bool have_answer_ = false;
   link::PilStartAck ack_{};     ///< to send (before any answer)
   bool ack_pending_ = false;
+  link::PilStopAck stop_ack_{};  ///< to send once the stop is applied and the answers before it are out
+  bool stop_ack_pending_ = false;
+  bool stop_from_tick_ = false;  ///< the tick applies the stop: its ack says how the session ended
+  std::uint8_t reported_ = 0;    ///< the session whose end a PilStopAck already reported
 
   // Tick-interrupt state.
   link::PilClock clock_ = link::PilClock::kLockstep;
   std::uint16_t timeout_ticks_ = 0;
   std::uint32_t silent_periods_ = 0;  ///< board periods since the latest sensor frame
-  bool timed_out_ = false;            ///< reported for this silence
   bool have_frame_ = false;           ///< a sensor frame of this session arrived
   link::PilSensor latest_{};          ///< the latest frame (real time: what a late tick runs on)
   std::uint32_t expected_tick_ = 0;   ///< the next PilSensor::tick in sequence
   std::uint16_t board_periods_ = 0;   ///< the board's own period count (real time)
-  bool frame_since_period_ = false;   ///< a frame arrived since the previous timer period
 };
 
 }  // namespace ballwheel::pil

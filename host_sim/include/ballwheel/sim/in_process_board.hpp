@@ -38,11 +38,16 @@ class InProcessBoard final : public ByteStream {
   /// The loop's mode and fault now, and the server's counts.
   [[nodiscard]] firmware::Telemetry telemetry() const;
   [[nodiscard]] std::uint32_t ticks_run() const;
+  [[nodiscard]] std::uint32_t stale_frames() const;
+  /// Periods of the board's tick timer since construction (advance_periods()
+  /// and reads that found nothing to answer).
+  [[nodiscard]] std::uint64_t periods() const { return periods_; }
 
  private:
   struct Impl;
   void pump();
   std::unique_ptr<Impl> impl_;
+  std::uint64_t periods_ = 0;
 };
 
 }  // namespace ballwheel::sim

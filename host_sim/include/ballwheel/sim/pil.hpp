@@ -4,8 +4,15 @@
 // board's USART through a serial port). Each tick one PilSensor goes out and
 // the PilActuator of that tick comes back; every wait has a time-out.
 //
+// Every answer is matched to its request (its request_sequence; a
+// PilActuator by its sensor tick): a late answer to an earlier request is
+// skipped, never taken for the one awaited. A Hello with the board's first
+// sequence number while a run waits means the board reset: an error, not a
+// frame to skip.
+//
 // Host only; throws std::runtime_error (PilError) on a time-out, a Nack, a
-// closed stream or an answer out of sequence, with a message that names it.
+// closed stream, a board reset or an answer out of sequence, with a message
+// that names it.
 
 #include <chrono>
 #include <cstddef>
@@ -80,6 +87,9 @@ struct PilStats {
   std::uint64_t frames_skipped = 0;  ///< board frames that were not the awaited answer (telemetry, ...)
   std::uint16_t late_frames = 0;     ///< the board's count (real-time clock)
   std::uint64_t board_timeouts = 0;  ///< ticks the board ran on its own (its link time-out, kPilUnsolicited)
+  /// Ticks after the board's link time-out had ended its session: each got
+  /// the board's last answer (0 V, amplifier off, link_timeout) again.
+  std::uint64_t ticks_after_timeout = 0;
   double wait_s = 0.0;               ///< wall time spent waiting for answers
   /// The board's own cost figures from its answers (0 where it does not
   /// measure them) [its core cycles]: the tick interrupt's per answered tick
@@ -105,7 +115,13 @@ class PilClient final : public RemoteLoop {
 
   // RemoteLoop
   void start(const link::PilStart& start) override;
+  /// One tick. After the board's link time-out ended the session (its
+  /// unsolicited answer, then Nack kNoSession), the board's outputs stay at
+  /// that answer's (0 V, amplifier off, link_timeout latched): it is returned
+  /// for this tick and the next (stats().ticks_after_timeout).
   link::PilActuator exchange(const link::PilSensor& s) override;
+  /// Ends the session (PilStop) once every answer is in; the board's ack.
+  link::PilStopAck stop();
 
   /// Waits up to `timeout` for a tick the board ran on its own (its link
   /// time-out, kPilUnsolicited) while the host sends nothing; nullopt if none came.
@@ -132,6 +148,9 @@ class PilClient final : public RemoteLoop {
   std::size_t rx_pos_ = 0;
   link::FrameBuffer frame_{};
   std::vector<std::uint8_t> payload_;  ///< the latest frame's payload (next_frame's view points here)
+  bool seen_hello_ = false;            ///< a Hello arrived: a later one with sequence 0 is a reset
+  std::optional<link::PilActuator> timed_out_;  ///< the board's unsolicited answer at its link time-out
+  bool session_over_ = false;          ///< the board ended the session at that time-out
 };
 
 }  // namespace ballwheel::sim

@@ -152,7 +152,10 @@ def f32(x):
 
 class Board:
     """A QEMU run of an image, talked to over the link: frames out on stdin,
-    frames in from stdout (a reader thread), semihosting text on stderr."""
+    frames in from stdout (a reader thread), semihosting text on stderr (a
+    second one). close() returns only once both readers have
+    read to QEMU's end of output, so that a check after it sees every frame
+    and line QEMU wrote, however loaded the machine."""
 
     def __init__(self, a, elf, arg=None, extra=()):
         cmd = qemu_cmd(a, elf, a.shift, arg, extra)
@@ -166,8 +169,10 @@ class Board:
         self.seq = 0
         self.killer = threading.Timer(a.timeout, self.p.kill)
         self.killer.start()
-        threading.Thread(target=self._read, daemon=True).start()
-        threading.Thread(target=self._read_err, daemon=True).start()
+        self.readers = [threading.Thread(target=self._read, daemon=True),
+                        threading.Thread(target=self._read_err, daemon=True)]
+        for t in self.readers:
+            t.start()
 
     def _read(self):
         while True:
@@ -254,6 +259,15 @@ class Board:
         if self.p.poll() is None:
             self.p.kill()
         self.p.wait()
+        self.join_readers()
+
+    def join_readers(self, timeout=30.0):
+        """Waits until both readers met the end of QEMU's output (it exited)."""
+        end = time.time() + timeout
+        for t in self.readers:
+            t.join(max(0.0, end - time.time()))
+        if any(t.is_alive() for t in self.readers):
+            check(False, "QEMU's output read to its end within 30 s of its exit")
 
 
 def docs_parameter_table(source):
@@ -708,9 +722,8 @@ def fault_boots(a, kind, extra=()):
     b = Board(a, a.elf, arg=kind, extra=extra)
     try:
         status = b.exit_status(a.timeout)
-        b.wait(lambda n, m: False, 0.5)  # the reader's last frames
     finally:
-        b.close()
+        b.close()  # every frame and line QEMU wrote is in b.messages and b.stderr from here
     err = "\n".join(b.stderr)
     check(status == 0, "QEMU exits with status 0: the fault reset the machine and the next boot ran to its end")
     check("Lockup" not in err and "fatal" not in err, "no CPU lockup, no QEMU fatal error")
@@ -818,9 +831,8 @@ def run_fault_image(a, arg, telemetry=False, elf=None):
             b.wait(lambda n, m: n == "Hello", 20)
             b.send("LogControl", decimation=1)
         status = b.exit_status(a.timeout)
-        b.wait(lambda n, m: False, 0.5)
     finally:
-        b.close()
+        b.close()  # all of QEMU's output read
     return status, b
 
 

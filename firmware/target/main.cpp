@@ -77,6 +77,11 @@ namespace app = ballwheel::app;
 using LinkFaultRecord = ballwheel::link::FaultRecord;
 
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
+// A save's answer comes within the time the host waits for it (docs/link.md):
+// the flash driver's last resort, then the largest record byte by byte.
+static_assert(kBoard.flash_hard_limit_ms + (fw::ParameterStore::kMaxRecordBytes * kBoard.flash_program_timeout_us + 999U) / 1000U <=
+                  ballwheel::link::kParamSaveMaxMs,
+              "link::kParamSaveMaxMs covers the flash driver's bounds");
 
 using ballwheel::target::Late;  // late.hpp
 

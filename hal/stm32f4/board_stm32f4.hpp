@@ -180,11 +180,16 @@ struct Stm32f4Board {
   std::uint32_t param_sector_count = 2;
   std::uint32_t param_sector_bytes = 128U * 1024U;
   std::uint32_t param_base_address = 0x080C'0000U;  ///< sector 10
-  /// Bounds of the flash operations' waits [us at the 168 MHz core clock]:
-  /// a 128 KB erase at x32 takes 1-2 s (datasheet tERASE128KB), a byte 16 us
-  /// at most (tPROG). Past them the driver gives up and reports an error.
+  /// Bounds of the flash operations' waits, from the STM32F405/407 datasheet
+  /// (DS8626, "Flash memory programming"): a 128 KB sector erase at x32
+  /// parallelism takes 1 s typically and 2 s at most (tERASE128KB), a byte
+  /// 16 us typically and 100 us at most (tprog). The erase bound is twice the
+  /// maximum: past it the operation is a failure, reported once the flash is
+  /// no longer busy (stm32f4/flash_wait.hpp); past the hard limit the flash
+  /// is not waited for any longer and the watchdog resets the board.
   std::uint32_t flash_erase_timeout_ms = 4'000;
   std::uint32_t flash_program_timeout_us = 100;
+  std::uint32_t flash_hard_limit_ms = 8'000;
 
   // Independent watchdog (LSI 32 kHz nominal, 17..47 kHz: datasheet 6.3.8):
   // prescaler /4 (PR = 0), reload 160 -> 20 ms nominal, 13.6..37.6 ms.

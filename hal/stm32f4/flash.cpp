@@ -1,5 +1,6 @@
 #include "stm32f4/flash.hpp"
 
+#include "stm32f4/flash_wait.hpp"
 #include "stm32f4/registers.hpp"
 
 extern "C" {
@@ -25,10 +26,11 @@ static_assert((kTimedOut & reg::flash_sr::kErrors) == 0U);
 
 /// Starts the operation `cr` (with PSIZE, SER/SNB or PG) and, for a program,
 /// writes `value` to `address`; waits for BSY to clear with the watchdog
-/// refreshed, at most `limit` SysTick counts. Interrupts masked throughout.
-/// Returns FLASH_SR's error flags, | kTimedOut.
+/// refreshed (flash_wait.hpp: past `limit` SysTick counts it is a time-out,
+/// reported once BSY clears; past `hard_limit` the watchdog resets the board).
+/// Interrupts masked throughout. Returns FLASH_SR's error flags, | kTimedOut.
 BALLWHEEL_RAMFUNC std::uint32_t ram_operation(std::uint32_t cr, std::uintptr_t address, std::uint8_t value,
-                                              std::uint32_t limit) {
+                                              std::uint32_t limit, std::uint32_t hard_limit) {
   auto* const flash = reinterpret_cast<reg::Flash*>(reg::kFlashBase);  // NOLINT(performance-no-int-to-ptr)
   auto* const systick = reinterpret_cast<volatile std::uint32_t*>(reg::kSysTickBase);  // NOLINT(performance-no-int-to-ptr)
   auto* const iwdg_kr = reinterpret_cast<volatile std::uint32_t*>(reg::kIwdgBase);  // NOLINT(performance-no-int-to-ptr)
@@ -47,19 +49,18 @@ BALLWHEEL_RAMFUNC std::uint32_t ram_operation(std::uint32_t cr, std::uintptr_t a
   } else {
     flash->CR = cr | reg::flash_cr::kStrt;
   }
-  std::uint32_t elapsed = 0;
   std::uint32_t last = systick[2];  // SYST_CVR, counting down
-  std::uint32_t result = 0;
-  while ((flash->SR & reg::flash_sr::kBsy) != 0U) {
-    *iwdg_kr = reg::iwdg_bits::kKeyReload;
-    const std::uint32_t now = systick[2];
-    elapsed += (last - now) & reg::systick::kMax;
-    last = now;
-    if (elapsed > limit) {
-      result = kTimedOut;
-      break;
-    }
-  }
+  const bool timed_out = wait_while_flash_busy(
+      [flash] { return (flash->SR & reg::flash_sr::kBsy) != 0U; },
+      [systick, &last] {
+        const std::uint32_t now = systick[2];
+        const std::uint32_t d = (last - now) & reg::systick::kMax;
+        last = now;
+        return d;
+      },
+      [iwdg_kr] { *iwdg_kr = reg::iwdg_bits::kKeyReload; }, limit, hard_limit);
+  // BSY is clear: FLASH_CR may be written again without stalling the bus.
+  std::uint32_t result = timed_out ? kTimedOut : 0U;
   result |= flash->SR & reg::flash_sr::kErrors;
   // SER/PG off first, then LOCK: each a bus access the interface acts on.
   // cppcheck-suppress redundantAssignment
@@ -99,6 +100,7 @@ InternalFlash::InternalFlash(const Stm32f4Board& board, const ClockTree& clocks,
       first_sector_(board.param_first_sector),
       erase_timeout_counts_(counts(board.flash_erase_timeout_ms * 1000U, clocks.sysclk_hz)),
       program_timeout_counts_(counts(board.flash_program_timeout_us, clocks.sysclk_hz)),
+      hard_limit_counts_(counts(board.flash_hard_limit_ms * 1000U, clocks.sysclk_hz)),
       peripherals_(peripherals),
       // The linker's region and the board's sectors must be the same bytes.
       layout_ok_(base_ == board.param_base_address &&
@@ -116,7 +118,7 @@ bool InternalFlash::do_erase(std::size_t sector) {
   if (!layout_ok_ || peripherals_.amplifier_enabled()) return false;
   const std::uint32_t snb = first_sector_ + static_cast<std::uint32_t>(sector);
   const std::uint32_t cr = reg::flash_cr::kSer | (snb << reg::flash_cr::kSnbShift) | reg::flash_cr::kPsizeX32;
-  return finish(ram_operation(cr, 0, 0, erase_timeout_counts_));
+  return finish(ram_operation(cr, 0, 0, erase_timeout_counts_, hard_limit_counts_));
 }
 
 bool InternalFlash::do_program(std::size_t sector, std::size_t offset, std::span<const std::uint8_t> bytes) {
@@ -124,7 +126,8 @@ bool InternalFlash::do_program(std::size_t sector, std::size_t offset, std::span
   std::uint32_t result = 0;
   for (std::size_t i = 0; i < bytes.size() && result == 0U; ++i) {
     static_assert(reg::flash_cr::kPsizeX8 == 0U, "PSIZE = 00: byte parallelism, PG alone selects it");
-    result = ram_operation(reg::flash_cr::kPg, address(sector, offset + i), bytes[i], program_timeout_counts_);
+    result = ram_operation(reg::flash_cr::kPg, address(sector, offset + i), bytes[i], program_timeout_counts_,
+                           hard_limit_counts_);
   }
   if (!finish(result)) return false;
   // A bit that had to go from 0 to 1 did not: the byte holds the AND.

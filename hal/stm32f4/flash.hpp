@@ -17,8 +17,12 @@
 //    .ramfunc, which the start-up code copies with .data), with every
 //    interrupt masked (PRIMASK: the vector table and the handlers are in
 //    flash), and they refresh the independent watchdog while they wait;
-//  - each wait is bounded (board.flash_*_timeout): past it the driver reports
-//    an error instead of spinning forever with the watchdog fed;
+//  - each wait is bounded (board.flash_*_timeout, twice the datasheet's
+//    maximum): past it the operation counts as failed, reported once BSY has
+//    cleared (the loop never writes FLASH_CR nor returns to flash while BSY
+//    is set, which would stall the bus unwatched: flash_wait.hpp); a flash
+//    still busy at board.flash_hard_limit_ms stops being waited for with the
+//    watchdog fed, and the watchdog resets the board;
 //  - afterwards the ART accelerator's caches are reset, so that read() sees
 //    the new contents.
 //
@@ -70,6 +74,7 @@ class InternalFlash final : public hal::FlashSectors {  // NOLINT(cppcoreguideli
   std::uint32_t first_sector_;
   std::uint32_t erase_timeout_counts_;
   std::uint32_t program_timeout_counts_;
+  std::uint32_t hard_limit_counts_;
   const BoardPeripherals& peripherals_;
   bool layout_ok_;
   std::uint32_t last_error_ = 0;

@@ -85,6 +85,22 @@ def cmd_build(a):
         check(r.returncode == 0 and re.search(rf"{img}\.elf: stack worst case \d+ B of \d+ B",
                                               r.stdout) is not None,
               f"size report of {img}: stack bounded and within the reserve, no heap")
+    # The flash driver's RAM-resident routine (hal/stm32f4/flash.cpp) may call
+    # nothing: code in flash cannot be fetched while the flash erases.
+    # The linker script places .ramfunc in .data (copied to RAM at reset).
+    elf = os.path.join(a.image_dir, "firmware/target/ballwheel_stm32f4.elf")
+    out = subprocess.run([a.objdump, "-D", "-j", ".data", elf], capture_output=True, text=True).stdout
+    body, on = [], False
+    for l in out.splitlines():
+        if re.match(r"^[0-9a-f]+ <.*ram_operation.*>:$", l):
+            on = True
+        elif on and not l.strip():
+            break
+        elif on and re.match(r"^\s*[0-9a-f]+:", l):
+            body.append(l)
+    calls = [l.strip() for l in body if re.search(r"\t(bl|blx|bx|b\.w)\t", l) and "\tbx\tlr" not in l]
+    check(len(body) > 10 and not calls, f"the RAM-resident flash routine ({len(body)} instructions) calls nothing "
+                                        f"outside RAM ({calls[:3]})")
     return done()
 
 

@@ -37,6 +37,7 @@ enum class Kind : std::uint8_t {
   kPvd,              ///< the PVD interrupt pended in the NVIC (QEMU models no PWR)
   kMainStall,        ///< main() stalls 60 ticks, then 150 ticks
   kBoardAdcTrigger,  ///< the board's TIM2-compare ADC trigger instead of the emulator's software start
+  kSupplyLowAtBoot,  ///< PWR_CSR.PVDO reported set from boot on (the supply below 2.8 V)
 };
 
 constexpr std::uint32_t kInjectTick = 150;
@@ -51,6 +52,7 @@ constexpr Name kNames[] = {
     {"bad_address", Kind::kBadAddress},       {"undefined_instruction", Kind::kUndefined},
     {"divide_by_zero", Kind::kDivideByZero},  {"pvd", Kind::kPvd},
     {"main_stall", Kind::kMainStall},         {"board_adc_trigger", Kind::kBoardAdcTrigger},
+    {"supply_low_at_boot", Kind::kSupplyLowAtBoot},
 };
 
 Kind g_kind = Kind::kNone;
@@ -64,7 +66,7 @@ std::atomic<std::uint32_t> g_isr_max{0};      ///< the whole tick interrupt, any
 std::atomic<std::uint32_t> g_isr_law_max{0};  ///< ... ticks that ended balancing (the law ran)  // volatile: the compiler may not see the null
 
 bool is_fault(Kind k) {
-  return k != Kind::kNone && k != Kind::kMainStall && k != Kind::kBoardAdcTrigger;
+  return k != Kind::kNone && k != Kind::kMainStall && k != Kind::kBoardAdcTrigger && k != Kind::kSupplyLowAtBoot;
 }
 
 [[noreturn]] void inject(Kind k) {
@@ -116,6 +118,12 @@ void begin() {
 bw::SampleTrigger sample_trigger(bw::SampleTrigger normal) {
   return g_kind == Kind::kBoardAdcTrigger ? bw::SampleTrigger::kTimerCompare : normal;
 }
+
+bw::SupplyReading supply_reading(bw::SupplyReading normal) {
+  return g_kind == Kind::kSupplyLowAtBoot ? bw::SupplyReading::kLowForEmulatorTest : normal;
+}
+
+bool supply_low_at_boot(bool measured) { return measured || g_kind == Kind::kSupplyLowAtBoot; }
 
 void in_tick(const Telemetry& t) {
   g_tick.store(t.tick, std::memory_order_relaxed);

@@ -4,7 +4,9 @@
 // event injected from inside the running image, chosen by QEMU's command line
 // (-semihosting-config ...,arg=KIND): a stack overflow inside the tick, a null
 // pointer, a bad address, an undefined instruction, a divide by zero, the PVD
-// interrupt, main() stalling, or the board's ADC trigger (which QEMU ignores).
+// interrupt, main() stalling, the board's ADC trigger (which QEMU ignores), or
+// the supply below the PVD's threshold from boot (PVDO reported set: QEMU
+// models no PWR).
 // A fault is injected at tick 150 of the first boot only; the fault path then
 // resets the machine (QEMU has no watchdog) and the second boot prints the
 // record in its Hello (the link's FaultRecord). Never flashed: it uses
@@ -47,6 +49,8 @@ inline constexpr std::uint32_t kExitTick = 800;
 #if BALLWHEEL_FAULT_TEST
 void begin();
 [[nodiscard]] hal::stm32f4::SampleTrigger sample_trigger(hal::stm32f4::SampleTrigger normal);
+[[nodiscard]] hal::stm32f4::SupplyReading supply_reading(hal::stm32f4::SupplyReading normal);
+[[nodiscard]] bool supply_low_at_boot(bool measured);
 void in_tick(const Telemetry& t);
 /// The tick interrupt's whole cost [SysTick counts], from its entry to after
 /// the link's tick_end(), for the end line's maxima (tests/target `cost`).
@@ -57,6 +61,8 @@ inline void begin() {}
 [[nodiscard]] inline hal::stm32f4::SampleTrigger sample_trigger(hal::stm32f4::SampleTrigger normal) {
   return normal;
 }
+[[nodiscard]] inline hal::stm32f4::SupplyReading supply_reading(hal::stm32f4::SupplyReading normal) { return normal; }
+[[nodiscard]] inline bool supply_low_at_boot(bool measured) { return measured; }
 inline void in_tick(const Telemetry& /*t*/) {}
 inline void after_tick(const Telemetry& /*t*/, std::uint32_t /*cycles*/) {}
 inline void in_main_loop(const MainLoopView& /*v*/) {}

@@ -45,9 +45,11 @@
 #include "stm32f4/cycle_counter.hpp"
 #include "stm32f4/fault.hpp"
 #include "stm32f4/gpio.hpp"
+#include "stm32f4/power.hpp"
 #include "stm32f4/tick_timer.hpp"
 #include "stm32f4/uart.hpp"
 #include "stm32f4/watchdog.hpp"
+#include "board_state.hpp"
 #include "fault_test.hpp"
 
 #ifndef BALLWHEEL_EMULATOR_RUN
@@ -172,16 +174,24 @@ int main() {
   const bw::ClockTree clocks = bw::configure_clocks(kBoard.clocks);
   g_board.init(clocks, kBoard,
                fw::target::fault_test::sample_trigger(BALLWHEEL_EMULATOR_RUN ? bw::SampleTrigger::kSoftwareForEmulator
-                                                                             : bw::SampleTrigger::kTimerCompare));
+                                                                             : bw::SampleTrigger::kTimerCompare),
+               fw::target::fault_test::supply_reading(bw::SupplyReading::kPvdOutput));
   bw::gpio::configure_output_low(kBoard.led_heartbeat);
   bw::gpio::configure_output_low(kBoard.led_fault);
   bw::gpio::configure_output_low(kBoard.led_balancing);
-  (void)g_uart.init(clocks, kBoard);  // baud_ok false only on the PLL-less HSI (and QEMU)
+  const bw::UartSetup uart = g_uart.init(clocks, kBoard);  // baud_ok false only on the PLL-less HSI (and QEMU)
+  // Configured now (it runs from enable_tick_timer() below): its rate is Hello's.
+  const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
+  const ballwheel::target::BootClock clock =
+      ballwheel::target::boot_clock(clocks, tick, uart.actual_baud, uart.baud_ok, BALLWHEEL_EMULATOR_RUN != 0,
+                                    fw::target::fault_test::supply_low_at_boot(bw::supply_low_at_boot()));
+  g_board.set_clock_as_planned(clock.may_arm);
 
   static constexpr app::ImageInfo kImage{BALLWHEEL_IMAGE_NAME, BALLWHEEL_GIT_HASH, kBuildType};
   app::BootInfo boot{};
   boot.reset_cause = bw::watchdog::take_reset_cause();
   boot.last_fault = to_link(bw::previous_fault());
+  boot.board = clock.state;
 #if BALLWHEEL_EMULATOR_RUN
   ballwheel::hal::FlashSectors& flash = g_flash;
 #else
@@ -196,7 +206,6 @@ int main() {
   app::Application& link = g_link.emplace(loop, g_uart, &store, board, boot, kImage, kAdjust);
   link.announce();
 
-  const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
   if (tick.ok) {
     bw::watchdog::start(kBoard);
     bw::enable_tick_timer();
@@ -212,10 +221,12 @@ int main() {
     link.poll();
     fw::target::fault_test::in_main_loop(
         {loop.telemetry().tick, g_uart.tx_idle(), g_board.stale_samples(), g_uart.rx_overruns()});
-    // Sleep until the next interrupt unless bytes wait: with PRIMASK set, an
-    // interrupt that became pending after the check still ends the WFI.
+    // Sleep until the next interrupt unless work waits: the received bytes,
+    // and whatever the tick queued after poll() returned (an answer, a
+    // result, telemetry). Checked with PRIMASK set, so that an interrupt that
+    // queues work after the check still ends the WFI (it is pending).
     __asm volatile("cpsid i" ::: "memory");
-    if (g_uart.rx_empty()) __asm volatile("wfi");
+    if (g_uart.rx_empty() && link.idle()) __asm volatile("wfi");
     __asm volatile("cpsie i" ::: "memory");
   }
 }

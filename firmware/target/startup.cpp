@@ -14,9 +14,10 @@
 //      out) and the static constructors; then VTOR written (the image also
 //      works behind a boot loader), the fault handling (SHCSR, DIV_0_TRP, the
 //      MPU's stack guard and null-pointer region) and the supply supervisor
-//      (PVD); then .data copied from flash, .bss zeroed, the previous fault's
-//      record taken out of .noinit, the static constructors (.preinit_array,
-//      .init_array), main().
+//      (PVD: its edge armed, then the detector on and its output read); then
+//      .data copied from flash, .bss zeroed, the previous fault's record taken
+//      out of .noinit, whether the supply was low at boot kept, the static
+//      constructors (.preinit_array, .init_array), main().
 //
 // The vector table follows RM0090 §12.2 Table 61 (STM32F405xx/07xx): 16 core
 // exceptions, then 82 interrupts. TIM2 (IRQ 28) runs the loop, USART1 (IRQ 37)
@@ -75,7 +76,7 @@ extern "C" void ballwheel_reset_continue() {
   bw::safe_outputs_at_reset();  // first: the motor off, whatever follows
   point_vtor_at_the_vector_table();
   bw::configure_fault_handling();
-  bw::start_supply_supervisor(bw::kStm32f4Board);
+  const bool supply_low = bw::start_supply_supervisor(bw::kStm32f4Board);
   // Word copies through volatile pointers: the compiler may not turn these
   // loops into memcpy/memset calls before .data exists.
   volatile std::uint32_t* dst = &_sdata;
@@ -87,6 +88,7 @@ extern "C" void ballwheel_reset_continue() {
   // cppcheck-suppress comparePointers
   for (volatile std::uint32_t* p = &_sbss; p < &_ebss;) *p++ = 0U;
   bw::take_fault_record_at_boot();
+  bw::record_supply_at_boot(supply_low);
   // cppcheck-suppress comparePointers
   for (InitFunction* f = __preinit_array_start; f < __preinit_array_end; ++f) (*f)();
   // cppcheck-suppress comparePointers

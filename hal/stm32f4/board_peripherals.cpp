@@ -12,10 +12,12 @@ namespace {
 constexpr std::uint16_t kDacMaxCode = 4095;
 }
 
-void BoardPeripherals::init(const ClockTree& clocks, const Stm32f4Board& board, SampleTrigger trigger) {
+void BoardPeripherals::init(const ClockTree& clocks, const Stm32f4Board& board, SampleTrigger trigger,
+                            SupplyReading supply) {
   using namespace reg;
   board_ = &board;
   trigger_ = trigger;
+  supply_forced_low_ = supply == SupplyReading::kLowForEmulatorTest;
   const std::uint16_t zero_volt_code = board.description().dac_code_for_voltage(0.0F);
   Rcc& rcc = reg::rcc();
 

@@ -15,8 +15,14 @@
 // the loop's fault (FaultReason::kSensorTimeout), which reset_fault() clears;
 // the HAL keeps no fault of its own, only the count (stale_samples()).
 //
-// Calling context: init() once from main() after configure_clocks() and
-// before configure_tick_timer(), with interrupts disabled;
+// The board's own state the loop asks about before it arms: supply_low() is
+// the PVD's output PWR_CSR.PVDO (read at an arm and at every balancing tick),
+// clock_as_planned() what main() found when it set the clock tree up
+// (set_clock_as_planned(): the crystal's PLL, the 1 kHz tick and the link's
+// baud; the emulator images waive it, QEMU having no clock tree).
+//
+// Calling context: init() and set_clock_as_planned() once from main() after
+// configure_clocks() and before the tick starts, with interrupts disabled;
 // note_main_loop_pass() from main()'s loop (thread mode), once per pass;
 // everything else from the 1 kHz tick interrupt only (ControlLoop::tick()
 // calls the hal::Peripherals methods). Budget: each call is a few register
@@ -28,6 +34,7 @@
 #include "ballwheel/hal/peripherals.hpp"
 #include "stm32f4/board_stm32f4.hpp"
 #include "stm32f4/clock.hpp"
+#include "stm32f4/power.hpp"
 
 namespace ballwheel::hal::stm32f4 {
 
@@ -43,6 +50,12 @@ enum class SampleTrigger : std::uint8_t {
   kSoftwareForEmulator,
 };
 
+/// Where supply_low() reads the supply from.
+enum class SupplyReading : std::uint8_t {
+  kPvdOutput,             ///< the board: PWR_CSR.PVDO (stm32f4/power.hpp)
+  kLowForEmulatorTest,    ///< the fault-test image's `supply_low` run only: always low (QEMU models no PWR)
+};
+
 // Final, a static object of main.cpp, never deleted through the base (whose
 // destructor is protected): the implicit public destructor is fine.
 class BoardPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
@@ -50,7 +63,11 @@ class BoardPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguide
   constexpr BoardPeripherals() = default;
 
   void init(const ClockTree& clocks, const Stm32f4Board& board,
-            SampleTrigger trigger = SampleTrigger::kTimerCompare);
+            SampleTrigger trigger = SampleTrigger::kTimerCompare,
+            SupplyReading supply = SupplyReading::kPvdOutput);
+  /// Thread mode, at boot before the tick starts: whether the loop may arm
+  /// on this clock (clock_as_planned()).
+  void set_clock_as_planned(bool planned) { clock_as_planned_ = planned; }
 
   /// Thread mode: main()'s loop calls this once per pass (one store); the
   /// tick's main_loop_ran() then answers true once.
@@ -65,6 +82,8 @@ class BoardPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguide
   void set_amplifier_enabled(bool enabled) override;
   std::uint16_t tick_period_count() override;
   void tick_completed() override;
+  bool supply_low() override { return supply_forced_low_ || supply_below_threshold(); }
+  bool clock_as_planned() override { return clock_as_planned_; }
 
   /// Ticks whose ball sample had not arrived (stale) since boot.
   [[nodiscard]] std::uint32_t stale_samples() const { return stale_samples_; }
@@ -76,6 +95,8 @@ class BoardPeripherals final : public hal::Peripherals {  // NOLINT(cppcoreguide
   SampleTrigger trigger_ = SampleTrigger::kTimerCompare;
   bool sample_fresh_ = false;
   bool amplifier_enabled_ = false;
+  bool supply_forced_low_ = false;
+  bool clock_as_planned_ = false;
   std::atomic<bool> main_loop_pass_{false};
 };
 static_assert(std::atomic<bool>::is_always_lock_free);

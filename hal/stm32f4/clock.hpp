@@ -43,4 +43,10 @@ struct ClockTree {
 
 [[nodiscard]] ClockTree configure_clocks(const ClockPlan& plan);
 
+/// Whether the tree is the planned one: the crystal through the PLL at the
+/// plan's SYSCLK (what the loop's timing and the link's baud were designed for).
+[[nodiscard]] constexpr bool is_planned(const ClockTree& tree, const ClockPlan& plan) {
+  return tree.source == ClockSource::kHsePll && tree.sysclk_hz == plan.pll_sysclk_hz();
+}
+
 }  // namespace ballwheel::hal::stm32f4

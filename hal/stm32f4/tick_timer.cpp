@@ -10,6 +10,8 @@ TickTimerSetup configure_tick_timer(const ClockTree& clocks, const Stm32f4Board&
   if (clocks.apb1_timer_hz % board.tick_counter_hz != 0U) return s;
   s.prescaler = clocks.apb1_timer_hz / board.tick_counter_hz - 1U;
   s.reload = board.tick_counts - 1U;
+  s.rate_millihz = static_cast<std::uint32_t>(static_cast<std::uint64_t>(clocks.apb1_timer_hz) * 1000U /
+                                              (static_cast<std::uint64_t>(s.prescaler + 1U) * (s.reload + 1U)));
 
   Rcc& rcc = reg::rcc();
   rcc.APB1ENR = rcc.APB1ENR | rcc_apb1enr::kTim2en;

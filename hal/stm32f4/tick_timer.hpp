@@ -35,6 +35,7 @@ struct TickTimerSetup {
   std::uint32_t prescaler = 0;  ///< PSC written
   std::uint32_t reload = 0;     ///< ARR written
   std::uint32_t adc_trigger_count = 0;  ///< CCR2 written: the conversion starts at this count of each period
+  std::uint32_t rate_millihz = 0;  ///< the update rate the timer clock gives [mHz] (1 000 000: 1 kHz; 0 unless ok)
 };
 
 /// Configures TIM2 and TIM5 (the period count) and enables TIM2's interrupt in

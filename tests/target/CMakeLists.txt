@@ -25,6 +25,7 @@
 #                                stack use, no lockup, the record in the next boot's Hello
 #   target.main_loop_stall       ... with main() stalled: main_loop_stalled at the 101st tick
 #   target.adc_trigger_ignored   ... with the board's ADC trigger: every sample stale, sensor_timeout
+#   target.supply_low_at_boot    ... with the PVD's output set from boot: Hello says so, every arm refused
 #   target.flash_wait            the flash driver's wait against a simulated flash (host)
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 find_program(BALLWHEEL_ARM_GXX arm-none-eabi-g++)
@@ -119,6 +120,7 @@ foreach(kind stack_overflow null_pointer bad_address undefined_instruction divid
 endforeach()
 ballwheel_target_test(main_loop_stall TIMEOUT 120 ARGS stall --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(adc_trigger_ignored TIMEOUT 120 ARGS adc-trigger --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
+ballwheel_target_test(supply_low_at_boot TIMEOUT 120 ARGS supply --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 
 # The flash driver's wait on a simulated flash interface (QEMU has none).
 add_executable(flash_wait_test flash_wait_test.cpp)

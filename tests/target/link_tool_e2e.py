@@ -4,7 +4,8 @@
 QEMU's serial0 (USART1) is a TCP server on 127.0.0.1; each ballwheel-link call
 is one connection, as a user's would be. Checks (issue 14, item 6):
 
-  hello              the image answers: its name, protocol 2, its parameter count
+  hello              the image answers: its name, protocol 3, its parameter count, its clock
+                     (QEMU's 16 MHz HSI), arming waived (an emulator image)
   params list        every parameter, as many as Hello says
   params set / get   a value set over the link is the value read back
   params set (bad)   out of the table's range: refused with the bound, nothing sent
@@ -99,8 +100,11 @@ def main():
             return 1
 
         code, out, err = tool("hello")
-        check(code == 0 and "image       ballwheel_stm32f4_emulator" in out and "protocol 2" in out,
-              "hello: the emulator image, protocol 2")
+        check(code == 0 and "image       ballwheel_stm32f4_emulator" in out and "protocol 3" in out,
+              "hello: the emulator image, protocol 3")
+        check("clock       hsi (no PLL), core 16.000 MHz, tick 1000.000 Hz, link 941176 baud (+2.12 %, beyond the tolerance)"
+              in out and "arming      allowed on any clock" in out and "supply      not low at boot" in out,
+              f"hello: QEMU's clock, arming waived for the emulator image, the supply ({out.splitlines()[-3:]})")
         count = None
         for line in out.splitlines():
             if line.startswith("parameters  "):

@@ -14,8 +14,8 @@
               consecutive, each field against its independent value; a burst
               of 50 commands, all acknowledged in order
   board       boot the board image in QEMU: it stays idle at 0 V, the link's
-              commands reach the loop, arm is refused on QEMU's synthetic
-              sensor (outside the arming window), a save meets no flash
+              commands reach the loop, arm is refused on QEMU's 16 MHz clock
+              (not the planned one: refused_clock), a save meets no flash
   cost        the instruction count of a tick with telemetry on, under -icount
   fault       the fault-test image with one fault (--kind): the fault path stops
               the motor before it touches the stack, records, resets; the next
@@ -23,6 +23,8 @@
   stall       the fault-test image with main() stalled: the loop's watch on it
   adc-trigger the fault-test image with the board's hardware ADC trigger, which
               QEMU ignores: every sample stale, the loop's sensor_timeout
+  supply      the fault-test image with the PVD's output set from boot: one
+              boot, Hello says so, every arm refused (refused_supply_low)
 
 Every QEMU run has its own time-out; exit status 0 = pass, 1 = fail.
 """
@@ -310,8 +312,16 @@ def close(x, y, rel=1e-5, abs_=1e-6):
     return math.isfinite(x) and abs(x - y) <= max(abs_, rel * abs(y))
 
 
-def check_hello(h, image, build_suffix=""):
-    """Hello's fields against what the image must say about itself under QEMU."""
+# QEMU models no RCC: the clock code falls back to the 16 MHz HSI without its
+# PLL (docs/emulator.md), where USART1's nearest divider is 16 MHz / 921600 =
+# 17.4 -> 17: 941 176 baud, 2.1 % fast, beyond the 1.5 % the board accepts.
+QEMU_CORE_HZ = 16_000_000
+QEMU_BAUD = round(QEMU_CORE_HZ / round(QEMU_CORE_HZ / 921600))
+
+
+def check_hello(h, image, build_suffix="", waived=True):
+    """Hello's fields against what the image must say about itself under QEMU.
+    waived: an image that arms on any clock (emulator, PIL), saying so."""
     if not check(h is not None, "a Hello arrives"):
         return
     check(h["protocol_version"] == lc.PROTOCOL_VERSION, f"protocol version {lc.PROTOCOL_VERSION}")
@@ -322,6 +332,14 @@ def check_hello(h, image, build_suffix=""):
     # QEMU models no RCC: no reset flag is ever set.
     check(h["reset_cause"] == "none", f"reset cause {h['reset_cause']!r} (QEMU sets no RCC_CSR flag)")
     check(h["tick_period_us"] == 1000, "tick period 1000 us (1 kHz)")
+    check(lc.CLOCK_SOURCES.get(h["clock_source"]) == "hsi" and h["core_clock_hz"] == QEMU_CORE_HZ,
+          f"clock: the HSI at 16 MHz, QEMU having no RCC ({h['clock_source']}, {h['core_clock_hz']} Hz)")
+    check(h["tick_rate_millihz"] == 1_000_000, f"tick rate 1 kHz from the HSI's timer clock ({h['tick_rate_millihz']} mHz)")
+    check(h["uart_baud"] == QEMU_BAUD, f"link {h['uart_baud']} baud: 16 MHz / 17")
+    want = lc.BOARD_CLOCK_CHECK_WAIVED if waived else 0
+    check(h["board_flags"] == want,
+          f"flags 0x{h['board_flags']:02x}: not the planned clock, the baud out of tolerance, "
+          f"{'the clock check waived' if waived else 'so arming is refused'}, the supply not low at boot")
 
 
 def link_session(a, elf=None):
@@ -653,7 +671,7 @@ def cmd_board(a):
     try:
         if not check(boot is not None, "the board image announces itself: Hello at boot"):
             return done()
-        check_hello(boot[1], "ballwheel_stm32f4")
+        check_hello(boot[1], "ballwheel_stm32f4", waived=False)
         # QEMU's flash reads 0 in the parameter sectors: no valid slot.
         check(boot[1]["param_source"] == 0 and boot[1]["param_load_detail"] == 0,
               "parameters: the defaults (no valid slot in sectors 10 and 11)")
@@ -670,9 +688,12 @@ def cmd_board(a):
         theta1 = (0 - ADC_ZERO_V / ADC_VOLTS_PER_CODE) * ADC_VOLTS_PER_CODE * BALL_RAD_PER_ADC_V
         check(all(m["adc_code"] == 0 and close(m["theta1_rad"], theta1) for m in first),
               f"ADC code 0 under QEMU: theta1 = {theta1:.3f} rad")
+        # The board image on QEMU's 16 MHz HSI: not the planned clock, so the
+        # loop refuses to arm before it looks at the sensor (whose code 0 would
+        # be outside the window too).
         ack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
-        check(ack is not None and ack[0] == "CommandAck" and lc.ARM.get(ack[1]["arm"]) == "refused_theta1",
-              f"arm reaches the loop, which refuses outside its window ({ack})")
+        check(ack is not None and ack[0] == "CommandAck" and lc.ARM.get(ack[1]["arm"]) == "refused_clock",
+              f"arm reaches the loop, which refuses: not the planned clock ({ack})")
         after = b.telemetry(3, 20)
         check(len(after) == 3 and all(m["mode"] == 0 and m["dac_code"] == ZERO_VOLT_DAC_CODE for m in after),
               "refused: still idle, 0 V")
@@ -889,10 +910,35 @@ def cmd_adc_trigger(a):
     return done()
 
 
+def cmd_supply(a):
+    """The fault-test image with the PVD's output reported set from boot
+    (QEMU models no PWR): one boot, its Hello says so, the loop (which the
+    image arms at every tick, window open) refuses every arm with its own
+    reason, 0 V, amplifier off; no fault path, no reset."""
+    status, b = run_fault_image(a, "supply_low_at_boot", telemetry=True)
+    check(status == 0, "QEMU exits with status 0: the image ran to its end")
+    boots = [m for n, m in b.messages if n == "Hello"]
+    check(len(boots) == 1, f"one boot, one Hello: the low supply at boot is not the fault path ({len(boots)})")
+    if boots:
+        check(boots[0]["board_flags"] & lc.BOARD_SUPPLY_LOW_AT_BOOT != 0, "Hello: the supply was low at boot")
+        check(not boots[0]["fault_valid"], "no fault record")
+    t = [m for n, m in b.messages if n == "Telemetry"]
+    if not check(len(t) > 100, f"telemetry from the run ({len(t)} frames)"):
+        return done()
+    check(all(lc.ARM.get(m["arm"]) == "refused_supply_low" for m in t[1:]),
+          f"every tick: the arm refused, refused_supply_low ({sorted({lc.ARM.get(m['arm']) for m in t[1:]})})")
+    check(all(lc.MODES[m["mode"]] == "idle" and m["dac_code"] == ZERO_VOLT_DAC_CODE and m["commanded_v"] == 0.0
+              and m["law_v"] == 0.0 for m in t),
+          "never balancing: idle at the 0 V DAC code, the law never evaluated")
+    endl = [l for l in b.stderr if l.startswith("BW end ")]
+    check(len(endl) == 1, "the image reaches its end line")
+    return done()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=["build", "no-double", "double-canary", "malloc-canary",
-                                        "link", "cost", "board", "fault", "stall", "adc-trigger"])
+                                        "link", "cost", "board", "fault", "stall", "adc-trigger", "supply"])
     ap.add_argument("--check", choices=["hello", "params", "telemetry", "commands"], default="hello")
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--fault-elf")
@@ -908,13 +954,13 @@ def main():
     ap.add_argument("--shift", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=60)
     a = ap.parse_args()
-    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger") and not (a.elf and os.path.isfile(a.elf)):
+    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger", "supply") and not (a.elf and os.path.isfile(a.elf)):
         print(f"error: --elf: no such image: {a.elf}", file=sys.stderr)
         return 2
     return {"build": cmd_build, "no-double": cmd_no_double, "double-canary": cmd_double_canary,
             "malloc-canary": cmd_malloc_canary, "link": cmd_link, "cost": cmd_cost,
             "board": cmd_board, "fault": cmd_fault, "stall": cmd_stall,
-            "adc-trigger": cmd_adc_trigger}[a.command](a)
+            "adc-trigger": cmd_adc_trigger, "supply": cmd_supply}[a.command](a)
 
 
 if __name__ == "__main__":

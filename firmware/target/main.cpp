@@ -2,21 +2,30 @@
 // flash, the loop, the link's application layer (firmware/app, tested on the
 // host), USART1 and the two interrupts; docs/link.md "The board's side".
 //
-// Contexts:
-//   TIM2_IRQHandler (1 kHz, NVIC priority 1: the highest in use but the fault
-//     and PVD handlers): link.tick_begin() applies the requests queued for this
-//     tick, loop.tick() runs the loop (it reads the ball sample TIM2's compare
-//     event converted before the period, and ends by refreshing the watchdog
-//     through the HAL's tick_completed(): only a completed tick keeps the
-//     board alive), link.tick_end() queues the tick's telemetry with the
-//     interrupt's cost so far. No encoding, no UART access, nothing blocks.
-//   USART1_IRQHandler (priority 2, below the tick): bytes between USART1 and
-//     its ring buffers (hal/stm32f4/uart.hpp).
+// Contexts (docs/performance.md "Interrupts" has each one's worst case):
+//   USART1_IRQHandler (NVIC priority 1, above the tick: a received byte must
+//     be read within one byte time, 10.85 us, whatever the tick costs): bytes
+//     between USART1 and its ring buffers (hal/stm32f4/uart.hpp), a bounded
+//     handler.
+//   TIM2_IRQHandler (1 kHz, priority 2): link.tick_begin() applies the
+//     requests queued for this tick, loop.tick() runs the loop (it reads the
+//     ball sample TIM2's compare event converted before the period, and ends
+//     by refreshing the watchdog through the HAL's tick_completed(): only a
+//     completed tick keeps the board alive), link.tick_end() queues the tick's
+//     telemetry with the interrupt's own cost so far (USART1's preemption
+//     taken out); its whole own cost is kept as the largest since boot
+//     (Counters). No encoding, no UART access, nothing blocks.
+//   PVD_IRQHandler and the faults (priority 0 and above): the fault path.
 //   main() (thread mode): boot, then link.poll() (deframes requests, answers,
-//     encodes telemetry into frames) and WFI while nothing was received.
+//     encodes telemetry into frames) and WFI once nothing is left to do,
+//     checked with interrupts masked.
 //
 // At boot the image sends one unsolicited Hello: image, parameter source,
-// reset cause and the previous boot's fault record (hal/stm32f4/fault.hpp).
+// reset cause, the previous boot's fault record (hal/stm32f4/fault.hpp), the
+// clock it runs on and whether the supply was low at boot. On a clock other
+// than the planned one (the crystal failed, or the USART's baud is off) the
+// loop never arms (ArmResult::kRefusedClock); the emulator images, on QEMU's
+// clock, are excepted and say so (Hello::board_flags).
 //
 // Images (firmware/target/CMakeLists.txt):
 //   ballwheel_stm32f4           the board; the parameters in flash sectors 10
@@ -152,6 +161,12 @@ LinkFaultRecord to_link(const bw::FaultRecord* f) {
 
 extern "C" void TIM2_IRQHandler() {
   const std::uint32_t entry = bw::cycles::now();
+  const std::uint32_t uart_at_entry = g_uart.interrupt_cycles_total();
+  // The tick's own cost since entry: USART1's interrupt, which preempts it,
+  // taken out (its own worst is measured apart: docs/performance.md).
+  const auto own = [entry, uart_at_entry] {
+    return bw::cycles::since(entry) - (g_uart.interrupt_cycles_total() - uart_at_entry);
+  };
   bw::acknowledge_tick();
   g_link->tick_begin();
 #if BALLWHEEL_FAULT_TEST
@@ -162,8 +177,9 @@ extern "C" void TIM2_IRQHandler() {
   const fw::Telemetry& t = g_loop->telemetry();
   fw::target::fault_test::in_tick(t);
   update_leds(t);
-  g_link->tick_end(bw::cycles::since(entry));
-  fw::target::fault_test::after_tick(t, bw::cycles::since(entry));  // empty but in the fault-test image
+  g_link->tick_end(own());
+  fw::target::fault_test::after_tick(t, own());  // empty but in the fault-test image
+  g_link->note_interrupt_cycles(own());          // Counters::tick_isr_max_cycles
 }
 
 extern "C" void USART1_IRQHandler() { g_uart.on_interrupt(); }

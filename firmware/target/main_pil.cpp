@@ -19,14 +19,18 @@
 //     WFI, so its main loop polls instead of sleeping.
 //
 // Contexts:
-//   TIM2_IRQHandler (priority 1): the update flag set means a period of the
+//   USART1_IRQHandler (priority 1, above the tick): hal/stm32f4/uart.hpp's
+//     rings (USART image).
+//   TIM2_IRQHandler (priority 2): the update flag set means a period of the
 //     board's clock ended -> PilServer::timer_period() (the link's time-out;
-//     real time: the tick); then PilServer::run_pending() runs the tick of a
-//     sensor frame (lockstep: the interrupt main() pends on take_tick_request()).
-//   USART1_IRQHandler (priority 2): hal/stm32f4/uart.hpp's rings (USART image).
+//     real time: the tick); then PilServer::run_pending(): a session's start
+//     or stop, the tick of a sensor frame (lockstep), or else the
+//     application's queued requests (main() pends the interrupt on
+//     take_tick_request(): no request waits for a timer period).
 //   main() (thread mode): Application::poll() (frames in; PIL frames to the
-//     server), PilServer::poll() (answers out), WFI while idle (USART image;
-//     the semihosting image polls its port instead).
+//     server), PilServer::poll() (answers out), WFI once nothing is left to
+//     do, checked with interrupts masked (USART image; the semihosting image
+//     polls its port instead).
 
 #include <cstddef>
 #include <cstdint>
@@ -38,12 +42,14 @@
 #include "ballwheel/app/application.hpp"
 #include "ballwheel/firmware/control_loop.hpp"
 #include "late.hpp"
+#include "board_state.hpp"
 #include "ballwheel/firmware/parameter_store.hpp"
 #include "ballwheel/pil/pil_server.hpp"
 #include "stm32f4/board_stm32f4.hpp"
 #include "stm32f4/clock.hpp"
 #include "stm32f4/cycle_counter.hpp"
 #include "stm32f4/fault.hpp"
+#include "stm32f4/power.hpp"
 #include "stm32f4/ram_flash.hpp"
 #include "stm32f4/registers.hpp"
 #include "stm32f4/tick_timer.hpp"
@@ -105,14 +111,17 @@ void open_port() {
 }
 
 /// Idle: the port cannot wake a WFI; the next read is the wait.
-void idle() {}
+void idle(const app::Application& /*link*/, const pil::PilServer& /*server*/) {}
 #else
 bw::Uart g_port;
 
-/// Idle: sleep until an interrupt (a received byte, the timer) unless a byte waits.
-void idle() {
+/// Idle: sleep until an interrupt (a received byte, the timer) unless work
+/// waits: received bytes, or what the tick queued after the pass (answers,
+/// results), or a tick to pend. Checked with PRIMASK set: an interrupt that
+/// queues work after the check is pending and still ends the WFI.
+void idle(const app::Application& link, const pil::PilServer& server) {
   __asm volatile("cpsid i" ::: "memory");
-  if (g_port.rx_empty()) __asm volatile("wfi");
+  if (g_port.rx_empty() && link.idle() && server.idle()) __asm volatile("wfi");
   __asm volatile("cpsie i" ::: "memory");
 }
 #endif
@@ -169,14 +178,25 @@ int main() {
   const bw::ClockTree clocks = bw::configure_clocks(kBoard.clocks);
 #if BALLWHEEL_PIL_SEMIHOST
   open_port();
+  const std::uint32_t baud = 0;  // no USART: no baud to be off
+  const bool baud_ok = true;
 #else
-  (void)g_port.init(clocks, kBoard);
+  const bw::UartSetup uart = g_port.init(clocks, kBoard);
+  const std::uint32_t baud = uart.actual_baud;
+  const bool baud_ok = uart.baud_ok;
 #endif
+  // Configured now (it runs from enable_tick_timer() below): its rate is Hello's.
+  const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
+  // The loop drives no motor here (pil::LinkPeripherals): it arms on any
+  // clock (Hello says so, and which clock it is).
+  const ballwheel::target::BootClock clock =
+      ballwheel::target::boot_clock(clocks, tick, baud, baud_ok, true, bw::supply_low_at_boot());
 
   static constexpr app::ImageInfo kImage{BALLWHEEL_IMAGE_NAME, BALLWHEEL_GIT_HASH, BALLWHEEL_BUILD_TYPE "+PIL"};
   app::BootInfo boot{};
   boot.reset_cause = bw::watchdog::take_reset_cause();
   boot.last_fault = to_link(bw::previous_fault());
+  boot.board = clock.state;
   fw::ParameterStore& store = g_store.emplace(g_flash);
   boot.parameters = store.load();
   const ballwheel::hal::BoardDescription board = kBoard.description();
@@ -187,7 +207,6 @@ int main() {
   link.set_extension(&server);
   link.announce();
 
-  const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
   if (tick.ok) bw::enable_tick_timer();  // else no clock: lockstep ticks still run, the time-out does not
   __asm volatile("cpsie i" ::: "memory");
 
@@ -204,6 +223,6 @@ int main() {
     const std::uint32_t pass = bw::cycles::since(start);
     const std::uint32_t in_tick = server.tick_cycles_total() - ticks_before;
     if (server.frames_moved() != moved) server.note_frame_cycles(pass > in_tick ? pass - in_tick : 0U);
-    idle();
+    idle(link, server);
   }
 }

@@ -60,7 +60,10 @@ struct Stm32f4Board {
   std::uint32_t tick_counter_hz = 1'000'000;
   std::uint32_t tick_counts = 1'000;
   std::uint32_t tick_irq = 28;        ///< TIM2 global interrupt (RM0090 §12.2 Table 61)
-  std::uint8_t tick_priority = 0x10;  ///< NVIC priority byte (4 bits used): 1, the highest in use
+  /// NVIC priority byte (4 bits used): 2, below USART1's receive (which must
+  /// read each byte within one byte time, whatever the tick costs) and above
+  /// nothing else in use; the PVD and the faults preempt both.
+  std::uint8_t tick_priority = 0x20;
 
   // Wheel encoder: TIM3 in encoder mode 3 (x4), CH1 = A, CH2 = B, 16-bit count.
   Pin encoder_a{Port::kB, 4, 2};  ///< PB4 TIM3_CH1 (AF2)
@@ -136,17 +139,21 @@ struct Stm32f4Board {
 
   // Host link: USART1 (APB2; QEMU's first serial port), 8N1 at
   // hal::kHostLink's 921600 baud (docs/link.md, docs/hardware.md). Receive and
-  // transmit by interrupt (hal/stm32f4/uart.hpp): QEMU models no DMA.
+  // transmit by interrupt above the tick (hal/stm32f4/uart.hpp; why not DMA
+  // or flow control: docs/performance.md "Interrupts").
   // PB6 is also the codec's I2C SCL (4.7 kOhm pull-up on the board): harmless
   // while the codec is in reset, and a UART line idles high anyway.
   Pin uart_tx{Port::kB, 6, 7};  ///< PB6 USART1_TX (AF7)
   Pin uart_rx{Port::kB, 7, 7};  ///< PB7 USART1_RX (AF7)
   std::uint32_t uart_baud = kHostLink.baud;
   std::uint32_t uart_irq = 37;          ///< USART1 global interrupt (RM0090 §12.2 Table 61)
-  /// NVIC priority byte: 2, below the tick's 1, so the tick preempts the
-  /// UART's interrupt (whose ~0.3 us per byte can delay the tick by at most
-  /// that), never the other way round.
-  std::uint8_t uart_priority = 0x20;
+  /// NVIC priority byte: 1, above the tick's 2. A received byte must leave DR
+  /// within one byte time (10.85 us at 921600 8N1) or the next overwrites it
+  /// (ORE), and the tick alone can take longer (tracking: ~2100 instructions);
+  /// the USART's handler is bounded (a few dozen instructions per byte), so it
+  /// delays the tick by microseconds against its 1 ms period. The worst case
+  /// of each, and the margins: docs/performance.md "Interrupts".
+  std::uint8_t uart_priority = 0x10;
   /// The largest divider error accepted [ppm of the baud]. The receiver
   /// tolerates 3.75 % between both ends at 16x oversampling (RM0090 §30.3.5,
   /// Table 141, 8 data bits, DIV_Fraction = 0); 1.5 % for our divider leaves
@@ -226,7 +233,8 @@ static_assert(kStm32f4Board.uart_brr(84'000'000U) == 91U);
 static_assert(kStm32f4Board.uart_baud_error_ppm(84'000'000U) == 1602U);
 static_assert(kStm32f4Board.uart_baud_error_ppm(84'000'000U) <= kStm32f4Board.uart_max_baud_error_ppm,
               "the host link's baud is within tolerance at the intended PCLK2");
-static_assert(kStm32f4Board.uart_priority > kStm32f4Board.tick_priority, "the tick preempts the UART");
+static_assert(kStm32f4Board.uart_priority < kStm32f4Board.tick_priority, "USART1's receive preempts the tick");
+static_assert(kStm32f4Board.uart_priority > 0x00U, "the PVD (priority 0) preempts USART1");
 static_assert(kStm32f4Board.adc_trigger_lead_counts(84'000'000U) == 5U, "5 us at 168 MHz (PCLK2 84 MHz)");
 static_assert(kStm32f4Board.adc_trigger_lead_counts(16'000'000U) < kStm32f4Board.tick_counts / 10U,
               "the sample stays within 1 % of the period before the tick even on the HSI");

@@ -1,5 +1,6 @@
 #include "stm32f4/uart.hpp"
 
+#include "stm32f4/cycle_counter.hpp"
 #include "stm32f4/gpio.hpp"
 #include "stm32f4/registers.hpp"
 
@@ -11,10 +12,13 @@ constexpr std::uint32_t kIrq = kStm32f4Board.uart_irq;
 constexpr std::uint32_t kCr1Receiving = reg::usart_cr1::kUe | reg::usart_cr1::kTe | reg::usart_cr1::kRe |
                                         reg::usart_cr1::kRxneie;  // 8 data bits, no parity, 16x
 constexpr std::uint32_t kCr1Sending = kCr1Receiving | reg::usart_cr1::kTxeie;
-/// Bytes moved per direction in one interrupt entry: bounds the entry's cost
-/// (~0.5 us at 168 MHz) where TXE never clears (QEMU); on silicon TXE clears
-/// after one or two bytes.
-constexpr int kMaxBytesPerEntry = 16;
+/// Bytes moved per interrupt entry, each direction: the bound on the entry's
+/// cost, which is the receive path's own blocking term (docs/performance.md
+/// "Interrupts"). On silicon RXNE and TXE each allow at most two bytes an
+/// entry (the data and the shift register); under QEMU TXE never clears, and
+/// the transmit loop stops at its bound and pends the next entry.
+constexpr int kMaxRxBytesPerEntry = 2;
+constexpr int kMaxTxBytesPerEntry = 4;
 
 /// Sets USART1's interrupt pending in the NVIC. QEMU 7.2's USART model raises
 /// its interrupt line only for RXNE (TXE and TC are not modelled as
@@ -70,9 +74,10 @@ std::size_t Uart::write(std::span<const std::uint8_t> bytes) {
 }
 
 void Uart::on_interrupt() {
+  const std::uint32_t entry = cycles::now();
   reg::Usart& u = reg::usart1();
   std::uint32_t sr = u.SR;
-  for (int i = 0; i < kMaxBytesPerEntry && (sr & (reg::usart_sr::kRxne | reg::usart_sr::kOre)) != 0U; ++i) {
+  for (int i = 0; i < kMaxRxBytesPerEntry && (sr & (reg::usart_sr::kRxne | reg::usart_sr::kOre)) != 0U; ++i) {
     // Reading SR, then DR, clears RXNE and ORE (RM0090 §30.6.1).
     if ((sr & reg::usart_sr::kOre) != 0U) ore_.store(ore_.load(std::memory_order_relaxed) + 1U, std::memory_order_relaxed);
     (void)rx_.push(static_cast<std::uint8_t>(u.DR & 0xFFU));  // a full ring counts the drop
@@ -81,7 +86,7 @@ void Uart::on_interrupt() {
   bool more = (sr & reg::usart_sr::kRxne) != 0U;
   if ((u.CR1 & reg::usart_cr1::kTxeie) != 0U) {
     int i = 0;
-    for (; i < kMaxBytesPerEntry && (u.SR & reg::usart_sr::kTxe) != 0U; ++i) {
+    for (; i < kMaxTxBytesPerEntry && (u.SR & reg::usart_sr::kTxe) != 0U; ++i) {
       std::uint8_t b = 0;
       if (!tx_.pop(b)) {
         u.CR1 = kCr1Receiving;  // nothing left: TXE may stay set without interrupting
@@ -91,9 +96,12 @@ void Uart::on_interrupt() {
     }
     // Stopped by the bound with the transmitter still ready (QEMU): continue
     // in the next entry. Stopped by TXE clearing: its interrupt comes.
-    if (i == kMaxBytesPerEntry && !tx_.empty()) more = true;
+    if (i == kMaxTxBytesPerEntry && !tx_.empty()) more = true;
   }
   if (more) pend();
+  const std::uint32_t spent = cycles::since(entry);
+  if (spent > isr_max_.load(std::memory_order_relaxed)) isr_max_.store(spent, std::memory_order_relaxed);
+  isr_total_.store(isr_total_.load(std::memory_order_relaxed) + spent, std::memory_order_relaxed);
 }
 
 }  // namespace ballwheel::hal::stm32f4

@@ -5,14 +5,19 @@
 //
 //  - Receive: RXNEIE. on_interrupt() moves the received byte from DR into the
 //    1 KiB receive ring (11 ms of the line at 921600 baud); read() (thread
-//    mode) takes bytes out. A byte the hardware overwrote before the
-//    interrupt read DR (SR.ORE) and a byte that found the ring full are both
-//    counted: rx_overruns() is their sum, overrun_errors() and ring_drops()
-//    each part. A byte lasts 10.85 us on the line; the interrupt's latency is
-//    at most the tick's own cost (the tick preempts it: about 7 us at 168 MHz,
-//    docs/performance.md), so at 921600 baud no byte is lost to ORE while the
-//    CPU runs from flash. (During a parameter save the flash erase masks every
-//    interrupt for 1-2 s: the host waits for ParamSaveAck, docs/link.md.)
+//    mode) takes bytes out. A byte must leave DR within one byte time after
+//    RXNE (10.85 us at 921600 8N1), or the next one overwrites it (SR.ORE).
+//    USART1's interrupt is above the tick (board.uart_priority) and bounded
+//    (a few bytes a direction per entry), so its response time is its own entry
+//    plus the longest stretch with interrupts masked (the main loop's idle
+//    check: a few dozen instructions), never the tick's cost:
+//    docs/performance.md "Interrupts" has the worst case from measured
+//    instruction counts and its margin, and a test fails if it goes negative.
+//    Not covered: a parameter save, whose flash erase (up to 2 s) and byte
+//    programming (up to 100 us each) mask every interrupt; the host sends
+//    nothing until ParamSaveAck (docs/link.md). A byte the hardware
+//    overwrote (SR.ORE) and a byte that found the ring full are both counted:
+//    rx_overruns() is their sum, overrun_errors() and ring_drops() each part.
 //  - Transmit: write() (thread mode) queues bytes in the 2 KiB transmit ring
 //    and enables TXEIE; on_interrupt() moves one byte per TXE into DR and,
 //    when the ring is empty, disables TXEIE again. write() takes a frame only
@@ -28,8 +33,9 @@
 // Calling context: init() once from main() with interrupts masked, before the
 // tick starts; read(), write(), write_space(), rx_overruns() from thread mode;
 // on_interrupt() from USART1_IRQHandler only (NVIC priority board.uart_priority,
-// below the tick). on_interrupt() costs ~40 instructions per byte. No heap,
-// no exceptions.
+// above the tick). on_interrupt() costs ~40 instructions per byte and
+// measures each entry (interrupt_max_cycles(): Counters::uart_isr_max_cycles).
+// No heap, no exceptions.
 
 #include <atomic>
 #include <cstddef>
@@ -69,6 +75,12 @@ class Uart final : public hal::SerialPort {  // NOLINT(cppcoreguidelines-virtual
   std::size_t write(std::span<const std::uint8_t> bytes) override;
   [[nodiscard]] std::size_t write_space() const override { return tx_.free_space(); }
   [[nodiscard]] std::uint32_t rx_overruns() const override { return overrun_errors() + ring_drops(); }
+  /// The largest cost of one on_interrupt() since boot [core cycles].
+  [[nodiscard]] std::uint32_t interrupt_max_cycles() const override { return isr_max_.load(std::memory_order_relaxed); }
+  /// Every on_interrupt()'s cost summed since boot, modulo 2^32 [core cycles]:
+  /// the tick takes the difference over its own run out of its measured cost
+  /// (this interrupt preempts it). Any context; one load.
+  [[nodiscard]] std::uint32_t interrupt_cycles_total() const { return isr_total_.load(std::memory_order_relaxed); }
 
   /// Bytes the hardware lost (SR.ORE) since boot.
   [[nodiscard]] std::uint32_t overrun_errors() const { return ore_.load(std::memory_order_relaxed); }
@@ -87,6 +99,8 @@ class Uart final : public hal::SerialPort {  // NOLINT(cppcoreguidelines-virtual
   RingBuffer<kRxCapacity> rx_{};
   RingBuffer<kTxCapacity> tx_{};
   std::atomic<std::uint32_t> ore_{0};  ///< written by the interrupt only
+  std::atomic<std::uint32_t> isr_max_{0};  ///< written by the interrupt only
+  std::atomic<std::uint32_t> isr_total_{0};  ///< written by the interrupt only
   UartSetup setup_{};
 };
 

@@ -26,7 +26,10 @@
 #   target.main_loop_stall       ... with main() stalled: main_loop_stalled at the 101st tick
 #   target.adc_trigger_ignored   ... with the board's ADC trigger: every sample stale, sensor_timeout
 #   target.supply_low_at_boot    ... with the PVD's output set from boot: Hello says so, every arm refused
+#   target.interrupt_timing      a burst of 200 requests while the emulator image balances, tracking: all
+#                                answered in order, no late tick; the interrupts' worst case (docs/performance.md)
 #   target.flash_wait            the flash driver's wait against a simulated flash (host)
+#   target.pil.*                 processor in the loop against SIL, over semihosting and USART1
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 find_program(BALLWHEEL_ARM_GXX arm-none-eabi-g++)
 find_program(BALLWHEEL_ARM_OBJDUMP arm-none-eabi-objdump)
@@ -121,6 +124,9 @@ endforeach()
 ballwheel_target_test(main_loop_stall TIMEOUT 120 ARGS stall --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(adc_trigger_ignored TIMEOUT 120 ARGS adc-trigger --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(supply_low_at_boot TIMEOUT 120 ARGS supply --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
+# A burst of 200 requests while the emulator image balances, tracking; then the
+# interrupts' worst case from its own maxima against docs/performance.md's table.
+ballwheel_target_test(interrupt_timing TIMEOUT 180 ARGS timing --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 120)
 
 # The flash driver's wait on a simulated flash interface (QEMU has none).
 add_executable(flash_wait_test flash_wait_test.cpp)

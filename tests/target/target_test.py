@@ -25,6 +25,9 @@
               QEMU ignores: every sample stale, the loop's sensor_timeout
   supply      the fault-test image with the PVD's output set from boot: one
               boot, Hello says so, every arm refused (refused_supply_low)
+  timing      a burst of 200 requests while the emulator image balances with
+              the tracking law: all answered in order, no tick late; then the
+              interrupts' worst case, checked against docs/performance.md
 
 Every QEMU run has its own time-out; exit status 0 = pass, 1 = fail.
 """
@@ -910,6 +913,238 @@ def cmd_adc_trigger(a):
     return done()
 
 
+# ------------------------------------------------ the interrupts' worst case
+# docs/performance.md "Interrupts" is generated from here (--write-doc) and
+# checked against each run: the board's interrupts, their priorities, the
+# worst instruction counts measured under QEMU -icount (the image's own
+# maxima in Counters) or counted in the disassembly, a bound on cycles per
+# instruction on silicon, the worst response time and its margin against the
+# deadline. A margin below zero fails the test.
+CORE_HZ = 168e6                 # the planned SYSCLK (board_stm32f4.hpp)
+CPI_BOUND = 3.0                 # cycles per instruction on the STM32F405/407 from flash (the doc says why)
+ENTRY_CYCLES = 50               # exception entry and return, FPU lazy stacking and the vector fetch included
+BYTE_TIME_US = 10 / 921600 * 1e6  # one byte of the link at 921600 baud, 8N1 (10 bit times)
+TICK_PERIOD_US = 1000.0
+PRIORITIES = {"fault": 0, "usart": 1, "tick": 2}  # NVIC priority numbers (board_stm32f4.hpp, power.cpp)
+DOC_BEGIN = "<!-- generated: interrupts (tests/target/target_test.py timing; ctest -R target.interrupt_timing) -->"
+DOC_END = "<!-- end: interrupts -->"
+DOC_TOLERANCE = 0.05            # a run may measure up to 5 % more than the doc says before it must be regenerated
+
+
+def us(cycles):
+    return cycles / CORE_HZ * 1e6
+
+
+def masked_stretch(a, elf):
+    """main()'s stretch with interrupts masked: the longest path in
+    instructions from its `cpsid i` to a `cpsie i`, following its branches;
+    no call, no loop (else it is not bounded by a count)."""
+    body = disassembly(a, elf, "main")
+    index = {addr: i for i, (addr, _, _) in enumerate(body)}
+    starts = [i for i, (_, m, ops) in enumerate(body) if m == "cpsid" and ops.startswith("i")]
+    if not check(len(starts) == 1, f"main() masks interrupts in one place ({len(starts)})"):
+        return None
+    branch = re.compile(r"b(eq|ne|cs|cc|hs|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)?(\.n|\.w)?|cbn?z")
+    problems = []
+    memo = {}
+
+    def longest(i, path):
+        if i in memo:
+            return memo[i]
+        if i in path or i >= len(body):
+            problems.append(f"a loop or a fall out of main at {body[min(i, len(body) - 1)][0]:x}")
+            return 0
+        addr, m, ops = body[i]
+        if m == "cpsie" and ops.startswith("i"):
+            memo[i] = 1
+            return 1
+        if re.fullmatch(r"blx?(\.w)?|svc|bx|pop|ldm.*", m) or "pc" in ops.split(",")[0]:
+            problems.append(f"{m} {ops} at {addr:x}")
+            return 0
+        succ = []
+        if branch.fullmatch(m):
+            t = re.search(r"\b([0-9a-f]{6,8})\b", ops)
+            if t is None or int(t.group(1), 16) not in index:
+                problems.append(f"a branch out of main at {addr:x}")
+                return 0
+            succ.append(index[int(t.group(1), 16)])
+            if m not in ("b", "b.n", "b.w"):
+                succ.append(i + 1)  # conditional: also falls through
+        else:
+            succ.append(i + 1)
+        n = 1 + max(longest(j, path | {i}) for j in succ)
+        memo[i] = n
+        return n
+
+    n = longest(starts[0], frozenset())
+    check(not problems, f"the masked stretch is bounded: straight-line branches to its cpsie, no call ({problems[:3]})")
+    return n if not problems else None
+
+
+def fault_stop_instructions(a, elf):
+    """The fault path's instructions from its entry to its second (motor-off) store."""
+    body = disassembly(a, elf, "ballwheel_fault_entry")
+    stores = [i for i, (_, m, _) in enumerate(body) if m.startswith("str")]
+    return stores[1] + 1 if len(stores) >= 2 else None
+
+
+def timing_rows(counts):
+    """The table's rows from the worst instruction counts: dicts of the columns."""
+    u, t, m, f = counts["usart"], counts["tick"], counts["masked"], counts["fault"]
+    rows = []
+    r_fault = us(ENTRY_CYCLES + f * CPI_BOUND)
+    rows.append(("PVD and the faults (the fault path, to its motor-off stores)", PRIORITIES["fault"], f,
+                 "disassembly of `ballwheel_fault_entry` (straight-line)", r_fault, TICK_PERIOD_US,
+                 "the tick period: the motor off before the loop would command it again"))
+    # USART1: a byte completes; before its entry reads DR, at worst its own
+    # previous entry or main()'s masked stretch runs to its end.
+    r_usart = us(ENTRY_CYCLES + (max(u, m) + u) * CPI_BOUND)
+    rows.append(("USART1 (receive and transmit, one entry)", PRIORITIES["usart"], u,
+                 "`Counters::uart_isr_max_cycles` under -icount", r_usart, BYTE_TIME_US,
+                 "one byte time at 921600 baud: the next byte overwrites DR (ORE)"))
+    # TIM2: its own worst, plus USART1's entries meanwhile (one receive and one
+    # transmit per byte time), to the fixed point.
+    own = ENTRY_CYCLES + t * CPI_BOUND
+    r = own
+    for _ in range(50):
+        n = 2 * math.ceil(us(r) / BYTE_TIME_US)
+        nxt = own + n * (ENTRY_CYCLES + u * CPI_BOUND)
+        if nxt == r:
+            break
+        r = nxt
+    rows.append(("TIM2 (the 1 kHz tick: tracking law, 8 requests, telemetry)", PRIORITIES["tick"], t,
+                 "`Counters::tick_isr_max_cycles` under -icount (its own: USART1's preemption taken out)", us(r),
+                 TICK_PERIOD_US, "the period: the next update (an overrun)"))
+    return rows, m
+
+
+def timing_doc(counts):
+    rows, m = timing_rows(counts)
+    lines = [DOC_BEGIN,
+             f"Assumed on silicon: {CPI_BOUND:g} cycles per instruction at most, {ENTRY_CYCLES} cycles per "
+             f"exception entry and return, a {CORE_HZ / 1e6:g} MHz core.",
+             "",
+             "| interrupt | priority | worst instructions | measured by | worst response | deadline | margin |",
+             "|---|---|---|---|---|---|---|"]
+    for name, prio, insns, how, resp, deadline, why in rows:
+        lines.append(f"| {name} | {prio} | {insns} | {how} | {resp:.2f} us | {deadline:.2f} us ({why}) | "
+                     f"{100.0 * (deadline - resp) / deadline:.0f} % |")
+    lines += ["",
+              f"Longest stretch with interrupts masked outside a parameter save: main()'s idle check, {m} "
+              "instructions (the longest path in the disassembly of `main` from `cpsid i` to `cpsie i`).",
+              DOC_END]
+    return "\n".join(lines)
+
+
+def doc_counts(text):
+    """The counts a generated block was made from, or None."""
+    if DOC_BEGIN not in text or DOC_END not in text:
+        return None
+    block = text.split(DOC_BEGIN)[1].split(DOC_END)[0]
+    cells = [l.split("|") for l in block.splitlines() if l.startswith("| ") and "interrupt |" not in l]
+    m = re.search(r"idle check, (\d+) instructions", block)
+    if len(cells) != 3 or m is None:
+        return None
+    return {"fault": int(cells[0][3]), "usart": int(cells[1][3]), "tick": int(cells[2][3]), "masked": int(m.group(1))}
+
+
+def cmd_timing(a):
+    """A burst of 200 commands and parameter reads while the emulator image
+    balances with the tracking law, telemetry at every tick: every request
+    answered in order, every tick logged, none beyond its budget; then the
+    interrupts' worst case from the image's own maxima (docs/performance.md)."""
+    counts_per_insn = 0.168 * (2 ** a.shift)
+    static = {"masked": masked_stretch(a, a.elf), "fault": fault_stop_instructions(a, a.elf)}
+    check(static["fault"] is not None, f"the fault path's stores counted ({static['fault']})")
+    b, boot = link_session(a)
+    try:
+        if not check(boot is not None, "the emulator image boots"):
+            return done()
+        check(set_params(b, [(8, 1.5), (9, 20.0), (32, 0.0)] + SINUSOID),
+              "the arming window opened and the linearizing law tracking a sinusoid, set through the link")
+        b.ask("LogControl", ("LogAck",), decimation=1)
+        for _ in range(50):
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+            if b.wait(lambda n, m: n == "Telemetry" and m["mode"] == 1, 2, len(b.messages)):
+                break
+        # The burst: parameter reads, and reset + arm (which keep the image
+        # balancing when QEMU's sensor ramp makes it fault), written at once.
+        burst, sent = bytearray(), []
+        for i in range(200):
+            b.seq = (b.seq + 1) & 0xFFFF
+            if i % 2 == 0:
+                pid = 1 + (i // 2) % 45
+                burst += lc.request("ParamGetRequest", b.seq, id=pid, name="")
+                sent.append((b.seq, "ParamInfo", pid))
+            else:
+                cmd = lc.COMMANDS["reset" if i % 4 == 1 else "arm"]
+                burst += lc.request("CommandRequest", b.seq, command=cmd, arg=0)
+                sent.append((b.seq, "CommandAck", cmd))
+        mark = len(b.messages)
+        b.write(bytes(burst))
+        seqs = {s for s, _, _ in sent}
+        last = b.wait(lambda n, m: n in ("ParamInfo", "CommandAck", "Nack") and m.get("request_sequence") == sent[-1][0],
+                      60, mark)
+        answers = [(n, m) for n, m in b.messages[mark:] if n in ("ParamInfo", "CommandAck", "Nack")
+                   and m.get("request_sequence") in seqs]
+        check(last is not None and len(answers) == 200, f"200 answers to the burst of {len(burst)} B ({len(answers)})")
+        got = [(m["request_sequence"], n) for n, m in answers]
+        want = [(s, k) for s, k, _ in sent]
+        bad = [(i, g, w) for i, (g, w) in enumerate(zip(got, want)) if g != w]
+        check(got == want, f"in the order sent, each of its kind, no Nack ({bad[:3]})")
+        check(all((m["id"] if n == "ParamInfo" else m["command"]) == x for (n, m), (_, _, x) in zip(answers, sent)),
+              "each answer the request's own (the parameter read, the command applied)")
+        end = len(b.messages)
+        c = b.ask("CountersRequest", ("Counters",))
+    finally:
+        b.close()
+    t = [m for n, m in b.messages[mark:end] if n == "Telemetry"]
+    if not check(len(t) > 10, f"telemetry during the burst ({len(t)} ticks)"):
+        return done()
+    frames = [m["_sequence"] for _, m in b.messages[mark:end]]
+    check(all(y["tick"] - x["tick"] == 1 for x, y in zip(t, t[1:])) and
+          all((y - x) & 0xFFFF == 1 for x, y in zip(frames, frames[1:])),
+          f"every tick of the burst's {len(t)} logged, every frame from the board in sequence: none lost")
+    balancing = sum(1 for m in t if m["mode"] == 1)
+    check(balancing > len(t) // 2, f"the image balanced through it, tracking ({balancing} of {len(t)} ticks)")
+    worst_tick = max(m["tick_cycles"] for m in t) / counts_per_insn
+    check(worst_tick < TRACKING_LIMIT_INSNS,
+          f"no late tick: each within the tracking budget, USART1's preemption included ({worst_tick:.0f} "
+          f"of {TRACKING_LIMIT_INSNS:.0f} instructions)")
+    if not check(c is not None and c[0] == "Counters", "the board's counters after the burst"):
+        return done()
+    k = c[1]
+    check(k["rx_overruns"] == 0 and k["telemetry_dropped"] == 0 and k["crc_errors"] == 0,
+          f"no received byte lost, no telemetry dropped, no corrupt frame ({k})")
+    counts = dict(static, usart=round(k["uart_isr_max_cycles"] / counts_per_insn),
+                  tick=round(k["tick_isr_max_cycles"] / counts_per_insn))
+    check(counts["usart"] > 0 and counts["tick"] > 0, f"the image measured its interrupts ({counts})")
+    if None in counts.values():
+        return done()
+    rows, _ = timing_rows(counts)
+    for name, _, insns, _, resp, deadline, _ in rows:
+        print(f"{name}: {insns} instructions, worst response {resp:.2f} us against {deadline:.2f} us")
+        check(resp < deadline, f"{name}: a positive margin ({100 * (deadline - resp) / deadline:.0f} %)")
+    path = os.path.join(a.source, "docs", "performance.md")
+    text = open(path, encoding="utf-8").read()
+    if a.write_doc:
+        new = timing_doc(counts)
+        text = text.split(DOC_BEGIN)[0] + new + text.split(DOC_END)[1] if DOC_BEGIN in text else text
+        open(path, "w", encoding="utf-8").write(text)
+        print(f"wrote the table into {path}")
+    documented = doc_counts(text)
+    if check(documented is not None, "docs/performance.md has the generated table"):
+        check(timing_doc(documented) in text, "the table is what its counts generate (not edited by hand)")
+        for key in counts:
+            check(counts[key] <= documented[key] * (1 + DOC_TOLERANCE),
+                  f"{key}: measured {counts[key]} within {100 * DOC_TOLERANCE:.0f} % of the documented "
+                  f"{documented[key]} (else regenerate: target_test.py timing ... --write-doc)")
+        doc_rows, _ = timing_rows(documented)
+        check(all(resp < deadline for _, _, _, _, resp, deadline, _ in doc_rows), "and its margins positive")
+    return done()
+
+
 def cmd_supply(a):
     """The fault-test image with the PVD's output reported set from boot
     (QEMU models no PWR): one boot, its Hello says so, the loop (which the
@@ -938,7 +1173,8 @@ def cmd_supply(a):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=["build", "no-double", "double-canary", "malloc-canary",
-                                        "link", "cost", "board", "fault", "stall", "adc-trigger", "supply"])
+                                        "link", "cost", "board", "fault", "stall", "adc-trigger", "supply",
+                                        "timing"])
     ap.add_argument("--check", choices=["hello", "params", "telemetry", "commands"], default="hello")
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--fault-elf")
@@ -953,14 +1189,15 @@ def main():
     ap.add_argument("--elf")
     ap.add_argument("--shift", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=60)
+    ap.add_argument("--write-doc", action="store_true", help="timing: write the table into docs/performance.md")
     a = ap.parse_args()
-    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger", "supply") and not (a.elf and os.path.isfile(a.elf)):
+    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger", "supply", "timing") and not (a.elf and os.path.isfile(a.elf)):
         print(f"error: --elf: no such image: {a.elf}", file=sys.stderr)
         return 2
     return {"build": cmd_build, "no-double": cmd_no_double, "double-canary": cmd_double_canary,
             "malloc-canary": cmd_malloc_canary, "link": cmd_link, "cost": cmd_cost,
             "board": cmd_board, "fault": cmd_fault, "stall": cmd_stall,
-            "adc-trigger": cmd_adc_trigger, "supply": cmd_supply}[a.command](a)
+            "adc-trigger": cmd_adc_trigger, "supply": cmd_supply, "timing": cmd_timing}[a.command](a)
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ BALLWHEEL_RAMFUNC std::uint32_t ram_operation(std::uint32_t cr, std::uintptr_t a
   }
   flash->SR = reg::flash_sr::kErrors | reg::flash_sr::kEop;  // rc_w1: stale flags off
   flash->CR = cr;
-  if ((cr & reg::flash_cr::kPg) != 0U) {
+  if ((cr & reg::flash_cr::kPg) != 0U && address != 0U) {  // an erase passes no address
     *reinterpret_cast<volatile std::uint8_t*>(address) = value;  // NOLINT(performance-no-int-to-ptr)
   } else {
     flash->CR = cr | reg::flash_cr::kStrt;

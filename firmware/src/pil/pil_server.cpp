@@ -6,6 +6,20 @@ namespace ballwheel::pil {
 
 namespace fw = ballwheel::firmware;
 
+namespace {
+
+/// The frame's payload as M; false (and the frame counted and refused as
+/// malformed) if it is not exactly an M.
+template <class M>
+bool decode_or_refuse(app::Application& app, const link::FrameView& f, M& m) {
+  if (link::decode_payload(f, m)) return true;
+  app.count_malformed();
+  app.refuse(f, link::NackReason::kMalformed);
+  return false;
+}
+
+}  // namespace
+
 void LinkPeripherals::load(const link::PilSensor& s, std::uint16_t period_count) {
   in_ = s;
   period_count_ = period_count;
@@ -77,10 +91,8 @@ bool PilServer::handle(const link::FrameView& f) {
 
 bool PilServer::handle_sensor(const link::FrameView& f) {
   link::PilSensor s{};
-  if (!link::decode_payload(f, s)) {
-    app_.count_malformed();
-    if (in_session()) corrupt_.store(true, std::memory_order_release);
-    app_.refuse(f, link::NackReason::kMalformed);
+  if (!decode_or_refuse(app_, f, s)) {
+    if (in_session()) corrupt_.store(true, std::memory_order_release);  // a lost frame of the session
     return true;
   }
   if (!in_session()) {
@@ -95,11 +107,7 @@ bool PilServer::handle_sensor(const link::FrameView& f) {
 
 bool PilServer::handle_start(const link::FrameView& f) {
   link::PilStart m{};
-  if (!link::decode_payload(f, m)) {
-    app_.count_malformed();
-    app_.refuse(f, link::NackReason::kMalformed);
-    return true;
-  }
+  if (!decode_or_refuse(app_, f, m)) return true;
   if (m.clock > static_cast<std::uint8_t>(link::PilClock::kRealTime) || m.timeout_ticks == 0U ||
       m.timeout_ticks > link::kMaxPilTimeoutTicks || (m.flags & ~0x03U) != 0U) {
     app_.refuse(f, link::NackReason::kBadValue);
@@ -143,11 +151,7 @@ bool PilServer::handle_start(const link::FrameView& f) {
 
 bool PilServer::handle_stop(const link::FrameView& f) {
   link::PilStop m{};
-  if (!link::decode_payload(f, m)) {
-    app_.count_malformed();
-    app_.refuse(f, link::NackReason::kMalformed);
-    return true;
-  }
+  if (!decode_or_refuse(app_, f, m)) return true;
   if (start_requested_ || start_pending_.load(std::memory_order_acquire) ||
       stop_pending_.load(std::memory_order_acquire) || stop_ack_pending_) {
     return false;

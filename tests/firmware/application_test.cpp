@@ -744,4 +744,59 @@ TEST(Application, EveryTelemetryFieldIsWhatThePaperAndTheRigSay) {
   EXPECT_GE(checked, 20);
 }
 
+TEST(Application, IdleIsFalseWhileAnyQueueHoldsWorkTheTickLeftAfterPoll) {
+  // The main loop sleeps (WFI) only when idle(): each kind of work the tick
+  // queues after poll() returned, and each received byte, keeps it awake.
+  Board b;
+  Host h(b.port);
+  b.run(2);
+  (void)h.receive();
+  EXPECT_TRUE(b.application.idle()) << "nothing to do";
+  // A command: taken by poll(), applied by the tick, whose result waits.
+  h.send(command(Command::kDisarm));
+  b.application.poll();
+  EXPECT_TRUE(b.application.idle()) << "taken, nothing to send until the tick answers";
+  b.tick();
+  EXPECT_FALSE(b.application.idle()) << "the tick's result waits for poll()";
+  b.application.poll();
+  EXPECT_TRUE(b.application.idle());
+  ASSERT_EQ(all_of<link::CommandAck>(h.receive()).size(), 1U);
+  // Telemetry queued by the tick.
+  h.send(link::LogControl{1});
+  b.application.poll();
+  b.tick();  // applies the decimation
+  b.application.poll();
+  b.tick();  // queues this tick's telemetry
+  EXPECT_FALSE(b.application.idle()) << "the tick's telemetry waits for poll()";
+  b.application.poll();
+  EXPECT_TRUE(b.application.idle());
+  // An unsolicited Hello.
+  b.application.announce();
+  EXPECT_FALSE(b.application.idle());
+  b.application.poll();
+  EXPECT_TRUE(b.application.idle());
+}
+
+TEST(Application, AnswersComeInTheOrderOfTheRequests) {
+  // A parameter read after two commands waits for their acks: answered third.
+  Board b;
+  Host h(b.port);
+  b.run(2);
+  (void)h.receive();
+  const std::uint16_t c1 = h.send(command(Command::kDisarm));
+  const std::uint16_t c2 = h.send(command(Command::kResetFault));
+  link::ParamGetRequest get{};
+  get.which.id = 5;
+  const std::uint16_t g = h.send(get);
+  std::vector<std::uint16_t> order;
+  for (int i = 0; i < 5 && order.size() < 3; ++i) {
+    b.run(1);
+    for (const Received& r : h.receive()) {
+      if (r.is(MessageId::kCommandAck)) order.push_back(r.as<link::CommandAck>()->request_sequence);
+      if (r.is(MessageId::kParamInfo)) order.push_back(r.as<link::ParamInfo>()->request_sequence);
+    }
+  }
+  EXPECT_EQ(order, (std::vector<std::uint16_t>{c1, c2, g}));
+}
+
 }  // namespace

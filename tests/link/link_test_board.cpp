@@ -11,8 +11,10 @@
 // then on the plant moves, and when the loop stops balancing (disarm, fault)
 // the hand holds the ball again where it is.
 //
-//   link_test_board [--theta1 RAD] [--inject N] [--max-seconds S]
+//   link_test_board [--theta1 RAD] [--inject N] [--erase-ms MS] [--max-seconds S]
 //
+// --erase-ms: each sector erase takes that long, the board deaf meanwhile (a
+// 128 KB sector of the STM32F405/407 takes 1-2 s; docs/link.md "Saving").
 // Prints "port N" (the TCP port it listens on, 127.0.0.1) on stdout once it
 // listens; serves one connection at a time, the board's state persisting
 // between them, as a board does between two runs of the tool. Exits after
@@ -55,6 +57,7 @@ namespace model = ballwheel::model;
 struct Options {
   double theta1_rad = 0.05;
   unsigned inject = 0;
+  unsigned erase_ms = 0;
   double max_seconds = 120.0;
 };
 
@@ -67,6 +70,8 @@ Options parse(int argc, char** argv) {
       o.theta1_rad = std::strtod(v, nullptr);
     } else if (k == "--inject") {
       o.inject = static_cast<unsigned>(std::strtoul(v, nullptr, 10));
+    } else if (k == "--erase-ms") {
+      o.erase_ms = static_cast<unsigned>(std::strtoul(v, nullptr, 10));
     } else if (k == "--max-seconds") {
       o.max_seconds = std::strtod(v, nullptr);
     } else {
@@ -100,6 +105,29 @@ struct Plant {
       for (std::size_t j = 0; j < 4; ++j) x[j] += h / 6 * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
     }
   }
+};
+
+/// A flash whose erase takes `erase_ms` (the whole board stalls, as the
+/// board's CPU does while its flash erases), the rest as SimulatedFlash.
+// final, never deleted through the base (whose destructor is protected).
+class SlowFlash final : public hal::FlashSectors {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
+ public:
+  SlowFlash(std::size_t count, std::size_t size, unsigned erase_ms)
+      : FlashSectors(count, size), flash_(count, size), erase_ms_(erase_ms) {}
+
+ private:
+  bool do_erase(std::size_t sector) override {
+    std::this_thread::sleep_for(std::chrono::milliseconds(erase_ms_));
+    return flash_.erase(sector);
+  }
+  bool do_program(std::size_t sector, std::size_t offset, std::span<const std::uint8_t> bytes) override {
+    return flash_.program(sector, offset, bytes);
+  }
+  bool do_read(std::size_t sector, std::size_t offset, std::span<std::uint8_t> out) override {
+    return flash_.read(sector, offset, out);
+  }
+  hal::host::SimulatedFlash flash_;
+  unsigned erase_ms_;
 };
 
 int listen_socket(std::uint16_t& port) {
@@ -136,7 +164,7 @@ int main(int argc, char** argv) {
   sensors.ball_noise_std_rad = 5e-4;
   sensors.seed = 7;
   hal::host::SimulatedPeripherals hw(hal::kBoard, sensors);
-  hal::host::SimulatedFlash flash(2, 1024);
+  SlowFlash flash(2, 1024, o.erase_ms);
   fw::ParameterStore store(flash);
   const fw::StoredParameters boot = store.load();
   Plant plant;

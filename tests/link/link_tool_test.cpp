@@ -143,6 +143,17 @@ TEST(LinkTool, HelloSaysWhatTheBoardIs) {
   EXPECT_EQ(r.err, "");
 }
 
+TEST(LinkTool, ASaveIsWaitedForBeyondTheAnswerTimeOut) {
+  // The board is deaf while a sector erases (1.5 s here, up to 2 s on the
+  // STM32F405/407): the tool waits link::kParamSaveMaxMs beyond --timeout
+  // for the save's answer instead of reporting no answer after 500 ms.
+  TestBoard b({"--erase-ms", "1500"});
+  ASSERT_BOARD(b);
+  const ProcessResult r = b.tool({"params", "save", "--timeout", "500"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("saved to flash slot 0, generation 1"), std::string::npos) << r.out << r.err;
+}
+
 TEST(LinkTool, ClearErrorsForAMissingPortABusyPortAndASilentBoard) {
   // Nothing listening.
   ProcessResult r = run_process({kTool, "hello", "--port", "tcp:127.0.0.1:1", "--timeout", "500"});

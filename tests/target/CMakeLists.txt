@@ -29,6 +29,7 @@
 #   target.interrupt_timing      a burst of 200 requests while the emulator image balances, tracking: all
 #                                answered in order, no late tick; the interrupts' worst case (docs/performance.md)
 #   target.flash_wait            the flash driver's wait against a simulated flash (host)
+#   target.boot_clock            the images' decision about their clock at boot: Hello's fields, arming (host)
 #   target.pil.*                 processor in the loop against SIL, over semihosting and USART1
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 find_program(BALLWHEEL_ARM_GXX arm-none-eabi-g++)
@@ -135,3 +136,11 @@ target_link_libraries(flash_wait_test PRIVATE GTest::gtest GTest::gtest_main)
 ballwheel_warnings(flash_wait_test)
 add_test(NAME target.flash_wait COMMAND flash_wait_test)
 set_tests_properties(target.flash_wait PROPERTIES TIMEOUT 60 LABELS target)
+
+# The images' decision about their clock at boot (firmware/target/board_state.hpp), on the host.
+add_executable(boot_clock_test boot_clock_test.cpp)
+target_include_directories(boot_clock_test PRIVATE ${PROJECT_SOURCE_DIR}/hal ${PROJECT_SOURCE_DIR}/firmware/target)
+target_link_libraries(boot_clock_test PRIVATE ballwheel::app GTest::gtest GTest::gtest_main)
+ballwheel_warnings(boot_clock_test)
+add_test(NAME target.boot_clock COMMAND boot_clock_test)
+set_tests_properties(target.boot_clock PROPERTIES TIMEOUT 60 LABELS target)

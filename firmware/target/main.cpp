@@ -235,6 +235,10 @@ int main() {
   for (;;) {
     g_board.note_main_loop_pass();  // the tick's watch on this loop (main_loop_stalled)
     link.poll();
+    // No tick interrupt at all (the timer clock failed): the requests are
+    // applied here, so that they are answered and the answers after them too
+    // (the loop never ticks: nothing arms).
+    if (!tick.ok) link.apply_requests();
     fw::target::fault_test::in_main_loop(
         {loop.telemetry().tick, g_uart.tx_idle(), g_board.stale_samples(), g_uart.rx_overruns()});
     // Sleep until the next interrupt unless work waits: the received bytes,

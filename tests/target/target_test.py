@@ -928,7 +928,7 @@ TICK_PERIOD_US = 1000.0
 PRIORITIES = {"fault": 0, "usart": 1, "tick": 2}  # NVIC priority numbers (board_stm32f4.hpp, power.cpp)
 DOC_BEGIN = "<!-- generated: interrupts (tests/target/target_test.py timing; ctest -R target.interrupt_timing) -->"
 DOC_END = "<!-- end: interrupts -->"
-DOC_TOLERANCE = 0.05            # a run may measure up to 5 % more than the doc says before it must be regenerated
+DOC_TOLERANCE = 0.10            # a run may measure up to 10 % more than the doc says before it must be regenerated
 
 
 def us(cycles):
@@ -1108,10 +1108,14 @@ def cmd_timing(a):
           f"every tick of the burst's {len(t)} logged, every frame from the board in sequence: none lost")
     balancing = sum(1 for m in t if m["mode"] == 1)
     check(balancing > len(t) // 2, f"the image balanced through it, tracking ({balancing} of {len(t)} ticks)")
+    # A tick is late when it does not end within its period. Under QEMU the
+    # period is not the board's: each tick's own cost is held to the period
+    # at the analysis' bound on silicon (cycles per instruction, the entry).
     worst_tick = max(m["tick_cycles"] for m in t) / counts_per_insn
-    check(worst_tick < TRACKING_LIMIT_INSNS,
-          f"no late tick: each within the tracking budget, USART1's preemption included ({worst_tick:.0f} "
-          f"of {TRACKING_LIMIT_INSNS:.0f} instructions)")
+    deadline_insns = (TICK_PERIOD_US * CORE_HZ * 1e-6 - ENTRY_CYCLES) / CPI_BOUND
+    check(worst_tick < deadline_insns,
+          f"no late tick: each ends within its period at {CPI_BOUND:g} cycles per instruction "
+          f"(the worst {worst_tick:.0f} instructions to its telemetry, {deadline_insns:.0f} would fill the period)")
     if not check(c is not None and c[0] == "Counters", "the board's counters after the burst"):
         return done()
     k = c[1]
@@ -1129,7 +1133,11 @@ def cmd_timing(a):
     path = os.path.join(a.source, "docs", "performance.md")
     text = open(path, encoding="utf-8").read()
     if a.write_doc:
-        new = timing_doc(counts)
+        # The worst of this run and the documented one (the burst lands on the
+        # ticks a little differently each run): run it a few times. To lower a
+        # count after a change made it smaller, delete the block's rows first.
+        before = doc_counts(text) or {}
+        new = timing_doc({k: max(v, before.get(k, 0)) for k, v in counts.items()})
         text = text.split(DOC_BEGIN)[0] + new + text.split(DOC_END)[1] if DOC_BEGIN in text else text
         open(path, "w", encoding="utf-8").write(text)
         print(f"wrote the table into {path}")

@@ -241,12 +241,13 @@ int main() {
     if (!tick.ok) link.apply_requests();
     fw::target::fault_test::in_main_loop(
         {loop.telemetry().tick, g_uart.tx_idle(), g_board.stale_samples(), g_uart.rx_overruns()});
-    // Sleep until the next interrupt unless work waits: the received bytes,
-    // and whatever the tick queued after poll() returned (an answer, a
-    // result, telemetry). Checked with PRIMASK set, so that an interrupt that
-    // queues work after the check still ends the WFI (it is pending).
+    // Sleep until the next interrupt unless work waits: the received bytes
+    // (unless they wait behind a frame for the tick), and whatever the tick
+    // queued after poll() returned (an answer, a result, telemetry). Checked
+    // with PRIMASK set, so that an interrupt that queues work after the check
+    // still ends the WFI (it is pending).
     __asm volatile("cpsid i" ::: "memory");
-    if (g_uart.rx_empty() && link.idle()) __asm volatile("wfi");
+    if (link.idle(g_uart.rx_empty())) __asm volatile("wfi");
     __asm volatile("cpsie i" ::: "memory");
   }
 }

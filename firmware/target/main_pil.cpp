@@ -116,12 +116,12 @@ void idle(const app::Application& /*link*/, const pil::PilServer& /*server*/) {}
 bw::Uart g_port;
 
 /// Idle: sleep until an interrupt (a received byte, the timer) unless work
-/// waits: received bytes, or what the tick queued after the pass (answers,
-/// results), or a tick to pend. Checked with PRIMASK set: an interrupt that
+/// waits: received bytes (unless behind a frame that waits for the tick), or
+/// what the tick queued after the pass (answers, results), or a tick to pend. Checked with PRIMASK set: an interrupt that
 /// queues work after the check is pending and still ends the WFI.
 void idle(const app::Application& link, const pil::PilServer& server) {
   __asm volatile("cpsid i" ::: "memory");
-  if (g_port.rx_empty() && link.idle() && server.idle()) __asm volatile("wfi");
+  if (link.idle(g_port.rx_empty()) && server.idle()) __asm volatile("wfi");
   __asm volatile("cpsie i" ::: "memory");
 }
 #endif

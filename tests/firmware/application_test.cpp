@@ -751,15 +751,15 @@ TEST(Application, IdleIsFalseWhileAnyQueueHoldsWorkTheTickLeftAfterPoll) {
   Host h(b.port);
   b.run(2);
   (void)h.receive();
-  EXPECT_TRUE(b.application.idle()) << "nothing to do";
+  EXPECT_TRUE(b.application.idle(b.port.to_board.empty())) << "nothing to do";
   // A command: taken by poll(), applied by the tick, whose result waits.
   h.send(command(Command::kDisarm));
   b.application.poll();
-  EXPECT_TRUE(b.application.idle()) << "taken, nothing to send until the tick answers";
+  EXPECT_TRUE(b.application.idle(b.port.to_board.empty())) << "taken, nothing to send until the tick answers";
   b.tick();
-  EXPECT_FALSE(b.application.idle()) << "the tick's result waits for poll()";
+  EXPECT_FALSE(b.application.idle(b.port.to_board.empty())) << "the tick's result waits for poll()";
   b.application.poll();
-  EXPECT_TRUE(b.application.idle());
+  EXPECT_TRUE(b.application.idle(b.port.to_board.empty()));
   ASSERT_EQ(all_of<link::CommandAck>(h.receive()).size(), 1U);
   // Telemetry queued by the tick.
   h.send(link::LogControl{1});
@@ -767,14 +767,14 @@ TEST(Application, IdleIsFalseWhileAnyQueueHoldsWorkTheTickLeftAfterPoll) {
   b.tick();  // applies the decimation
   b.application.poll();
   b.tick();  // queues this tick's telemetry
-  EXPECT_FALSE(b.application.idle()) << "the tick's telemetry waits for poll()";
+  EXPECT_FALSE(b.application.idle(b.port.to_board.empty())) << "the tick's telemetry waits for poll()";
   b.application.poll();
-  EXPECT_TRUE(b.application.idle());
+  EXPECT_TRUE(b.application.idle(b.port.to_board.empty()));
   // An unsolicited Hello.
   b.application.announce();
-  EXPECT_FALSE(b.application.idle());
+  EXPECT_FALSE(b.application.idle(b.port.to_board.empty()));
   b.application.poll();
-  EXPECT_TRUE(b.application.idle());
+  EXPECT_TRUE(b.application.idle(b.port.to_board.empty()));
 }
 
 TEST(Application, AnswersComeInTheOrderOfTheRequests) {
@@ -788,6 +788,10 @@ TEST(Application, AnswersComeInTheOrderOfTheRequests) {
   link::ParamGetRequest get{};
   get.which.id = 5;
   const std::uint16_t g = h.send(get);
+  b.application.poll();
+  // The read waits for the tick to answer the commands before it; so do bytes
+  // behind it: the main loop may sleep until the tick's interrupt.
+  EXPECT_TRUE(b.application.idle(false));
   std::vector<std::uint16_t> order;
   for (int i = 0; i < 5 && order.size() < 3; ++i) {
     b.run(1);

@@ -1063,10 +1063,15 @@ def cmd_timing(a):
         check(set_params(b, [(8, 1.5), (9, 20.0), (32, 0.0)] + SINUSOID),
               "the arming window opened and the linearizing law tracking a sinusoid, set through the link")
         b.ask("LogControl", ("LogAck",), decimation=1)
-        for _ in range(50):
+        # QEMU's sensor is a ramp (+3.7 rad/s): start the burst balancing with
+        # most of the ramp's in-range stretch ahead (theta1 below -0.4 rad,
+        # rising; the loop faults beyond 0.9 rad), so that it balances through
+        # most of the burst.
+        for _ in range(200):
             b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
             b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
-            if b.wait(lambda n, m: n == "Telemetry" and m["mode"] == 1, 2, len(b.messages)):
+            if b.wait(lambda n, m: n == "Telemetry" and m["mode"] == 1 and m["theta1_rad"] < -0.4, 2,
+                      len(b.messages)):
                 break
         # The burst: parameter reads, and reset + arm (which keep the image
         # balancing when QEMU's sensor ramp makes it fault), written at once.

@@ -155,16 +155,19 @@ class Application {
   void poll();
   /// Queues an unsolicited Hello (at boot; sent by the next poll()).
   void announce();
-  /// Whether poll() has nothing to do: no received byte it holds, no frame
-  /// waiting, no answer, result, Hello, listing or telemetry to send. The
-  /// main loop checks it, and the port's receive ring, with interrupts masked
-  /// before it sleeps (WFI), so that work the tick queued after poll()
-  /// returned is not left until the next interrupt. Inline loads only (no
-  /// call, no port access): its instructions are part of the longest stretch
-  /// with interrupts masked (docs/performance.md "Interrupts").
-  [[nodiscard]] bool idle() const {
-    return !frame_waiting_ && rx_pos_ == rx_size_ && reply_size_ == 0U && results_.empty() && !hello_queued_ &&
-           !listing_ && telemetry_.empty();
+  /// Whether poll() has nothing it can do before the next interrupt, given
+  /// whether the port's receive ring is empty (`port_empty`): no received
+  /// byte but those behind a frame that waits for the tick (its queue full,
+  /// an answer before it not yet back: the tick's interrupt ends the sleep),
+  /// no answer, result, Hello, listing or telemetry to send. The main loop
+  /// checks it with interrupts masked before it sleeps (WFI), so that work the
+  /// tick queued after poll() returned is not left until the next interrupt.
+  /// Inline loads only (no call, no port access): its instructions are part of
+  /// the longest stretch with interrupts masked (docs/performance.md
+  /// "Interrupts").
+  [[nodiscard]] bool idle(bool port_empty) const {
+    return (frame_waiting_ || (rx_pos_ == rx_size_ && port_empty)) && reply_size_ == 0U && results_.empty() &&
+           !hello_queued_ && !listing_ && telemetry_.empty();
   }
   /// Requests queued that the tick has not taken yet (the PIL image pends its
   /// tick for them when no tick is due).

@@ -283,14 +283,27 @@ TEST(PilQemu, ThreeRunsInARowAgainstOneRunningImageEachAgreeWithSil) {
 }
 
 TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
+  // A time-out of 5 board periods: QEMU's period is the wall time the image
+  // took to configure its timer (docs/pil.md), tens of milliseconds, so a
+  // loaded host can pause that long between two frames before it falls
+  // silent on purpose. The board then times out early, and says so (its
+  // unsolicited tick): the session is started again (at most five times).
   Session t(5);
   (void)t.client.hello();
   t.client.set_parameters(firmware::LoopSettings<float>{});
   link::PilStart start{};
   start.flags = link::kPilArm;
-  t.client.start(start);
   link::PilActuator a{};
-  for (std::uint32_t k = 0; k < 50; ++k) a = t.client.exchange(at_rest(k));
+  int attempts = 0;
+  std::uint64_t early = 0;  // time-outs before the silence, each the host's own pause
+  for (;;) {
+    ASSERT_LT(attempts++, 5) << "the board timed out before the silence in five sessions";
+    t.client.start(start);
+    for (std::uint32_t k = 0; k < 10; ++k) a = t.client.exchange(at_rest(k));
+    if (t.client.stats().board_timeouts == early) break;
+    early = t.client.stats().board_timeouts;
+    (void)t.client.stop();
+  }
   ASSERT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kBalancing));
   ASSERT_TRUE(a.amplifier_enabled);
   // Silence: the board runs one tick on its own after 5 of its periods, 0 V and the reason latched.
@@ -299,25 +312,29 @@ TEST(PilQemu, ASilentHostGetsLinkTimeoutWithinTheStatedTicks) {
   EXPECT_EQ(own->telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkTimeout));
   EXPECT_FALSE(own->amplifier_enabled);
   EXPECT_EQ(own->dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
-  EXPECT_EQ(own->sensor_tick, 49U);  // it ran on the last frame it had
+  EXPECT_EQ(own->sensor_tick, 9U);  // it ran on the last frame it had
   // The time-out ended the session: the host's next frame is refused
   // (kNoSession), and the tick keeps the board's last outputs.
-  a = t.client.exchange(at_rest(50));
-  EXPECT_EQ(t.client.stats().board_timeouts, 1U);
-  EXPECT_EQ(t.client.stats().ticks_after_timeout, 1U);
+  const std::uint64_t kept = t.client.stats().ticks_after_timeout;  // the early sessions' ticks
+  a = t.client.exchange(at_rest(10));
+  EXPECT_EQ(t.client.stats().board_timeouts, early + 1U);
+  EXPECT_EQ(t.client.stats().ticks_after_timeout, kept + 1U);
   EXPECT_EQ(a.telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kLinkTimeout));
   EXPECT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kFault));
   EXPECT_FALSE(a.amplifier_enabled);
   EXPECT_EQ(a.dac_code, hal::kBoard.dac_code_for_voltage(0.0F));
   const link::PilStopAck ack = t.client.stop();
   EXPECT_EQ(ack.ended, static_cast<std::uint8_t>(link::PilEnd::kTimedOut));
-  EXPECT_EQ(ack.ticks, 51U);  // fifty frames and the board's own tick
-  // The board serves requests again, and a new session balances.
+  EXPECT_EQ(ack.ticks, 11U);  // ten frames and the board's own tick
+  // The board serves requests again, and a new session (a new host, the
+  // default time-out) balances.
+  sim::PilClient next(t.board.stream(), sim::PilOptions{});
+  (void)next.hello();
   firmware::LoopSettings<float> st{};
   st.saturation_v = 15.0F;
-  t.client.set_parameters(st);
-  t.client.start(start);
-  for (std::uint32_t k = 0; k < 20; ++k) a = t.client.exchange(at_rest(k));
+  next.set_parameters(st);
+  next.start(start);
+  for (std::uint32_t k = 0; k < 20; ++k) a = next.exchange(at_rest(k));
   EXPECT_EQ(a.telemetry.mode, static_cast<std::uint8_t>(firmware::Mode::kBalancing));
   EXPECT_EQ(a.telemetry.fault, static_cast<std::uint8_t>(firmware::FaultReason::kNone));
 }

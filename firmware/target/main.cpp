@@ -2,21 +2,30 @@
 // flash, the loop, the link's application layer (firmware/app, tested on the
 // host), USART1 and the two interrupts; docs/link.md "The board's side".
 //
-// Contexts:
-//   TIM2_IRQHandler (1 kHz, NVIC priority 1: the highest in use but the fault
-//     and PVD handlers): link.tick_begin() applies the requests queued for this
-//     tick, loop.tick() runs the loop (it reads the ball sample TIM2's compare
-//     event converted before the period, and ends by refreshing the watchdog
-//     through the HAL's tick_completed(): only a completed tick keeps the
-//     board alive), link.tick_end() queues the tick's telemetry with the
-//     interrupt's cost so far. No encoding, no UART access, nothing blocks.
-//   USART1_IRQHandler (priority 2, below the tick): bytes between USART1 and
-//     its ring buffers (hal/stm32f4/uart.hpp).
+// Contexts (docs/performance.md "Interrupts" has each one's worst case):
+//   USART1_IRQHandler (NVIC priority 1, above the tick: a received byte must
+//     be read within one byte time, 10.85 us, whatever the tick costs): bytes
+//     between USART1 and its ring buffers (hal/stm32f4/uart.hpp), a bounded
+//     handler.
+//   TIM2_IRQHandler (1 kHz, priority 2): link.tick_begin() applies the
+//     requests queued for this tick, loop.tick() runs the loop (it reads the
+//     ball sample TIM2's compare event converted before the period, and ends
+//     by refreshing the watchdog through the HAL's tick_completed(): only a
+//     completed tick keeps the board alive), link.tick_end() queues the tick's
+//     telemetry with the interrupt's own cost so far (USART1's preemption
+//     taken out); its whole own cost is kept as the largest since boot
+//     (Counters). No encoding, no UART access, nothing blocks.
+//   PVD_IRQHandler and the faults (priority 0 and above): the fault path.
 //   main() (thread mode): boot, then link.poll() (deframes requests, answers,
-//     encodes telemetry into frames) and WFI while nothing was received.
+//     encodes telemetry into frames) and WFI once nothing is left to do,
+//     checked with interrupts masked.
 //
 // At boot the image sends one unsolicited Hello: image, parameter source,
-// reset cause and the previous boot's fault record (hal/stm32f4/fault.hpp).
+// reset cause, the previous boot's fault record (hal/stm32f4/fault.hpp), the
+// clock it runs on and whether the supply was low at boot. On a clock other
+// than the planned one (the crystal failed, or the USART's baud is off) the
+// loop never arms (ArmResult::kRefusedClock); the emulator images, on QEMU's
+// clock, are excepted and say so (Hello::board_flags).
 //
 // Images (firmware/target/CMakeLists.txt):
 //   ballwheel_stm32f4           the board; the parameters in flash sectors 10
@@ -45,9 +54,11 @@
 #include "stm32f4/cycle_counter.hpp"
 #include "stm32f4/fault.hpp"
 #include "stm32f4/gpio.hpp"
+#include "stm32f4/power.hpp"
 #include "stm32f4/tick_timer.hpp"
 #include "stm32f4/uart.hpp"
 #include "stm32f4/watchdog.hpp"
+#include "board_state.hpp"
 #include "fault_test.hpp"
 
 #ifndef BALLWHEEL_EMULATOR_RUN
@@ -77,6 +88,11 @@ namespace app = ballwheel::app;
 using LinkFaultRecord = ballwheel::link::FaultRecord;
 
 constexpr const bw::Stm32f4Board& kBoard = bw::kStm32f4Board;
+// A save's answer comes within the time the host waits for it (docs/link.md):
+// the flash driver's last resort, then the largest record byte by byte.
+static_assert(kBoard.flash_hard_limit_ms + (fw::ParameterStore::kMaxRecordBytes * kBoard.flash_program_timeout_us + 999U) / 1000U <=
+                  ballwheel::link::kParamSaveMaxMs,
+              "link::kParamSaveMaxMs covers the flash driver's bounds");
 
 using ballwheel::target::Late;  // late.hpp
 
@@ -145,6 +161,12 @@ LinkFaultRecord to_link(const bw::FaultRecord* f) {
 
 extern "C" void TIM2_IRQHandler() {
   const std::uint32_t entry = bw::cycles::now();
+  const std::uint32_t uart_at_entry = g_uart.interrupt_cycles_total();
+  // The tick's own cost since entry: USART1's interrupt, which preempts it,
+  // taken out (its own worst is measured apart: docs/performance.md).
+  const auto own = [entry, uart_at_entry] {
+    return bw::cycles::since(entry) - (g_uart.interrupt_cycles_total() - uart_at_entry);
+  };
   bw::acknowledge_tick();
   g_link->tick_begin();
 #if BALLWHEEL_FAULT_TEST
@@ -155,8 +177,9 @@ extern "C" void TIM2_IRQHandler() {
   const fw::Telemetry& t = g_loop->telemetry();
   fw::target::fault_test::in_tick(t);
   update_leds(t);
-  g_link->tick_end(bw::cycles::since(entry));
-  fw::target::fault_test::after_tick(t, bw::cycles::since(entry));  // empty but in the fault-test image
+  g_link->tick_end(own());
+  fw::target::fault_test::after_tick(t, own());  // empty but in the fault-test image
+  g_link->note_interrupt_cycles(own());          // Counters::tick_isr_max_cycles
 }
 
 extern "C" void USART1_IRQHandler() { g_uart.on_interrupt(); }
@@ -167,16 +190,24 @@ int main() {
   const bw::ClockTree clocks = bw::configure_clocks(kBoard.clocks);
   g_board.init(clocks, kBoard,
                fw::target::fault_test::sample_trigger(BALLWHEEL_EMULATOR_RUN ? bw::SampleTrigger::kSoftwareForEmulator
-                                                                             : bw::SampleTrigger::kTimerCompare));
+                                                                             : bw::SampleTrigger::kTimerCompare),
+               fw::target::fault_test::supply_reading(bw::SupplyReading::kPvdOutput));
   bw::gpio::configure_output_low(kBoard.led_heartbeat);
   bw::gpio::configure_output_low(kBoard.led_fault);
   bw::gpio::configure_output_low(kBoard.led_balancing);
-  (void)g_uart.init(clocks, kBoard);  // baud_ok false only on the PLL-less HSI (and QEMU)
+  const bw::UartSetup uart = g_uart.init(clocks, kBoard);  // baud_ok false only on the PLL-less HSI (and QEMU)
+  // Configured now (it runs from enable_tick_timer() below): its rate is Hello's.
+  const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
+  const ballwheel::target::BootClock clock =
+      ballwheel::target::boot_clock(clocks, tick, uart.actual_baud, uart.baud_ok, BALLWHEEL_EMULATOR_RUN != 0,
+                                    fw::target::fault_test::supply_low_at_boot(bw::supply_low_at_boot()));
+  g_board.set_clock_as_planned(clock.may_arm);
 
   static constexpr app::ImageInfo kImage{BALLWHEEL_IMAGE_NAME, BALLWHEEL_GIT_HASH, kBuildType};
   app::BootInfo boot{};
   boot.reset_cause = bw::watchdog::take_reset_cause();
   boot.last_fault = to_link(bw::previous_fault());
+  boot.board = clock.state;
 #if BALLWHEEL_EMULATOR_RUN
   ballwheel::hal::FlashSectors& flash = g_flash;
 #else
@@ -191,7 +222,6 @@ int main() {
   app::Application& link = g_link.emplace(loop, g_uart, &store, board, boot, kImage, kAdjust);
   link.announce();
 
-  const bw::TickTimerSetup tick = bw::configure_tick_timer(clocks, kBoard);
   if (tick.ok) {
     bw::watchdog::start(kBoard);
     bw::enable_tick_timer();
@@ -205,12 +235,19 @@ int main() {
   for (;;) {
     g_board.note_main_loop_pass();  // the tick's watch on this loop (main_loop_stalled)
     link.poll();
+    // No tick interrupt at all (the timer clock failed): the requests are
+    // applied here, so that they are answered and the answers after them too
+    // (the loop never ticks: nothing arms).
+    if (!tick.ok) link.apply_requests();
     fw::target::fault_test::in_main_loop(
         {loop.telemetry().tick, g_uart.tx_idle(), g_board.stale_samples(), g_uart.rx_overruns()});
-    // Sleep until the next interrupt unless bytes wait: with PRIMASK set, an
-    // interrupt that became pending after the check still ends the WFI.
+    // Sleep until the next interrupt unless work waits: the received bytes
+    // (unless they wait behind a frame for the tick), and whatever the tick
+    // queued after poll() returned (an answer, a result, telemetry). Checked
+    // with PRIMASK set, so that an interrupt that queues work after the check
+    // still ends the WFI (it is pending).
     __asm volatile("cpsid i" ::: "memory");
-    if (g_uart.rx_empty()) __asm volatile("wfi");
+    if (link.idle(g_uart.rx_empty())) __asm volatile("wfi");
     __asm volatile("cpsie i" ::: "memory");
   }
 }

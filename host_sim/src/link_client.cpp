@@ -18,7 +18,7 @@ using link::MessageId;
 /// enumerations values this host knows.
 bool decode_telemetry(const link::FrameView& f, link::Telemetry& t) {
   return link::decode_payload(f, t) && t.mode <= static_cast<std::uint8_t>(firmware::Mode::kFault) &&
-         t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedRate);
+         t.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedClock);
 }
 
 /// Whether the payload is exactly a valid message of its (board -> host) id;
@@ -82,6 +82,7 @@ const char* nack_reason_text(std::uint8_t reason) {
       return "unstable state feedback (controller.lqr.k_* do not stabilize the board's model)";
     case link::NackReason::kInfeasibleReference:
       return "infeasible reference (it would exceed the limit given as the bound)";
+    case link::NackReason::kNoSession: return "no processor-in-the-loop session (PilStart first)";
   }
   return "unknown reason";
 }
@@ -215,8 +216,9 @@ void LinkClient::pump(std::chrono::milliseconds timeout) {
   }
 }
 
-LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std::uint8_t id) {
-  const auto deadline = std::chrono::steady_clock::now() + reply_timeout_;
+LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std::uint8_t id,
+                                             std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
   const auto nack = static_cast<std::uint8_t>(MessageId::kNack);
   for (;;) {
     for (auto it = answers_.begin(); it != answers_.end(); ++it) {
@@ -229,7 +231,7 @@ LinkClient::Received LinkClient::await_frame(std::uint16_t request_sequence, std
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) {
       throw LinkError(transport_.name() + ": no answer to request " + std::to_string(request_sequence) + " within " +
-                      std::to_string(reply_timeout_.count()) + " ms (is the board running this protocol?); " +
+                      std::to_string(timeout.count()) + " ms (is the board running this protocol?); " +
                       counters_.line());
     }
     pump(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now) + std::chrono::milliseconds(1));
@@ -379,11 +381,13 @@ bool describe(const link::CommandAck& ack, std::ostream& os) {
   bool ok = ack.status == static_cast<std::uint8_t>(link::CommandStatus::kApplied);
   if (c == link::Command::kArm || c == link::Command::kStartExperiment) {
     const auto arm = static_cast<firmware::ArmResult>(ack.arm);
-    os << ", arm " << (ack.arm <= 4 ? firmware::to_string(arm) : "unknown");
+    os << ", arm " << (ack.arm <= static_cast<std::uint8_t>(firmware::ArmResult::kRefusedClock) ? firmware::to_string(arm) : "unknown");
     switch (arm) {
       case firmware::ArmResult::kRefusedFault: os << " (a fault is latched: reset first)"; break;
       case firmware::ArmResult::kRefusedTheta1: os << " (|theta1| outside the arming window, controller.arm_max_abs_theta1_rad)"; break;
       case firmware::ArmResult::kRefusedRate: os << " (|theta1_dot| outside the arming window, controller.arm_max_abs_theta1_dot_rad_s)"; break;
+      case firmware::ArmResult::kRefusedSupplyLow: os << " (the supply is below 2.8 V: the PVD's output is set)"; break;
+      case firmware::ArmResult::kRefusedClock: os << " (not on the planned clock: see `hello`)"; break;
       default: break;
     }
     ok = ok && arm == firmware::ArmResult::kArmed;
@@ -407,7 +411,7 @@ Answer<link::CommandAck> command_answer(LinkClient& c, std::uint16_t seq, link::
                  : std::string());
   } else if (ack->status > static_cast<std::uint8_t>(link::CommandStatus::kRefusedSaving)) {
     wrong = "has status " + std::to_string(ack->status) + ", which this protocol does not have";
-  } else if (ack->arm > static_cast<std::uint8_t>(firmware::ArmResult::kRefusedRate)) {
+  } else if (ack->arm > static_cast<std::uint8_t>(firmware::ArmResult::kRefusedClock)) {
     wrong = "has arm result " + std::to_string(ack->arm) + ", which this protocol does not have";
   }
   if (!wrong.empty()) {

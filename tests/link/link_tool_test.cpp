@@ -57,7 +57,8 @@ fs::path scratch() {
 /// The virtual rig on an ephemeral port, the ball held at --theta1 (the
 /// default scenario: Table 1's plant, the paper's gains; the rig's sensor
 /// noise of about one ADC code, 5e-4 rad, so that a still ball is not a frozen
-/// sensor to the loop); --inject N adds N bad frames of each kind. Killed when the test ends.
+/// sensor to the loop); --inject N adds N bad frames of each kind; --erase-ms MS
+/// makes each flash sector erase stall the board MS. Killed when the test ends.
 class TestBoard {
  public:
   explicit TestBoard(std::vector<std::string> args = {}) {
@@ -68,6 +69,8 @@ class TestBoard {
         argv[5] = "initial.theta1_rad=" + args[i + 1];
       } else if (args[i] == "--inject") {
         argv.insert(argv.end(), {"--bad-frames", args[i + 1]});
+      } else if (args[i] == "--erase-ms") {
+        argv.insert(argv.end(), {"--flash-erase-ms", args[i + 1]});
       }
     }
     rig_ = std::make_unique<ballwheel::test::VirtualRig>(kSim, argv);
@@ -127,11 +130,22 @@ TEST(LinkTool, HelloSaysWhatTheBoardIs) {
   ASSERT_BOARD(b);
   const ProcessResult r = b.tool({"hello"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("image       ballwheel_virtual_rig (git 0000000000000000, host), protocol 2"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("image       ballwheel_virtual_rig (git 0000000000000000, host), protocol 3"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("ticks of 1000 us"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("parameters  " + std::to_string(fw::kParamCount) + " from defaults"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("reset cause power_on"), std::string::npos) << r.out;
   EXPECT_EQ(r.err, "");
+}
+
+TEST(LinkTool, ASaveIsWaitedForBeyondTheAnswerTimeOut) {
+  // The board is deaf while a sector erases (1.5 s here, up to 2 s on the
+  // STM32F405/407): the tool waits link::kParamSaveMaxMs beyond --timeout
+  // for the save's answer instead of reporting no answer after 500 ms.
+  TestBoard b({"--erase-ms", "1500"});
+  ASSERT_BOARD(b);
+  const ProcessResult r = b.tool({"params", "save", "--timeout", "500"});
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("saved to flash slot 0, generation 1"), std::string::npos) << r.out << r.err;
 }
 
 TEST(LinkTool, ClearErrorsForAMissingPortABusyPortAndASilentBoard) {

@@ -27,6 +27,12 @@
 #                                stack use, no lockup, the record in the next boot's Hello
 #   target.main_loop_stall       ... with main() stalled: main_loop_stalled at the 101st tick
 #   target.adc_trigger_ignored   ... with the board's ADC trigger: every sample stale, sensor_timeout
+#   target.supply_low_at_boot    ... with the PVD's output set from boot: Hello says so, every arm refused
+#   target.interrupt_timing      a burst of 200 requests while the emulator image balances, tracking: all
+#                                answered in order, no late tick; the interrupts' worst case (docs/performance.md)
+#   target.flash_wait            the flash driver's wait against a simulated flash (host)
+#   target.boot_clock            the images' decision about their clock at boot: Hello's fields, arming (host)
+#   target.pil.*                 processor in the loop against SIL, over semihosting and USART1
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 find_program(BALLWHEEL_ARM_GXX arm-none-eabi-g++)
 find_program(BALLWHEEL_ARM_OBJDUMP arm-none-eabi-objdump)
@@ -81,25 +87,20 @@ add_executable(pil_qemu_test pil_qemu_test.cpp)
 target_link_libraries(pil_qemu_test PRIVATE ballwheel::sim GTest::gtest GTest::gtest_main)
 ballwheel_warnings(pil_qemu_test)
 target_compile_definitions(pil_qemu_test PRIVATE BALLWHEEL_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/host_sim/scenarios")
-# Every case over semihosting: target.pil.CASE (ballwheel_stm32f4_pil_semihost.elf,
-# --loop qemu's default; about 8 s in all). Over USART1 (the flashable image's
-# path): target.pil.usart.CASE for the DAC comparison and the silent host only.
-# The other three cases passed over USART too, but one USART run in about 40 of
-# the full suite lost a parameter exchange (no ParamSetAck within 2 s, not yet
-# explained; docs/pil.md): run them by hand with
-#   BALLWHEEL_PIL_TRANSPORT=usart BALLWHEEL_PIL_IMAGE=.../ballwheel_stm32f4_pil.elf pil_qemu_test
-set(pil_usart_cases PaperExperimentDacCodeEqualsSilAtEveryTickOf2s ASilentHostGetsLinkTimeoutWithinTheStatedTicks)
+# Every case over both transports: target.pil.CASE over semihosting
+# (ballwheel_stm32f4_pil_semihost.elf, --loop qemu's default; about 8 s in
+# all) and target.pil.usart.CASE over USART1 (the flashable image's path;
+# about 25 s). Every wait on the board has a time-out; requests are served at
+# once when no tick is due, so none waits for QEMU's slow timer period.
 foreach(case PaperExperimentDacCodeEqualsSilAtEveryTickOf2s Fig10NormalForceTripsAtTheSameTickAsSil
              InjectedEncoderJumpTripsAtTheSameTickAsSil ASilentHostGetsLinkTimeoutWithinTheStatedTicks
-             ACorruptFrameGivesLinkCorruptAtTheNextTick)
+             ACorruptFrameGivesLinkCorruptAtTheNextTick ThreeRunsInARowAgainstOneRunningImageEachAgreeWithSil)
   add_test(NAME target.pil.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
   set_tests_properties(target.pil.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
     ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=semihost;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil_semihost.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
-  if(case IN_LIST pil_usart_cases)
-    add_test(NAME target.pil.usart.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
-    set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
-      ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
-  endif()
+  add_test(NAME target.pil.usart.${case} COMMAND pil_qemu_test --gtest_filter=PilQemu.${case})
+  set_tests_properties(target.pil.usart.${case} PROPERTIES TIMEOUT 120 LABELS target FIXTURES_REQUIRED stm32f4_image
+    ENVIRONMENT "BALLWHEEL_PIL_TRANSPORT=usart;BALLWHEEL_PIL_IMAGE=${elf_dir}/ballwheel_stm32f4_pil.elf;BALLWHEEL_QEMU=${BALLWHEEL_QEMU_ARM}")
 endforeach()
 # `ballwheel-sim run --loop qemu` from the command line (pil_cli_test.cpp): the
 # default image found in the test tree, --image checked before QEMU starts,
@@ -138,3 +139,23 @@ foreach(kind stack_overflow null_pointer bad_address undefined_instruction divid
 endforeach()
 ballwheel_target_test(main_loop_stall TIMEOUT 120 ARGS stall --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
 ballwheel_target_test(adc_trigger_ignored TIMEOUT 120 ARGS adc-trigger --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
+ballwheel_target_test(supply_low_at_boot TIMEOUT 120 ARGS supply --elf ${elf_dir}/ballwheel_stm32f4_fault_test.elf --shift 3 --timeout 60)
+# A burst of 200 requests while the emulator image balances, tracking; then the
+# interrupts' worst case from its own maxima against docs/performance.md's table.
+ballwheel_target_test(interrupt_timing TIMEOUT 180 ARGS timing --elf ${elf_dir}/ballwheel_stm32f4_emulator.elf --shift 3 --timeout 120)
+
+# The flash driver's wait on a simulated flash interface (QEMU has none).
+add_executable(flash_wait_test flash_wait_test.cpp)
+target_include_directories(flash_wait_test PRIVATE ${PROJECT_SOURCE_DIR}/hal)
+target_link_libraries(flash_wait_test PRIVATE GTest::gtest GTest::gtest_main)
+ballwheel_warnings(flash_wait_test)
+add_test(NAME target.flash_wait COMMAND flash_wait_test)
+set_tests_properties(target.flash_wait PROPERTIES TIMEOUT 60 LABELS target)
+
+# The images' decision about their clock at boot (firmware/target/board_state.hpp), on the host.
+add_executable(boot_clock_test boot_clock_test.cpp)
+target_include_directories(boot_clock_test PRIVATE ${PROJECT_SOURCE_DIR}/hal ${PROJECT_SOURCE_DIR}/firmware/target)
+target_link_libraries(boot_clock_test PRIVATE ballwheel::app GTest::gtest GTest::gtest_main)
+ballwheel_warnings(boot_clock_test)
+add_test(NAME target.boot_clock COMMAND boot_clock_test)
+set_tests_properties(target.boot_clock PROPERTIES TIMEOUT 60 LABELS target)

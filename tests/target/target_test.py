@@ -14,8 +14,8 @@
               consecutive, each field against its independent value; a burst
               of 50 commands, all acknowledged in order
   board       boot the board image in QEMU: it stays idle at 0 V, the link's
-              commands reach the loop, arm is refused on QEMU's synthetic
-              sensor (outside the arming window), a save meets no flash
+              commands reach the loop, arm is refused on QEMU's 16 MHz clock
+              (not the planned one: refused_clock), a save meets no flash
   cost        the instruction count of a tick with telemetry on, under -icount
   fault       the fault-test image with one fault (--kind): the fault path stops
               the motor before it touches the stack, records, resets; the next
@@ -23,6 +23,11 @@
   stall       the fault-test image with main() stalled: the loop's watch on it
   adc-trigger the fault-test image with the board's hardware ADC trigger, which
               QEMU ignores: every sample stale, the loop's sensor_timeout
+  supply      the fault-test image with the PVD's output set from boot: one
+              boot, Hello says so, every arm refused (refused_supply_low)
+  timing      a burst of 200 requests while the emulator image balances with
+              the tracking law: all answered in order, no tick late; then the
+              interrupts' worst case, checked against docs/performance.md
 
 Every QEMU run has its own time-out; exit status 0 = pass, 1 = fail.
 """
@@ -85,6 +90,22 @@ def cmd_build(a):
         check(r.returncode == 0 and re.search(rf"{img}\.elf: stack worst case \d+ B of \d+ B",
                                               r.stdout) is not None,
               f"size report of {img}: stack bounded and within the reserve, no heap")
+    # The flash driver's RAM-resident routine (hal/stm32f4/flash.cpp) may call
+    # nothing: code in flash cannot be fetched while the flash erases.
+    # The linker script places .ramfunc in .data (copied to RAM at reset).
+    elf = os.path.join(a.image_dir, "firmware/target/ballwheel_stm32f4.elf")
+    out = subprocess.run([a.objdump, "-D", "-j", ".data", elf], capture_output=True, text=True).stdout
+    body, on = [], False
+    for l in out.splitlines():
+        if re.match(r"^[0-9a-f]+ <.*ram_operation.*>:$", l):
+            on = True
+        elif on and not l.strip():
+            break
+        elif on and re.match(r"^\s*[0-9a-f]+:", l):
+            body.append(l)
+    calls = [l.strip() for l in body if re.search(r"\t(bl|blx|bx|b\.w)\t", l) and "\tbx\tlr" not in l]
+    check(len(body) > 10 and not calls, f"the RAM-resident flash routine ({len(body)} instructions) calls nothing "
+                                        f"outside RAM ({calls[:3]})")
     return done()
 
 
@@ -152,7 +173,10 @@ def f32(x):
 
 class Board:
     """A QEMU run of an image, talked to over the link: frames out on stdin,
-    frames in from stdout (a reader thread), semihosting text on stderr."""
+    frames in from stdout (a reader thread), semihosting text on stderr (a
+    second one). close() returns only once both readers have
+    read to QEMU's end of output, so that a check after it sees every frame
+    and line QEMU wrote, however loaded the machine."""
 
     def __init__(self, a, elf, arg=None, extra=()):
         cmd = qemu_cmd(a, elf, a.shift, arg, extra)
@@ -166,8 +190,10 @@ class Board:
         self.seq = 0
         self.killer = threading.Timer(a.timeout, self.p.kill)
         self.killer.start()
-        threading.Thread(target=self._read, daemon=True).start()
-        threading.Thread(target=self._read_err, daemon=True).start()
+        self.readers = [threading.Thread(target=self._read, daemon=True),
+                        threading.Thread(target=self._read_err, daemon=True)]
+        for t in self.readers:
+            t.start()
 
     def _read(self):
         while True:
@@ -254,6 +280,15 @@ class Board:
         if self.p.poll() is None:
             self.p.kill()
         self.p.wait()
+        self.join_readers()
+
+    def join_readers(self, timeout=30.0):
+        """Waits until both readers met the end of QEMU's output (it exited)."""
+        end = time.time() + timeout
+        for t in self.readers:
+            t.join(max(0.0, end - time.time()))
+        if any(t.is_alive() for t in self.readers):
+            check(False, "QEMU's output read to its end within 30 s of its exit")
 
 
 def docs_parameter_table(source):
@@ -280,8 +315,16 @@ def close(x, y, rel=1e-5, abs_=1e-6):
     return math.isfinite(x) and abs(x - y) <= max(abs_, rel * abs(y))
 
 
-def check_hello(h, image, build_suffix=""):
-    """Hello's fields against what the image must say about itself under QEMU."""
+# QEMU models no RCC: the clock code falls back to the 16 MHz HSI without its
+# PLL (docs/emulator.md), where USART1's nearest divider is 16 MHz / 921600 =
+# 17.4 -> 17: 941 176 baud, 2.1 % fast, beyond the 1.5 % the board accepts.
+QEMU_CORE_HZ = 16_000_000
+QEMU_BAUD = round(QEMU_CORE_HZ / round(QEMU_CORE_HZ / 921600))
+
+
+def check_hello(h, image, build_suffix="", waived=True):
+    """Hello's fields against what the image must say about itself under QEMU.
+    waived: an image that arms on any clock (emulator, PIL), saying so."""
     if not check(h is not None, "a Hello arrives"):
         return
     check(h["protocol_version"] == lc.PROTOCOL_VERSION, f"protocol version {lc.PROTOCOL_VERSION}")
@@ -292,6 +335,14 @@ def check_hello(h, image, build_suffix=""):
     # QEMU models no RCC: no reset flag is ever set.
     check(h["reset_cause"] == "none", f"reset cause {h['reset_cause']!r} (QEMU sets no RCC_CSR flag)")
     check(h["tick_period_us"] == 1000, "tick period 1000 us (1 kHz)")
+    check(lc.CLOCK_SOURCES.get(h["clock_source"]) == "hsi" and h["core_clock_hz"] == QEMU_CORE_HZ,
+          f"clock: the HSI at 16 MHz, QEMU having no RCC ({h['clock_source']}, {h['core_clock_hz']} Hz)")
+    check(h["tick_rate_millihz"] == 1_000_000, f"tick rate 1 kHz from the HSI's timer clock ({h['tick_rate_millihz']} mHz)")
+    check(h["uart_baud"] == QEMU_BAUD, f"link {h['uart_baud']} baud: 16 MHz / 17")
+    want = lc.BOARD_CLOCK_CHECK_WAIVED if waived else 0
+    check(h["board_flags"] == want,
+          f"flags 0x{h['board_flags']:02x}: not the planned clock, the baud out of tolerance, "
+          f"{'the clock check waived' if waived else 'so arming is refused'}, the supply not low at boot")
 
 
 def link_session(a, elf=None):
@@ -623,7 +674,7 @@ def cmd_board(a):
     try:
         if not check(boot is not None, "the board image announces itself: Hello at boot"):
             return done()
-        check_hello(boot[1], "ballwheel_stm32f4")
+        check_hello(boot[1], "ballwheel_stm32f4", waived=False)
         # QEMU's flash reads 0 in the parameter sectors: no valid slot.
         check(boot[1]["param_source"] == 0 and boot[1]["param_load_detail"] == 0,
               "parameters: the defaults (no valid slot in sectors 10 and 11)")
@@ -640,9 +691,12 @@ def cmd_board(a):
         theta1 = (0 - ADC_ZERO_V / ADC_VOLTS_PER_CODE) * ADC_VOLTS_PER_CODE * BALL_RAD_PER_ADC_V
         check(all(m["adc_code"] == 0 and close(m["theta1_rad"], theta1) for m in first),
               f"ADC code 0 under QEMU: theta1 = {theta1:.3f} rad")
+        # The board image on QEMU's 16 MHz HSI: not the planned clock, so the
+        # loop refuses to arm before it looks at the sensor (whose code 0 would
+        # be outside the window too).
         ack = b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
-        check(ack is not None and ack[0] == "CommandAck" and lc.ARM.get(ack[1]["arm"]) == "refused_theta1",
-              f"arm reaches the loop, which refuses outside its window ({ack})")
+        check(ack is not None and ack[0] == "CommandAck" and lc.ARM.get(ack[1]["arm"]) == "refused_clock",
+              f"arm reaches the loop, which refuses: not the planned clock ({ack})")
         after = b.telemetry(3, 20)
         check(len(after) == 3 and all(m["mode"] == 0 and m["dac_code"] == ZERO_VOLT_DAC_CODE for m in after),
               "refused: still idle, 0 V")
@@ -708,9 +762,8 @@ def fault_boots(a, kind, extra=()):
     b = Board(a, a.elf, arg=kind, extra=extra)
     try:
         status = b.exit_status(a.timeout)
-        b.wait(lambda n, m: False, 0.5)  # the reader's last frames
     finally:
-        b.close()
+        b.close()  # every frame and line QEMU wrote is in b.messages and b.stderr from here
     err = "\n".join(b.stderr)
     check(status == 0, "QEMU exits with status 0: the fault reset the machine and the next boot ran to its end")
     check("Lockup" not in err and "fatal" not in err, "no CPU lockup, no QEMU fatal error")
@@ -818,9 +871,8 @@ def run_fault_image(a, arg, telemetry=False, elf=None):
             b.wait(lambda n, m: n == "Hello", 20)
             b.send("LogControl", decimation=1)
         status = b.exit_status(a.timeout)
-        b.wait(lambda n, m: False, 0.5)
     finally:
-        b.close()
+        b.close()  # all of QEMU's output read
     return status, b
 
 
@@ -861,10 +913,281 @@ def cmd_adc_trigger(a):
     return done()
 
 
+# ------------------------------------------------ the interrupts' worst case
+# docs/performance.md "Interrupts" is generated from here (--write-doc) and
+# checked against each run: the board's interrupts, their priorities, the
+# worst instruction counts measured under QEMU -icount (the image's own
+# maxima in Counters) or counted in the disassembly, a bound on cycles per
+# instruction on silicon, the worst response time and its margin against the
+# deadline. A margin below zero fails the test.
+CORE_HZ = 168e6                 # the planned SYSCLK (board_stm32f4.hpp)
+CPI_BOUND = 3.0                 # cycles per instruction on the STM32F405/407 from flash (the doc says why)
+ENTRY_CYCLES = 50               # exception entry and return, FPU lazy stacking and the vector fetch included
+BYTE_TIME_US = 10 / 921600 * 1e6  # one byte of the link at 921600 baud, 8N1 (10 bit times)
+TICK_PERIOD_US = 1000.0
+PRIORITIES = {"fault": 0, "usart": 1, "tick": 2}  # NVIC priority numbers (board_stm32f4.hpp, power.cpp)
+DOC_BEGIN = "<!-- generated: interrupts (tests/target/target_test.py timing; ctest -R target.interrupt_timing) -->"
+DOC_END = "<!-- end: interrupts -->"
+DOC_TOLERANCE = 0.10            # a run may measure up to 10 % more than the doc says before it must be regenerated
+
+
+def us(cycles):
+    return cycles / CORE_HZ * 1e6
+
+
+def masked_stretch(a, elf):
+    """main()'s stretch with interrupts masked: the longest path in
+    instructions from its `cpsid i` to a `cpsie i`, following its branches;
+    no call, no loop (else it is not bounded by a count)."""
+    body = disassembly(a, elf, "main")
+    index = {addr: i for i, (addr, _, _) in enumerate(body)}
+    starts = [i for i, (_, m, ops) in enumerate(body) if m == "cpsid" and ops.startswith("i")]
+    if not check(len(starts) == 1, f"main() masks interrupts in one place ({len(starts)})"):
+        return None
+    branch = re.compile(r"b(eq|ne|cs|cc|hs|lo|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)?(\.n|\.w)?|cbn?z")
+    problems = []
+    memo = {}
+
+    def longest(i, path):
+        if i in memo:
+            return memo[i]
+        if i in path or i >= len(body):
+            problems.append(f"a loop or a fall out of main at {body[min(i, len(body) - 1)][0]:x}")
+            return 0
+        addr, m, ops = body[i]
+        if m == "cpsie" and ops.startswith("i"):
+            memo[i] = 1
+            return 1
+        if re.fullmatch(r"blx?(\.w)?|svc|bx|pop|ldm.*", m) or "pc" in ops.split(",")[0]:
+            problems.append(f"{m} {ops} at {addr:x}")
+            return 0
+        succ = []
+        if branch.fullmatch(m):
+            t = re.search(r"\b([0-9a-f]{6,8})\b", ops)
+            if t is None or int(t.group(1), 16) not in index:
+                problems.append(f"a branch out of main at {addr:x}")
+                return 0
+            succ.append(index[int(t.group(1), 16)])
+            if m not in ("b", "b.n", "b.w"):
+                succ.append(i + 1)  # conditional: also falls through
+        else:
+            succ.append(i + 1)
+        n = 1 + max(longest(j, path | {i}) for j in succ)
+        memo[i] = n
+        return n
+
+    n = longest(starts[0], frozenset())
+    check(not problems, f"the masked stretch is bounded: straight-line branches to its cpsie, no call ({problems[:3]})")
+    return n if not problems else None
+
+
+def fault_stop_instructions(a, elf):
+    """The fault path's instructions from its entry to its second (motor-off) store."""
+    body = disassembly(a, elf, "ballwheel_fault_entry")
+    stores = [i for i, (_, m, _) in enumerate(body) if m.startswith("str")]
+    return stores[1] + 1 if len(stores) >= 2 else None
+
+
+def timing_rows(counts):
+    """The table's rows from the worst instruction counts: dicts of the columns."""
+    u, t, m, f = counts["usart"], counts["tick"], counts["masked"], counts["fault"]
+    rows = []
+    r_fault = us(ENTRY_CYCLES + f * CPI_BOUND)
+    rows.append(("PVD and the faults (the fault path, to its motor-off stores)", PRIORITIES["fault"], f,
+                 "disassembly of `ballwheel_fault_entry` (straight-line)", r_fault, TICK_PERIOD_US,
+                 "the tick period: the motor off before the loop would command it again"))
+    # USART1: a byte completes; before its entry reads DR, at worst its own
+    # previous entry or main()'s masked stretch runs to its end.
+    r_usart = us(ENTRY_CYCLES + (max(u, m) + u) * CPI_BOUND)
+    rows.append(("USART1 (receive and transmit, one entry)", PRIORITIES["usart"], u,
+                 "`Counters::uart_isr_max_cycles` under -icount", r_usart, BYTE_TIME_US,
+                 "one byte time at 921600 baud: the next byte overwrites DR (ORE)"))
+    # TIM2: its own worst, plus USART1's entries meanwhile (one receive and one
+    # transmit per byte time), to the fixed point.
+    own = ENTRY_CYCLES + t * CPI_BOUND
+    r = own
+    for _ in range(50):
+        n = 2 * math.ceil(us(r) / BYTE_TIME_US)
+        nxt = own + n * (ENTRY_CYCLES + u * CPI_BOUND)
+        if nxt == r:
+            break
+        r = nxt
+    rows.append(("TIM2 (the 1 kHz tick: tracking law, 8 requests, telemetry)", PRIORITIES["tick"], t,
+                 "`Counters::tick_isr_max_cycles` under -icount (its own: USART1's preemption taken out)", us(r),
+                 TICK_PERIOD_US, "the period: the next update (an overrun)"))
+    return rows, m
+
+
+def timing_doc(counts):
+    rows, m = timing_rows(counts)
+    lines = [DOC_BEGIN,
+             f"Assumed on silicon: {CPI_BOUND:g} cycles per instruction at most, {ENTRY_CYCLES} cycles per "
+             f"exception entry and return, a {CORE_HZ / 1e6:g} MHz core.",
+             "",
+             "| interrupt | priority | worst instructions | measured by | worst response | deadline | margin |",
+             "|---|---|---|---|---|---|---|"]
+    for name, prio, insns, how, resp, deadline, why in rows:
+        lines.append(f"| {name} | {prio} | {insns} | {how} | {resp:.2f} us | {deadline:.2f} us ({why}) | "
+                     f"{100.0 * (deadline - resp) / deadline:.0f} % |")
+    lines += ["",
+              f"Longest stretch with interrupts masked outside a parameter save: main()'s idle check, {m} "
+              "instructions (the longest path in the disassembly of `main` from `cpsid i` to `cpsie i`).",
+              DOC_END]
+    return "\n".join(lines)
+
+
+def doc_counts(text):
+    """The counts a generated block was made from, or None."""
+    if DOC_BEGIN not in text or DOC_END not in text:
+        return None
+    block = text.split(DOC_BEGIN)[1].split(DOC_END)[0]
+    cells = [l.split("|") for l in block.splitlines() if l.startswith("| ") and "interrupt |" not in l]
+    m = re.search(r"idle check, (\d+) instructions", block)
+    if len(cells) != 3 or m is None:
+        return None
+    return {"fault": int(cells[0][3]), "usart": int(cells[1][3]), "tick": int(cells[2][3]), "masked": int(m.group(1))}
+
+
+def cmd_timing(a):
+    """A burst of 200 commands and parameter reads while the emulator image
+    balances with the tracking law, telemetry at every tick: every request
+    answered in order, every tick logged, none beyond its budget; then the
+    interrupts' worst case from the image's own maxima (docs/performance.md)."""
+    counts_per_insn = 0.168 * (2 ** a.shift)
+    static = {"masked": masked_stretch(a, a.elf), "fault": fault_stop_instructions(a, a.elf)}
+    check(static["fault"] is not None, f"the fault path's stores counted ({static['fault']})")
+    b, boot = link_session(a)
+    try:
+        if not check(boot is not None, "the emulator image boots"):
+            return done()
+        check(set_params(b, [(8, 1.5), (9, 20.0), (32, 0.0)] + SINUSOID),
+              "the arming window opened and the linearizing law tracking a sinusoid, set through the link")
+        b.ask("LogControl", ("LogAck",), decimation=1)
+        # QEMU's sensor is a ramp (+3.7 rad/s): start the burst balancing with
+        # most of the ramp's in-range stretch ahead (theta1 below -0.4 rad,
+        # rising; the loop faults beyond 0.9 rad), so that it balances through
+        # most of the burst.
+        for _ in range(200):
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["reset"], arg=0)
+            b.ask("CommandRequest", ("CommandAck",), command=lc.COMMANDS["arm"], arg=0)
+            if b.wait(lambda n, m: n == "Telemetry" and m["mode"] == 1 and m["theta1_rad"] < -0.4, 2,
+                      len(b.messages)):
+                break
+        # The burst: parameter reads, and reset + arm (which keep the image
+        # balancing when QEMU's sensor ramp makes it fault), written at once.
+        burst, sent = bytearray(), []
+        for i in range(200):
+            b.seq = (b.seq + 1) & 0xFFFF
+            if i % 2 == 0:
+                pid = 1 + (i // 2) % 45
+                burst += lc.request("ParamGetRequest", b.seq, id=pid, name="")
+                sent.append((b.seq, "ParamInfo", pid))
+            else:
+                cmd = lc.COMMANDS["reset" if i % 4 == 1 else "arm"]
+                burst += lc.request("CommandRequest", b.seq, command=cmd, arg=0)
+                sent.append((b.seq, "CommandAck", cmd))
+        mark = len(b.messages)
+        b.write(bytes(burst))
+        seqs = {s for s, _, _ in sent}
+        last = b.wait(lambda n, m: n in ("ParamInfo", "CommandAck", "Nack") and m.get("request_sequence") == sent[-1][0],
+                      60, mark)
+        answers = [(n, m) for n, m in b.messages[mark:] if n in ("ParamInfo", "CommandAck", "Nack")
+                   and m.get("request_sequence") in seqs]
+        check(last is not None and len(answers) == 200, f"200 answers to the burst of {len(burst)} B ({len(answers)})")
+        got = [(m["request_sequence"], n) for n, m in answers]
+        want = [(s, k) for s, k, _ in sent]
+        bad = [(i, g, w) for i, (g, w) in enumerate(zip(got, want)) if g != w]
+        check(got == want, f"in the order sent, each of its kind, no Nack ({bad[:3]})")
+        check(all((m["id"] if n == "ParamInfo" else m["command"]) == x for (n, m), (_, _, x) in zip(answers, sent)),
+              "each answer the request's own (the parameter read, the command applied)")
+        end = len(b.messages)
+        c = b.ask("CountersRequest", ("Counters",))
+    finally:
+        b.close()
+    t = [m for n, m in b.messages[mark:end] if n == "Telemetry"]
+    if not check(len(t) > 10, f"telemetry during the burst ({len(t)} ticks)"):
+        return done()
+    frames = [m["_sequence"] for _, m in b.messages[mark:end]]
+    check(all(y["tick"] - x["tick"] == 1 for x, y in zip(t, t[1:])) and
+          all((y - x) & 0xFFFF == 1 for x, y in zip(frames, frames[1:])),
+          f"every tick of the burst's {len(t)} logged, every frame from the board in sequence: none lost")
+    balancing = sum(1 for m in t if m["mode"] == 1)
+    check(balancing > len(t) // 2, f"the image balanced through it, tracking ({balancing} of {len(t)} ticks)")
+    # A tick is late when it does not end within its period. Under QEMU the
+    # period is not the board's: each tick's own cost is held to the period
+    # at the analysis' bound on silicon (cycles per instruction, the entry).
+    worst_tick = max(m["tick_cycles"] for m in t) / counts_per_insn
+    deadline_insns = (TICK_PERIOD_US * CORE_HZ * 1e-6 - ENTRY_CYCLES) / CPI_BOUND
+    check(worst_tick < deadline_insns,
+          f"no late tick: each ends within its period at {CPI_BOUND:g} cycles per instruction "
+          f"(the worst {worst_tick:.0f} instructions to its telemetry, {deadline_insns:.0f} would fill the period)")
+    if not check(c is not None and c[0] == "Counters", "the board's counters after the burst"):
+        return done()
+    k = c[1]
+    check(k["rx_overruns"] == 0 and k["telemetry_dropped"] == 0 and k["crc_errors"] == 0,
+          f"no received byte lost, no telemetry dropped, no corrupt frame ({k})")
+    counts = dict(static, usart=round(k["uart_isr_max_cycles"] / counts_per_insn),
+                  tick=round(k["tick_isr_max_cycles"] / counts_per_insn))
+    check(counts["usart"] > 0 and counts["tick"] > 0, f"the image measured its interrupts ({counts})")
+    if None in counts.values():
+        return done()
+    rows, _ = timing_rows(counts)
+    for name, _, insns, _, resp, deadline, _ in rows:
+        print(f"{name}: {insns} instructions, worst response {resp:.2f} us against {deadline:.2f} us")
+        check(resp < deadline, f"{name}: a positive margin ({100 * (deadline - resp) / deadline:.0f} %)")
+    path = os.path.join(a.source, "docs", "performance.md")
+    text = open(path, encoding="utf-8").read()
+    if a.write_doc:
+        # The worst of this run and the documented one (the burst lands on the
+        # ticks a little differently each run): run it a few times. To lower a
+        # count after a change made it smaller, delete the block's rows first.
+        before = doc_counts(text) or {}
+        new = timing_doc({k: max(v, before.get(k, 0)) for k, v in counts.items()})
+        text = text.split(DOC_BEGIN)[0] + new + text.split(DOC_END)[1] if DOC_BEGIN in text else text
+        open(path, "w", encoding="utf-8").write(text)
+        print(f"wrote the table into {path}")
+    documented = doc_counts(text)
+    if check(documented is not None, "docs/performance.md has the generated table"):
+        check(timing_doc(documented) in text, "the table is what its counts generate (not edited by hand)")
+        for key in counts:
+            check(counts[key] <= documented[key] * (1 + DOC_TOLERANCE),
+                  f"{key}: measured {counts[key]} within {100 * DOC_TOLERANCE:.0f} % of the documented "
+                  f"{documented[key]} (else regenerate: target_test.py timing ... --write-doc)")
+        doc_rows, _ = timing_rows(documented)
+        check(all(resp < deadline for _, _, _, _, resp, deadline, _ in doc_rows), "and its margins positive")
+    return done()
+
+
+def cmd_supply(a):
+    """The fault-test image with the PVD's output reported set from boot
+    (QEMU models no PWR): one boot, its Hello says so, the loop (which the
+    image arms at every tick, window open) refuses every arm with its own
+    reason, 0 V, amplifier off; no fault path, no reset."""
+    status, b = run_fault_image(a, "supply_low_at_boot", telemetry=True)
+    check(status == 0, "QEMU exits with status 0: the image ran to its end")
+    boots = [m for n, m in b.messages if n == "Hello"]
+    check(len(boots) == 1, f"one boot, one Hello: the low supply at boot is not the fault path ({len(boots)})")
+    if boots:
+        check(boots[0]["board_flags"] & lc.BOARD_SUPPLY_LOW_AT_BOOT != 0, "Hello: the supply was low at boot")
+        check(not boots[0]["fault_valid"], "no fault record")
+    t = [m for n, m in b.messages if n == "Telemetry"]
+    if not check(len(t) > 100, f"telemetry from the run ({len(t)} frames)"):
+        return done()
+    check(all(lc.ARM.get(m["arm"]) == "refused_supply_low" for m in t[1:]),
+          f"every tick: the arm refused, refused_supply_low ({sorted({lc.ARM.get(m['arm']) for m in t[1:]})})")
+    check(all(lc.MODES[m["mode"]] == "idle" and m["dac_code"] == ZERO_VOLT_DAC_CODE and m["commanded_v"] == 0.0
+              and m["law_v"] == 0.0 for m in t),
+          "never balancing: idle at the 0 V DAC code, the law never evaluated")
+    endl = [l for l in b.stderr if l.startswith("BW end ")]
+    check(len(endl) == 1, "the image reaches its end line")
+    return done()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=["build", "no-double", "double-canary", "malloc-canary",
-                                        "link", "cost", "board", "fault", "stall", "adc-trigger"])
+                                        "link", "cost", "board", "fault", "stall", "adc-trigger", "supply",
+                                        "timing"])
     ap.add_argument("--check", choices=["hello", "params", "telemetry", "commands"], default="hello")
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--fault-elf")
@@ -879,14 +1202,15 @@ def main():
     ap.add_argument("--elf")
     ap.add_argument("--shift", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=60)
+    ap.add_argument("--write-doc", action="store_true", help="timing: write the table into docs/performance.md")
     a = ap.parse_args()
-    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger") and not (a.elf and os.path.isfile(a.elf)):
+    if a.command in ("link", "cost", "board", "fault", "stall", "adc-trigger", "supply", "timing") and not (a.elf and os.path.isfile(a.elf)):
         print(f"error: --elf: no such image: {a.elf}", file=sys.stderr)
         return 2
     return {"build": cmd_build, "no-double": cmd_no_double, "double-canary": cmd_double_canary,
             "malloc-canary": cmd_malloc_canary, "link": cmd_link, "cost": cmd_cost,
             "board": cmd_board, "fault": cmd_fault, "stall": cmd_stall,
-            "adc-trigger": cmd_adc_trigger}[a.command](a)
+            "adc-trigger": cmd_adc_trigger, "supply": cmd_supply, "timing": cmd_timing}[a.command](a)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
 #include "ballwheel/hal/host/simulated_flash.hpp"
 
+#include <thread>
+
 namespace ballwheel::hal::host {
 
 SimulatedFlash::SimulatedFlash(std::size_t sector_count, std::size_t sector_size, std::uint64_t seed)
@@ -30,6 +32,7 @@ std::uint8_t SimulatedFlash::random_byte() {
 }
 
 bool SimulatedFlash::do_erase(std::size_t sector) {
+  if (erase_duration_.count() > 0) std::this_thread::sleep_for(erase_duration_);
   std::vector<std::uint8_t>& s = sectors_[sector];
   for (std::uint8_t& b : s) {
     const Step st = step();

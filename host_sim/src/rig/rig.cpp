@@ -279,6 +279,7 @@ class RigBoard final : public RemoteLoop {
  public:
   RigBoard(const Scenario& s, const RigOptions& o, TcpLine& line, Pace& pace)
       : line_(line), pace_(pace), uart_(BadFrameInjection{o.bad_frames, 20, 10}), store_(flash_) {
+    flash_.set_erase_duration(std::chrono::milliseconds(o.flash_erase_ms));
     // The scenario's parameters are the board's: in its flash unless they are the defaults.
     fw::LoopSettings<double> wanted = s.loop;
     wanted.encoder_index_theta2_rad = s.sensors.encoder_index_rad;

@@ -32,6 +32,9 @@ CLI::App* add_rig_command(CLI::App& app, RigCommandOptions& o) {
   cmd->add_option("--bad-frames", o.bad_frames_text,
                   "add this many bad frames of each kind (corrupted, truncated, wrong version, replayed) to the "
                   "board's stream, to see the host's checks (default 0)");
+  cmd->add_option("--flash-erase-ms", o.flash_erase_ms_text,
+                  "each flash sector erase stalls the board this long, as a board's CPU stalls while its flash "
+                  "erases (an STM32F405/407 128 KB sector: 1000-2000 ms; default 0)");
   return cmd;
 }
 
@@ -41,6 +44,7 @@ int run_rig_command(const RigCommandOptions& o) {
   r.listen = o.listen;
   r.max_seconds = static_cast<double>(parse_integer_option(o.max_seconds_text, "--max-seconds", 0, 31'536'000));
   r.bad_frames = static_cast<unsigned>(parse_integer_option(o.bad_frames_text, "--bad-frames", 0, 1000));
+  r.flash_erase_ms = static_cast<unsigned>(parse_integer_option(o.flash_erase_ms_text, "--flash-erase-ms", 0, 10'000));
   (void)std::signal(SIGINT, on_signal);
   (void)std::signal(SIGTERM, on_signal);
   std::cout << "rig: " << (o.scenario_path.empty() ? std::string("the default scenario") : o.scenario_path)

@@ -15,6 +15,7 @@ struct RigCommandOptions {
   std::string listen = "127.0.0.1:5555";
   std::string max_seconds_text = "0";
   std::string bad_frames_text = "0";
+  std::string flash_erase_ms_text = "0";
 };
 
 CLI::App* add_rig_command(CLI::App& app, RigCommandOptions& o);

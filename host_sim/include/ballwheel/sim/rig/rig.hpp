@@ -33,6 +33,7 @@ struct RigOptions {
   std::string listen = "127.0.0.1:5555";  ///< HOST:PORT (port 0: any free one, printed)
   double max_seconds = 0.0;               ///< stop after this much wall time (0: only on `stop`)
   unsigned bad_frames = 0;                ///< uart_line.hpp's injection: this many of each bad kind
+  unsigned flash_erase_ms = 0;            ///< each sector erase stalls the board this long [ms] (a board: 1000-2000)
 };
 
 struct RigReport {

@@ -11,10 +11,15 @@
 //    byte or a programmed byte each) complete; the byte under way when the
 //    power goes is left half-done (erase: some bits set, program: some of its
 //    bits cleared, drawn from the seed), and from then on nothing changes and
-//    every call fails, until restore_power() (the next boot).
+//    every call fails, until restore_power() (the next boot);
+//  - set_erase_duration(d): every sector erase also blocks its caller for d,
+//    as the board's CPU stalls while its flash erases (a 128 KB sector of the
+//    STM32F405/407 takes 1-2 s: docs/link.md "Saving"), so that a tool's
+//    wait for a save can be tested against a board that is deaf meanwhile.
 //
 // Host only; the sectors are std::vectors (test code, not the loop's path).
 
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -41,6 +46,8 @@ class SimulatedFlash final : public FlashSectors {  // NOLINT(cppcoreguidelines-
     powered_ = true;
   }
   [[nodiscard]] bool powered() const { return powered_; }
+  /// Every erase from now on blocks the caller this long (0: none).
+  void set_erase_duration(std::chrono::milliseconds d) { erase_duration_ = d; }
 
   /// Byte operations completed since construction (erased + programmed bytes).
   [[nodiscard]] std::uint64_t byte_operations() const { return operations_; }
@@ -68,6 +75,7 @@ class SimulatedFlash final : public FlashSectors {  // NOLINT(cppcoreguidelines-
   std::uint64_t operations_ = 0;
   std::uint64_t erases_ = 0;
   std::uint64_t set_bit_attempts_ = 0;
+  std::chrono::milliseconds erase_duration_{0};
 };
 
 }  // namespace ballwheel::hal::host

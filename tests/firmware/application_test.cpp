@@ -172,6 +172,24 @@ M ask(Board& b, Host& h, const R& request) {
   return m.empty() ? M{} : m.front();
 }
 
+TEST(Application, AResetSentWhileBalancingIsAcknowledgedAndTheLoopKeepsBalancing) {
+  // Reset clears a latched fault; sent while the ball is balanced (a second
+  // operator, a script) it changes nothing: the motor is not dropped.
+  Board b;
+  Host h(b.port);
+  b.hw.adc = adc_code_for(0.0);
+  b.run(30);
+  const link::CommandAck armed = ask<link::CommandAck>(b, h, command(Command::kArm));
+  ASSERT_EQ(armed.arm, static_cast<std::uint8_t>(fw::ArmResult::kArmed));
+  ASSERT_EQ(b.loop.mode(), fw::Mode::kBalancing);
+  const link::CommandAck reset = ask<link::CommandAck>(b, h, command(Command::kResetFault));
+  EXPECT_EQ(reset.status, static_cast<std::uint8_t>(link::CommandStatus::kApplied));
+  b.hw.adc = static_cast<std::uint16_t>(b.hw.adc + 1U);
+  b.run(5);
+  EXPECT_EQ(b.loop.mode(), fw::Mode::kBalancing);
+  EXPECT_TRUE(b.hw.amplifier);
+}
+
 TEST(Application, ParametersAreListedWithTheirTableRows) {
   Board b;
   Host h(b.port);

@@ -710,6 +710,67 @@ TEST(ControlLoopSupervisor, SaturationLongerThanTheLimitTrips) {
   EXPECT_EQ(k, 101);
 }
 
+TEST(ControlLoopSupervisor, SaturationInShortBurstsNeverTripsAndEachUnsaturatedTickRestartsTheCount) {
+  // "More than 100 consecutive ticks": a ball swinging slowly about the angle
+  // where (37) reaches the 1 V limit saturates in bursts shorter than that,
+  // many more than 100 saturated ticks in all. The count the loop reports is
+  // the length of the current burst (recounted here from each tick's
+  // saturation flag), 0 after every unsaturated tick, and nothing trips.
+  LoopConfig cfg = default_loop_config();
+  cfg.law.saturation_v = 1.0F;
+  FakePeripherals hw;
+  ControlLoop loop(hw, cfg);
+  const double kPeriodTicks = 120.0;
+  std::uint32_t run = 0;
+  std::uint32_t longest = 0;
+  int saturated = 0;
+  int bursts = 0;
+  const int k = ticks_until_fault(loop, 1200, [&](int tick) {
+    // 0.045 +- 0.02 rad over 120 ms: at most 1.1 rad/s, 2 codes per tick.
+    hw.adc = adc_code_for(0.045 + 0.02 * std::sin(2.0 * 3.14159265358979 * tick / kPeriodTicks));
+    if (tick > 1) {
+      const bool sat = (loop.telemetry().law_flags & ballwheel::control::kLawSaturated) != 0U;
+      bursts += sat && run == 0 ? 1 : 0;
+      run = sat ? run + 1U : 0U;
+      saturated += sat ? 1 : 0;
+      longest = std::max(longest, run);
+      ASSERT_EQ(loop.telemetry().saturated_ticks, run) << tick;
+    }
+  });
+  EXPECT_EQ(k, 0) << "tripped " << ballwheel::firmware::to_string(loop.telemetry().fault);
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+  EXPECT_GT(saturated, 300);  // in all, three times the limit
+  EXPECT_GE(bursts, 5);
+  EXPECT_LE(longest, 100U);
+}
+
+TEST(ControlLoopSupervisor, ResetFaultActsOnlyOnALatchedFault) {
+  // reset_fault() clears a latched fault to idle; while balancing it is not a
+  // disarm (a reset sent over the link must not drop a balancing ball), and
+  // in idle it leaves a pending arm request alone.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  balance_at_top(hw, loop);
+  loop.reset_fault();
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+  for (int i = 0; i < 5; ++i) {
+    hw.adc = static_cast<std::uint16_t>(adc_code_for(0.0) + (i % 2));
+    loop.tick();
+  }
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+  EXPECT_TRUE(hw.amplifier);
+  EXPECT_EQ(loop.telemetry().arm, ArmResult::kArmed);
+
+  loop.disarm();
+  loop.tick();
+  ASSERT_EQ(loop.mode(), Mode::kIdle);
+  loop.arm();
+  loop.reset_fault();
+  hw.adc = static_cast<std::uint16_t>(hw.adc + 1U);
+  loop.tick();
+  EXPECT_EQ(loop.mode(), Mode::kBalancing);
+}
+
 TEST(ControlLoopSupervisor, EveryTickEndsWithOneCompletionAfterItsLastWrite) {
   // The watchdog is refreshed by tick_completed() only: once per tick, in
   // every mode, after the tick's outputs.

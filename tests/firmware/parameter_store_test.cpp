@@ -7,8 +7,10 @@
 // set or the new one: never a mix, never garbage.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -178,6 +180,61 @@ TEST(ParameterStore, TheRecordIsTheDocumentedLayout) {
   for (std::size_t i = crc_at + 8; i < s.size(); ++i) ASSERT_EQ(s[i], 0xFF) << i;
 }
 
+/// hal::FlashSectors over a SimulatedFlash that records every program():
+/// where, how many bytes, and the sector as it was just before.
+class RecordingFlash final : public ballwheel::hal::FlashSectors {  // NOLINT(cppcoreguidelines-virtual-class-destructor)
+ public:
+  RecordingFlash(std::size_t sectors, std::size_t size) : FlashSectors(sectors, size), inner(sectors, size) {}
+  struct Program {
+    std::size_t sector;
+    std::size_t offset;
+    std::size_t size;
+    std::vector<std::uint8_t> before;
+  };
+  SimulatedFlash inner;
+  std::vector<Program> programs;
+
+ private:
+  bool do_erase(std::size_t s) override { return inner.erase(s); }
+  bool do_program(std::size_t s, std::size_t offset, std::span<const std::uint8_t> bytes) override {
+    programs.push_back({s, offset, bytes.size(), inner.sector(s)});
+    return inner.program(s, offset, bytes);
+  }
+  bool do_read(std::size_t s, std::size_t offset, std::span<std::uint8_t> out) override {
+    return inner.read(s, offset, out);
+  }
+};
+
+TEST(ParameterStore, TheCommitWordIsProgrammedLastInAProgramOfItsOwnOverTheFinishedRecord) {
+  // The ordering the store documents, checked directly (the CRC alone already
+  // rejects every partial record, so the power-cut tests cannot see it): no
+  // program() touches the commit word before the last one, which writes only
+  // those 4 bytes, when every byte before them (header, values, CRC) already
+  // holds what the slot ends with.
+  RecordingFlash f(2, kSector);
+  const std::size_t commit_at = 12 + 6 * fw::kParamCount + 4;
+  for (const LoopSettings<float>& s : {everything_changed(), LoopSettings<float>{}, everything_changed()}) {
+    f.programs.clear();
+    const fw::SaveResult r = ParameterStore(f).save(s);
+    ASSERT_TRUE(r.ok);
+    SCOPED_TRACE("slot " + std::to_string(r.slot));
+    ASSERT_GE(f.programs.size(), 2U);
+    const RecordingFlash::Program& last = f.programs.back();
+    EXPECT_EQ(last.sector, r.slot);
+    EXPECT_EQ(last.offset, commit_at);
+    EXPECT_EQ(last.size, 4U);
+    for (std::size_t i = 0; i + 1 < f.programs.size(); ++i) {
+      EXPECT_LE(f.programs[i].offset + f.programs[i].size, commit_at) << "program " << i << " reaches the commit word";
+    }
+    const std::vector<std::uint8_t>& final_bytes = f.inner.sector(r.slot);
+    ASSERT_GE(last.before.size(), commit_at);
+    EXPECT_TRUE(std::equal(final_bytes.begin(), final_bytes.begin() + static_cast<std::ptrdiff_t>(commit_at),
+                           last.before.begin()))
+        << "the record was not complete when its commit word was programmed";
+    EXPECT_EQ(le32(final_bytes, commit_at), 0xC0DE5AFEU);
+  }
+}
+
 /// Writes a record by hand into sector 0 (valid CRC and commit word).
 void write_record(SimulatedFlash& f, const std::vector<std::pair<std::uint16_t, float>>& entries) {
   std::vector<std::uint8_t> r{'B', 'W', 'P', 'S', 1, 0, static_cast<std::uint8_t>(entries.size()), 0, 9, 0, 0, 0};
@@ -220,6 +277,26 @@ TEST(ParameterStore, StoredSetsSurviveUpgradesById) {
   // The same id twice is not a record this code writes.
   write_record(f, {{8, 0.12F}, {8, 0.13F}});
   EXPECT_EQ(ParameterStore(f).load().detail, LoadDetail::kValuesRejected);
+}
+
+TEST(ParameterStore, ARecordWithAGoodCrcButNoCommitWordIsNotLoaded) {
+  // The commit word is what says the save finished: a record whose CRC is
+  // good but whose commit word is still erased, or holds another value, is not
+  // a slot to boot from.
+  SimulatedFlash f(2, kSector);
+  const std::size_t commit_at = 12 + 6 * 2 + 4;
+  for (const std::uint32_t word : {0xFFFFFFFFU, 0xC0DE5AFFU, 0x00000000U}) {
+    write_record(f, {{8, 0.12F}, {5, 18.0F}});
+    ASSERT_EQ(ParameterStore(f).load().detail, LoadDetail::kLoaded);
+    // Programming only clears bits: rewrite the sector with the other word.
+    std::vector<std::uint8_t> bytes(f.sector(0).begin(), f.sector(0).begin() + static_cast<std::ptrdiff_t>(commit_at + 4));
+    for (std::size_t k = 0; k < 4; ++k) bytes[commit_at + k] = static_cast<std::uint8_t>(word >> (8U * k));
+    ASSERT_TRUE(f.erase(0));
+    ASSERT_TRUE(f.program(0, 0, bytes));
+    const fw::StoredParameters p = ParameterStore(f).load();
+    EXPECT_EQ(p.detail, LoadDetail::kNoValidSlot) << std::hex << word;
+    EXPECT_EQ(p.origin, ParamOrigin::kDefaults);
+  }
 }
 
 /// The flash state before a save, and the set it holds (what boot gives).

@@ -112,6 +112,29 @@ TEST(CliBadInput, RefusesToReplaceADirectoryThatIsNotAResult) {
   EXPECT_EQ(slurp(out / "thesis.tex"), "precious");
 }
 
+TEST(CliBadInput, ADirectoryWithOnlyResultFileNamesButNoSummaryIsNotReplaced) {
+  // A user's own trajectory.csv (a rig log, say) in a directory of its own:
+  // the names are a result's, but without summary.json (the marker) it is not
+  // a previous result, so --out refuses it and the file stays. An empty
+  // existing directory holds nothing to lose: it is used.
+  const fs::path out = work_dir() / "own_csv";
+  fs::remove_all(out);
+  fs::create_directories(out);
+  std::ofstream(out / "trajectory.csv") << "t_s,theta1_rad\n0,0.1\n";
+  const std::string paper = "run '" + kScenarios + "/paper_experiment.toml' --set run.duration_s=0.01 --no-plots --quiet";
+  const Outcome o = run(paper + " --out '" + out.string() + "'");
+  expect_bad_input(o, "--out", "has no summary.json");
+  EXPECT_EQ(slurp(out / "trajectory.csv"), "t_s,theta1_rad\n0,0.1\n");
+  EXPECT_FALSE(fs::exists(out / "summary.json"));
+
+  const fs::path empty = work_dir() / "empty_out";
+  fs::remove_all(empty);
+  fs::create_directories(empty);
+  const Outcome e = run(paper + " --out '" + empty.string() + "'");
+  EXPECT_EQ(e.exit_code, 0) << e.err;
+  EXPECT_TRUE(fs::exists(empty / "summary.json"));
+}
+
 TEST(CliRun, WritesTrajectorySummaryAndPlots) {
   const fs::path out = work_dir() / "fig10";
   const Outcome o = run("run '" + kScenarios + "/fig10_ball_leaves.toml' --out '" + out.string() + "'");

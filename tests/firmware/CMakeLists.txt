@@ -53,8 +53,10 @@ if(BALLWHEEL_LIBFUZZER)
   ballwheel_warnings(ballwheel_link_fuzzer)
 endif()
 
-# docs/link.md's generated tables against the code.
+# docs/link.md's generated tables against the code; Telemetry's bytes against
+# docs/link.md's description and the Python decoder of tests/target.
 ballwheel_add_test(firmware_link_docs_test
   SOURCES link_docs_test.cpp
   LIBS ballwheel::firmware ballwheel::link)
-target_compile_definitions(firmware_link_docs_test PRIVATE BALLWHEEL_LINK_DOC="${PROJECT_SOURCE_DIR}/docs/link.md")
+target_compile_definitions(firmware_link_docs_test PRIVATE BALLWHEEL_LINK_DOC="${PROJECT_SOURCE_DIR}/docs/link.md"
+  BALLWHEEL_LINK_CODEC="${PROJECT_SOURCE_DIR}/tests/target/link_codec.py")

@@ -2,15 +2,23 @@
 // sizes from link/messages.hpp), the utilisation at the board's baud, and the
 // parameter table (kParameterTable). On a difference the test prints the
 // section as it must read (and writes it next to the test binary), so a change
-// to a message or a row cannot leave the page behind.
+// to a message or a row cannot leave the page behind. And Telemetry's bytes are
+// where docs/link.md and the QEMU tests' Python decoder (tests/target/
+// link_codec.py) say, each description parsed here, not restated.
 #include <gtest/gtest.h>
 
 #include <array>
+#include <bit>
 #include <charconv>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <map>
+#include <regex>
+#include <span>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "ballwheel/firmware/parameters.hpp"
 #include "ballwheel/hal/board.hpp"
@@ -130,6 +138,151 @@ TEST(LinkDocs, TheParameterTableIsTheCodes) {
          " |\n";
   }
   expect_section("parameters", t);
+}
+
+// ------------------------------------------------------------ Telemetry's bytes
+
+/// A field of a description written independently of messages.hpp: its name
+/// and its wire type ("u8", "u16", "u32", "f32", "bool").
+struct WireField {
+  std::string name;
+  std::string type;
+};
+
+std::size_t wire_size(const std::string& type) {
+  return type == "u8" || type == "bool" ? 1 : type == "u16" ? 2 : type == "u32" || type == "f32" ? 4 : 0;
+}
+
+/// The TELEMETRY list of tests/target/link_codec.py, the Python decoder the
+/// QEMU tests read the board with: [("name", "struct code"), ...].
+std::vector<WireField> python_telemetry_fields() {
+  const std::string py = read_file(BALLWHEEL_LINK_CODEC);
+  const std::size_t open = py.find("\nTELEMETRY = [");
+  const std::size_t close = open == std::string::npos ? open : py.find(']', open);
+  std::vector<WireField> out;
+  if (close == std::string::npos) return out;
+  const std::regex item(R"re(\(\s*"([a-z0-9_]+)"\s*,\s*"([BHIf?])"\s*\))re");
+  const std::string list = py.substr(open, close - open);
+  for (auto it = std::sregex_iterator(list.begin(), list.end(), item); it != std::sregex_iterator(); ++it) {
+    const char code = (*it)[2].str()[0];
+    const std::string type = code == 'B' ? "u8" : code == 'H' ? "u16" : code == 'I' ? "u32" : code == 'f' ? "f32" : "bool";
+    out.push_back({(*it)[1].str(), type});
+  }
+  return out;
+}
+
+/// docs/link.md's sentence "**Telemetry**, in wire order: `tick` (u32), `mode`,
+/// ... (u8 each), ...": each run of `names` takes the type in the parentheses
+/// that follow it.
+std::vector<WireField> documented_telemetry_fields() {
+  const std::string doc = read_file(BALLWHEEL_LINK_DOC);
+  const std::size_t open = doc.find("**Telemetry**, in wire order:");
+  const std::size_t close = open == std::string::npos ? open : doc.find("\n\n", open);
+  std::vector<WireField> out;
+  if (close == std::string::npos) return out;
+  const std::string text = doc.substr(open, close - open);
+  const std::regex token(R"re(`([a-z0-9_]+)`|\(([^)]*)\))re");
+  const std::regex type(R"re(\b(u8|u16|u32|f32|bool)\b)re");
+  std::size_t pending = 0;
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), token); it != std::sregex_iterator(); ++it) {
+    if ((*it)[1].matched) {
+      out.push_back({(*it)[1].str(), ""});
+      ++pending;
+      continue;
+    }
+    std::smatch t;
+    const std::string inside = (*it)[2].str();
+    if (pending == 0 || !std::regex_search(inside, t, type)) continue;
+    for (std::size_t i = out.size() - pending; i < out.size(); ++i) out[i].type = t[1].str();
+    pending = 0;
+  }
+  // Names after the last type (e.g. the sentence on the sample time) are not fields.
+  out.resize(out.size() - pending);
+  return out;
+}
+
+TEST(LinkDocs, TelemetryBytesAreWhereTheDocsAndThePythonDecoderSay) {
+  // Encoded by the C++ code with a different value in every field, the frame's
+  // payload must hold each field at the offset and with the type that the two
+  // descriptions written apart from messages.hpp give: docs/link.md's sentence
+  // and the QEMU tests' decoder. Two fields swapped in Telemetry::fields() (the
+  // host's encoder and decoder would still agree with each other) fail here.
+  const std::vector<WireField> py = python_telemetry_fields();
+  const std::vector<WireField> doc = documented_telemetry_fields();
+  ASSERT_GE(py.size(), 10U) << "no TELEMETRY list in " << BALLWHEEL_LINK_CODEC;
+  ASSERT_EQ(doc.size(), py.size()) << "docs/link.md's Telemetry sentence and link_codec.py list different fields";
+  for (std::size_t i = 0; i < py.size(); ++i) {
+    EXPECT_EQ(doc[i].name, py[i].name) << "field " << i;
+    EXPECT_EQ(doc[i].type, py[i].type) << py[i].name;
+  }
+
+  link::Telemetry t{};
+  t.tick = 0x1122'3344U;
+  t.mode = 0x02;
+  t.fault = 0x0B;
+  t.arm = 0x03;
+  t.law_flags = 0x05;
+  t.encoder_count = 0xA1B2;
+  t.adc_code = 0x0C3D;
+  t.theta1_rad = 0.125F;
+  t.theta2_rad = -3.5F;
+  t.theta1_dot_rad_s = 1.75F;
+  t.theta2_dot_rad_s = -40.25F;
+  t.normal_force_n = 0.40625F;
+  t.normal_force_check_n = 0.3984375F;
+  t.law_v = -23.5F;
+  t.commanded_v = -20.0F;
+  t.dac_code = 0x0123;
+  t.skipped_periods = 0x0007;
+  t.tick_cycles = 0x0004'1A2BU;
+  // The same values by name (the order is the descriptions' business).
+  const auto f32 = [](float v) { return static_cast<std::uint64_t>(std::bit_cast<std::uint32_t>(v)); };
+  const std::map<std::string, std::uint64_t> expected = {
+      {"tick", t.tick},
+      {"mode", t.mode},
+      {"fault", t.fault},
+      {"arm", t.arm},
+      {"law_flags", t.law_flags},
+      {"encoder_count", t.encoder_count},
+      {"adc_code", t.adc_code},
+      {"theta1_rad", f32(t.theta1_rad)},
+      {"theta2_rad", f32(t.theta2_rad)},
+      {"theta1_dot_rad_s", f32(t.theta1_dot_rad_s)},
+      {"theta2_dot_rad_s", f32(t.theta2_dot_rad_s)},
+      {"normal_force_n", f32(t.normal_force_n)},
+      {"normal_force_check_n", f32(t.normal_force_check_n)},
+      {"law_v", f32(t.law_v)},
+      {"commanded_v", f32(t.commanded_v)},
+      {"dac_code", t.dac_code},
+      {"skipped_periods", t.skipped_periods},
+      {"tick_cycles", t.tick_cycles},
+  };
+  EXPECT_EQ(expected.size(), py.size()) << "a Telemetry field this test does not know (or knows no more)";
+
+  link::FrameBuffer buf{};
+  const std::size_t n = link::encode_frame(t, 0x0102, buf);
+  ASSERT_GT(n, 0U);
+  link::Deframer d;
+  link::DeframeStatus status = link::DeframeStatus::kNone;
+  for (std::size_t i = 0; i < n; ++i) status = d.push(buf[i]);
+  ASSERT_EQ(status, link::DeframeStatus::kFrame);
+  const std::span<const std::uint8_t> payload = d.frame().payload;
+  std::size_t at = 0;
+  for (const WireField& f : py) {
+    const std::size_t size = wire_size(f.type);
+    ASSERT_GT(size, 0U) << f.name;
+    ASSERT_LE(at + size, payload.size()) << f.name << " lies past the payload's end";
+    std::uint64_t got = 0;
+    for (std::size_t k = 0; k < size; ++k) got |= static_cast<std::uint64_t>(payload[at + k]) << (8U * k);
+    const auto e = expected.find(f.name);
+    if (e == expected.end()) {
+      ADD_FAILURE() << "a field this test does not set: " << f.name;
+    } else {
+      EXPECT_EQ(got, e->second) << f.name << " at byte " << at << " (" << f.type << ")";
+    }
+    at += size;
+  }
+  EXPECT_EQ(at, payload.size()) << "the descriptions' fields do not fill the payload";
 }
 
 }  // namespace

@@ -4,6 +4,8 @@
 //    frequency, |H| = 1 / sqrt(1 + (w_a / w_c)^(2n)), orders 1..4;
 //  - the estimate of a ramp converges to its slope;
 //  - of a slow sinusoid it is the derivative, late by the filter's phase lag;
+//  - a change of the angle's origin or scale (shift_origin, rescale) leaves
+//    the estimate of a ramp exact;
 //  - bad designs are rejected and leave a pass-through filter.
 #include <gtest/gtest.h>
 
@@ -208,6 +210,61 @@ TEST(VelocityEstimator, SlowSinusoidGivesTheDerivativeWithinThePhaseLag) {
       // And the lag is not trivially small: at least half the bound is used.
       EXPECT_GT(worst_true, 0.5 * A * w * lag) << "order " << order << " f " << f;
       if (order == 2 && f == 2.23) RecordProperty("lag_rad_at_14_rad_s", bt::sci(lag));
+    }
+  }
+}
+
+// The origin of the angle moves (the wheel zeroed, a new sensor offset): with
+// shift_origin(c) and the samples from then on taken as angle - c, the
+// estimate of a ramp is its slope at every tick, as if nothing had happened;
+// a shift the wrong way would be a pulse of 2 c / T. Both directions, every order.
+TEST(VelocityEstimator, AnOriginShiftIsInvisibleToTheEstimate) {
+  constexpr double T = 1e-3, slope = 2.0;
+  for (const unsigned order : {1U, 2U, 4U}) {
+    for (const double c : {0.37, -0.37, 1e-3}) {
+      control::VelocityEstimator<double> est;
+      ASSERT_EQ(est.configure({50.0, order, T}), FilterError::kNone);
+      (void)est.update(0.1);
+      double origin = 0.0;
+      double worst = 0.0;
+      for (int k = 1; k <= 600; ++k) {
+        if (k == 300) {
+          est.shift_origin(c);
+          origin += c;
+        }
+        const double r = est.update(0.1 + slope * T * k - origin);
+        if (k >= 250) worst = std::max(worst, std::abs(r - slope));
+      }
+      EXPECT_LT(worst, 1e-9) << "order " << order << " shift " << c;
+    }
+  }
+}
+
+// The angle's scale changes (a new sensor gain, a sign reversed): the last
+// sample moved into the new terms with shift_origin(), rescale(factor), and
+// the samples from then on in the new scale: the estimate of a ramp is
+// factor x slope at once (rate_rad_s() too) and at every tick after.
+TEST(VelocityEstimator, ARescaleContinuesTheEstimateInTheNewScale) {
+  constexpr double T = 1e-3, slope = 2.0;
+  for (const unsigned order : {1U, 2U, 4U}) {
+    for (const double factor : {-1.0, 2.0, 0.5}) {
+      control::VelocityEstimator<double> est;
+      ASSERT_EQ(est.configure({50.0, order, T}), FilterError::kNone);
+      (void)est.update(0.1);
+      double scale = 1.0;
+      double worst = 0.0;
+      for (int k = 1; k <= 600; ++k) {
+        if (k == 300) {
+          const double last = 0.1 + slope * T * (k - 1);
+          est.shift_origin(last - factor * last);
+          est.rescale(factor);
+          scale = factor;
+          EXPECT_NEAR(est.rate_rad_s(), factor * slope, 1e-9) << "order " << order << " factor " << factor;
+        }
+        const double r = est.update(scale * (0.1 + slope * T * k));
+        if (k >= 250) worst = std::max(worst, std::abs(r - scale * slope));
+      }
+      EXPECT_LT(worst, 1e-9) << "order " << order << " factor " << factor;
     }
   }
 }

@@ -272,19 +272,22 @@ void expect_safe(const ControlLoop& loop, const FakePeripherals& hw, FaultReason
 }
 
 TEST(ControlLoopFaults, Theta1BeyondTheSensorRangeTrips) {
-  FakePeripherals hw;
-  LoopConfig cfg = wide_window_config();
-  cfg.max_saturated_ticks = 100000;  // the law saturates beyond ~0.75 rad: that check would come first
-  ControlLoop loop(hw, cfg);
-  // Walk the ball slowly outwards (0.1 mrad/tick, so N stays ~ m g cos theta1).
-  const int k = ticks_until_fault(loop, 20000, [&](int tick) {
-    hw.adc = adc_code_for(0.5 + 1e-4 * tick);
-  });
-  ASSERT_GT(k, 0);
-  expect_safe(loop, hw, FaultReason::kTheta1OutOfRange);
-  // The limit is 0.9 rad: the fault comes within one ADC step of crossing it.
-  const double theta1_at_fault = 0.5 + 1e-4 * k;
-  EXPECT_NEAR(theta1_at_fault, 0.9, 2 * kAdcLsbRad);
+  // On either side of the top.
+  for (const double side : {1.0, -1.0}) {
+    FakePeripherals hw;
+    LoopConfig cfg = wide_window_config();
+    cfg.max_saturated_ticks = 100000;  // the law saturates beyond ~0.75 rad: that check would come first
+    ControlLoop loop(hw, cfg);
+    // Walk the ball slowly outwards (0.1 mrad/tick, so N stays ~ m g cos theta1).
+    const int k = ticks_until_fault(loop, 20000, [&](int tick) {
+      hw.adc = adc_code_for(side * (0.5 + 1e-4 * tick));
+    });
+    ASSERT_GT(k, 0) << side;
+    expect_safe(loop, hw, FaultReason::kTheta1OutOfRange);
+    // The limit is 0.9 rad: the fault comes within one ADC step of crossing it.
+    const double theta1_at_fault = 0.5 + 1e-4 * k;
+    EXPECT_NEAR(theta1_at_fault, 0.9, 2 * kAdcLsbRad) << side;
+  }
 }
 
 TEST(ControlLoopFaults, LowNormalForceTrips) {
@@ -445,28 +448,30 @@ TEST(ControlLoopArming, TheWindowIsTheDocumentedAngle) {
 }
 
 TEST(ControlLoopArming, AMovingBallIsRefusedAndTheRequestIsNotKept) {
-  FakePeripherals hw;
-  ControlLoop loop(hw, default_loop_config());
-  // 1 rad/s = 1.89 codes per tick, inside the angle window: refused on the rate.
-  double theta1 = -0.1;
-  for (int i = 0; i < 50; ++i) {
-    theta1 += 1e-3;
+  // Either way: 1 rad/s = 1.89 codes per tick, inside the angle window: refused on the rate.
+  for (const double way : {1.0, -1.0}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    double theta1 = -0.05 * way;
+    for (int i = 0; i < 50; ++i) {
+      theta1 += 1e-3 * way;
+      hw.adc = adc_code_for(theta1);
+      loop.tick();
+    }
+    loop.arm();
+    theta1 += 1e-3 * way;
     hw.adc = adc_code_for(theta1);
     loop.tick();
+    EXPECT_EQ(loop.telemetry().arm, ArmResult::kRefusedRate) << way;
+    EXPECT_EQ(loop.mode(), Mode::kIdle);
+    // The ball stops inside the window: a refused request does not arm it later.
+    for (int i = 0; i < 100; ++i) {
+      hw.adc = static_cast<std::uint16_t>(adc_code_for(0.0) + (i % 2));  // at rest, one code of flicker
+      loop.tick();
+    }
+    EXPECT_EQ(loop.mode(), Mode::kIdle);
+    EXPECT_FALSE(hw.amplifier);
   }
-  loop.arm();
-  theta1 += 1e-3;
-  hw.adc = adc_code_for(theta1);
-  loop.tick();
-  EXPECT_EQ(loop.telemetry().arm, ArmResult::kRefusedRate);
-  EXPECT_EQ(loop.mode(), Mode::kIdle);
-  // The ball stops inside the window: a refused request does not arm it later.
-  for (int i = 0; i < 100; ++i) {
-    hw.adc = static_cast<std::uint16_t>(adc_code_for(0.0) + (i % 2));  // at rest, one code of flicker
-    loop.tick();
-  }
-  EXPECT_EQ(loop.mode(), Mode::kIdle);
-  EXPECT_FALSE(hw.amplifier);
 }
 
 TEST(ControlLoopArming, DisarmStopsAtOnceAndDropsAPendingRequest) {
@@ -615,8 +620,48 @@ TEST(ControlLoopSupervisor, FrozenBallSensorWhileTheWheelAcceleratesTripsAtTheFi
   // the last change; at 0.5x it does not (check (b) would, at 500).
   const double bound = frozen_rate_bound(kAdcLsbRad);
   EXPECT_NEAR(bound, 0.61, 0.01);
-  EXPECT_EQ(frozen_with_wheel_acceleration(1.5 * bound / 0.05), 70);
-  EXPECT_EQ(frozen_with_wheel_acceleration(0.5 * bound / 0.05), 0);
+  for (const double way : {1.0, -1.0}) {  // the rate's change either way
+    EXPECT_EQ(frozen_with_wheel_acceleration(way * 1.5 * bound / 0.05), 70) << way;
+    EXPECT_EQ(frozen_with_wheel_acceleration(way * 0.5 * bound / 0.05), 0) << way;
+  }
+}
+
+TEST(ControlLoopSupervisor, FrozenCheckAAllowsMoreWheelAccelerationAwayFromTheTop) {
+  // At theta1 = 0.1 rad gravity alone accelerates the ball, so the wheel may
+  // change its rate by (5 g W / 2 r_w)(|theta1| + q) more while the ball stays
+  // within one code: 2.23 rad/s per 50 ms instead of the top's 0.61. The ball
+  // held at 0.1 rad while the wheel accelerates at 0.7x that bound is no fault
+  // (until check (b)); at 1.5x it trips at the first window.
+  const double theta1 = 0.1;
+  const double bound = frozen_rate_bound(theta1);
+  EXPECT_NEAR(bound, 2.23, 0.01);
+  for (const double factor : {0.7, 1.5}) {
+    FakePeripherals hw;
+    ControlLoop loop(hw, default_loop_config());
+    const std::uint16_t held = adc_code_for(theta1);
+    hw.adc = held;
+    loop.arm();
+    for (int i = 0; i < 30; ++i) {  // balancing at 0.1 rad, the code flickering by one
+      hw.adc = static_cast<std::uint16_t>(held + (i % 2));
+      loop.tick();
+    }
+    ASSERT_EQ(loop.mode(), Mode::kBalancing);
+    const double accel = factor * bound / 0.05;
+    int frozen_at = 0;
+    for (int n = 0; n <= 400 && frozen_at == 0; ++n) {
+      const double t = n * 1e-3;
+      hw.adc = static_cast<std::uint16_t>(held + 2U);  // sample 0 is the last change
+      hw.encoder = static_cast<std::uint16_t>(static_cast<int>(std::floor(0.5 * accel * t * t / kEncoderRadPerCount)) & 0xFFFF);
+      loop.tick();
+      if (loop.mode() == Mode::kFault) frozen_at = n;
+    }
+    if (factor < 1.0) {
+      EXPECT_EQ(frozen_at, 0) << "tripped " << ballwheel::firmware::to_string(loop.telemetry().fault);
+    } else {
+      EXPECT_EQ(frozen_at, 70);
+      expect_safe(loop, hw, FaultReason::kBallSensorFrozen);
+    }
+  }
 }
 
 TEST(ControlLoopSupervisor, EncoderJumpBeyondTheMotorsNoLoadSpeedTrips) {
@@ -742,6 +787,36 @@ TEST(ControlLoopSupervisor, SaturationInShortBurstsNeverTripsAndEachUnsaturatedT
   EXPECT_GT(saturated, 300);  // in all, three times the limit
   EXPECT_GE(bursts, 5);
   EXPECT_LE(longest, 100U);
+}
+
+TEST(ControlLoopSupervisor, ArmRequestsWhileBalancingDoNotRestartTheSaturationCount) {
+  // arm() decides only in idle: requests repeated while the law saturates
+  // (a script, a second operator) neither re-arm nor restart the count, so the
+  // fault still comes at the 101st saturated tick.
+  LoopConfig cfg = default_loop_config();
+  cfg.law.saturation_v = 1.0F;
+  FakePeripherals hw;
+  ControlLoop loop(hw, cfg);
+  const int fault_tick = ticks_until_fault(loop, 200, [&](int tick) {
+    hw.adc = static_cast<std::uint16_t>(adc_code_for(0.1) + (tick % 2));
+    if (tick > 1) loop.arm();
+  });
+  EXPECT_EQ(fault_tick, 101);
+  expect_safe(loop, hw, FaultReason::kSaturationTooLong);
+}
+
+TEST(ControlLoopSupervisor, TheFirstFaultsReasonIsKept) {
+  // Latched faults keep the reason that stopped the motor: a later report (the
+  // PIL link timing out after the loop stopped) does not replace it.
+  FakePeripherals hw;
+  ControlLoop loop(hw, wide_window_config());
+  hw.adc = adc_code_for(0.95);
+  loop.arm();
+  loop.tick();
+  ASSERT_EQ(loop.telemetry().fault, FaultReason::kTheta1OutOfRange);
+  loop.report_fault(FaultReason::kLinkTimeout);
+  loop.tick();
+  expect_safe(loop, hw, FaultReason::kTheta1OutOfRange);
 }
 
 TEST(ControlLoopSupervisor, ResetFaultActsOnlyOnALatchedFault) {

@@ -12,7 +12,7 @@ function(ballwheel_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(dir model control firmware sim link target peer)
+foreach(dir model control firmware sim link target peer mutation)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

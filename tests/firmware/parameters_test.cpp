@@ -269,6 +269,27 @@ TEST(ParameterValidation, RefusesWithTheOffendingParameterAndTheBound) {
   EXPECT_EQ(fw::find_parameter<float>("controller.nonsense"), nullptr);
 }
 
+/// K1..K4 of (s^2 + p s + q)(s^2 + a s + b) = s^4 + K4 s^3 + K3 s^2 + K2 s + K1,
+/// expanded here: the roots are known by construction.
+ballwheel::control::Gains<float> gains_of_factors(double p, double q, double a, double b) {
+  return {static_cast<float>(q * b), static_cast<float>(p * b + a * q), static_cast<float>(b + a * p + q),
+          static_cast<float>(a + p)};
+}
+
+TEST(ParameterValidation, GainsAreStableExactlyWhenEveryRootIsInTheOpenLeftHalfPlane) {
+  // Every coefficient positive and K4 K3 > K2 in all three, so only the last
+  // Routh-Hurwitz condition decides: s^2 - 0.1 s + 1 has roots at
+  // 0.05 +- 1j (unstable), s^2 + 1 at +-1j (on the axis: not stable either),
+  // s^2 + 0.1 s + 1 at -0.05 +- 1j; the other factor, s^2 + 2 s + 2, at -1 +- 1j.
+  LoopSettings<float> s{};
+  s.gains = gains_of_factors(-0.1, 1.0, 2.0, 2.0);
+  EXPECT_EQ(fw::validate(s).error, ParamError::kUnstableGains);
+  s.gains = gains_of_factors(0.0, 1.0, 2.0, 2.0);
+  EXPECT_EQ(fw::validate(s).error, ParamError::kUnstableGains);
+  s.gains = gains_of_factors(0.1, 1.0, 2.0, 2.0);
+  EXPECT_TRUE(fw::validate(s).ok());
+}
+
 /// A tick of the loop at rest on the fake HAL, for a configuration at a corner.
 bool runs_finite(const LoopConfig& cfg) {
   ballwheel::test::FakePeripherals hw;

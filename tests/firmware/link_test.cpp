@@ -376,4 +376,27 @@ TEST(LinkDeframer, CountsCorruptTruncatedOversizedAndResynchronises) {
   EXPECT_EQ(feed(d, longest).statuses, std::vector{link::DeframeStatus::kFrame});
 }
 
+TEST(LinkDeframer, ABodyOneByteLongerThanTheLongestIsOversizedEvenWhenItsCobsFits) {
+  // A body of 4 + 250 + 2 bytes is the longest frame; one of 257 bytes with a
+  // zero in it encodes to 258 COBS bytes, which fit the receive buffer, and
+  // its CRC is good: it must still be discarded as oversized (a payload of
+  // 251 bytes is no message), while the 256-byte body with zeros is a frame.
+  for (const std::size_t payload : {link::kMaxPayload, link::kMaxPayload + 1}) {
+    Bytes body{link::kProtocolVersion, 0x12, 0x34, 0x12};
+    for (std::size_t i = 0; i < payload; ++i) body.push_back(static_cast<std::uint8_t>(i % 100 == 50 ? 0 : 0x40 + i % 64));
+    const std::uint16_t crc = reference_crc16(body);
+    body.push_back(static_cast<std::uint8_t>(crc & 0xFFU));
+    body.push_back(static_cast<std::uint8_t>(crc >> 8U));
+    Bytes wire = cobs(body);
+    ASSERT_EQ(wire.size(), body.size() + 1) << "one code byte per zero-delimited block";
+    ASSERT_LE(wire.size(), link::kMaxFrame - 1U) << "the encoding fits the receive buffer";
+    wire.push_back(0);
+    link::Deframer d;
+    const Fed f = feed(d, wire);
+    ASSERT_EQ(f.statuses.size(), 1U);
+    EXPECT_EQ(f.statuses[0], payload == link::kMaxPayload ? link::DeframeStatus::kFrame : link::DeframeStatus::kOversized)
+        << "payload " << payload;
+  }
+}
+
 }  // namespace

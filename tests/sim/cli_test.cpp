@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "cli_runner.hpp"
 
@@ -133,6 +134,26 @@ TEST(CliBadInput, ADirectoryWithOnlyResultFileNamesButNoSummaryIsNotReplaced) {
   const Outcome e = run(paper + " --out '" + empty.string() + "'");
   EXPECT_EQ(e.exit_code, 0) << e.err;
   EXPECT_TRUE(fs::exists(empty / "summary.json"));
+}
+
+TEST(CliRun, OnlyAStagingNameOfExactlyOurFormIsRemovedAsAKilledRunsLeftover) {
+  // A killed run leaves .NAME.tmp-XXXXXX (six characters) beside --out, which
+  // the next run removes. A user's directory that merely starts so (a backup,
+  // say), even one holding only result files, is not ours: it stays.
+  const fs::path out = work_dir() / "r_stale";
+  const std::vector<fs::path> strangers = {work_dir() / ".r_stale.tmp-backup1", work_dir() / ".r_stale.tmp-abc"};
+  for (const fs::path& d : strangers) {
+    fs::remove_all(d);
+    fs::create_directories(d);
+    std::ofstream(d / "trajectory.csv") << "t_s\n0\n";
+  }
+  const Outcome o = run("run '" + kScenarios + "/paper_experiment.toml' --set run.duration_s=0.01 --no-plots --quiet --out '" +
+                        out.string() + "'");
+  EXPECT_EQ(o.exit_code, 0) << o.err;
+  for (const fs::path& d : strangers) {
+    EXPECT_EQ(slurp(d / "trajectory.csv"), "t_s\n0\n") << d;
+    fs::remove_all(d);
+  }
 }
 
 TEST(CliRun, WritesTrajectorySummaryAndPlots) {

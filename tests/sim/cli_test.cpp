@@ -210,6 +210,9 @@ TEST(CliDesign, PrintsThePapersGainsAndPoles) {
   // Issue 9: these printed K = [inf inf inf 2e+200] (and `run` ran them).
   expect_bad_input(run("design --poles=-1e200,-1e200,-1,-1"), "controller.poles",
                    "every pole must be at most 3141.59 1/s in magnitude");
+  // Just beyond pi / T (the gains would fail their ranges too, but the reason is the pole's).
+  expect_bad_input(run("design --poles=-4000,-1,-2,-3"), "controller.poles",
+                   "every pole must be at most 3141.59 1/s in magnitude");
   expect_bad_input(run("design --set 'controller.gains=[1e300, 1, 1, 1]'"), "controller.gains", "is above the maximum 1e+08");
 }
 

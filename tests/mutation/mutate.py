@@ -30,6 +30,7 @@ killed, 1 otherwise, 2 on bad input.
 
 import argparse
 import datetime
+import fcntl
 import json
 import os
 import re
@@ -307,6 +308,12 @@ def cmd_run(a):
     build = os.path.join(tree, rel_build)
     if os.path.commonpath([tree, source]) == tree or not os.path.realpath(tree).startswith(user_build + os.sep):
         raise ListError("the scratch tree must lie inside the build directory")
+    os.makedirs(work, exist_ok=True)
+    lock = open(os.path.join(work, ".lock"), "w")  # held until the process ends
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as e:
+        raise ListError(f"another mutation run uses {work}: wait for it") from e
     logs = os.path.join(work, "logs")
     shutil.rmtree(logs, ignore_errors=True)
     os.makedirs(logs)

@@ -153,16 +153,19 @@ std::size_t wire_size(const std::string& type) {
   return type == "u8" || type == "bool" ? 1 : type == "u16" ? 2 : type == "u32" || type == "f32" ? 4 : 0;
 }
 
+/// The text from `open` to the first `close` after it ("" if either is missing).
+std::string between(const std::string& text, const std::string& open, const std::string& close) {
+  const std::size_t from = text.find(open);
+  const std::size_t to = from == std::string::npos ? from : text.find(close, from);
+  return to == std::string::npos ? std::string() : text.substr(from, to - from);
+}
+
 /// The TELEMETRY list of tests/target/link_codec.py, the Python decoder the
 /// QEMU tests read the board with: [("name", "struct code"), ...].
 std::vector<WireField> python_telemetry_fields() {
-  const std::string py = read_file(BALLWHEEL_LINK_CODEC);
-  const std::size_t open = py.find("\nTELEMETRY = [");
-  const std::size_t close = open == std::string::npos ? open : py.find(']', open);
-  std::vector<WireField> out;
-  if (close == std::string::npos) return out;
+  const std::string list = between(read_file(BALLWHEEL_LINK_CODEC), "\nTELEMETRY = [", "]");
   const std::regex item(R"re(\(\s*"([a-z0-9_]+)"\s*,\s*"([BHIf?])"\s*\))re");
-  const std::string list = py.substr(open, close - open);
+  std::vector<WireField> out;
   for (auto it = std::sregex_iterator(list.begin(), list.end(), item); it != std::sregex_iterator(); ++it) {
     const char code = (*it)[2].str()[0];
     const std::string type = code == 'B' ? "u8" : code == 'H' ? "u16" : code == 'I' ? "u32" : code == 'f' ? "f32" : "bool";
@@ -175,12 +178,8 @@ std::vector<WireField> python_telemetry_fields() {
 /// ... (u8 each), ...": each run of `names` takes the type in the parentheses
 /// that follow it.
 std::vector<WireField> documented_telemetry_fields() {
-  const std::string doc = read_file(BALLWHEEL_LINK_DOC);
-  const std::size_t open = doc.find("**Telemetry**, in wire order:");
-  const std::size_t close = open == std::string::npos ? open : doc.find("\n\n", open);
+  const std::string text = between(read_file(BALLWHEEL_LINK_DOC), "**Telemetry**, in wire order:", "\n\n");
   std::vector<WireField> out;
-  if (close == std::string::npos) return out;
-  const std::string text = doc.substr(open, close - open);
   const std::regex token(R"re(`([a-z0-9_]+)`|\(([^)]*)\))re");
   const std::regex type(R"re(\b(u8|u16|u32|f32|bool)\b)re");
   std::size_t pending = 0;

@@ -394,10 +394,10 @@ def cmd_run(a):
                 # own build is a test of the subset (target.build, a fixture).
                 targets = build_targets(selections[m["tests"]], build, outputs)
                 rc = 0
-                t_build = time.monotonic()
+                t_mutant_build = time.monotonic()
                 if targets:
                     rc, _ = run_logged([a.cmake, "--build", build, "-j", str(a.jobs), "--target", *targets], log, 3600, env)
-                res["build_s"] = time.monotonic() - t_build
+                res["build_s"] = time.monotonic() - t_mutant_build
                 if rc != 0:
                     res["result"] = "build-failed"
                 else:
@@ -410,7 +410,7 @@ def cmd_run(a):
                         res["result"] = "survived"
                     else:
                         res["result"] = "killed"
-                        res["killed_by"] = failed_tests(out)[:3]
+                        res["killed_by"] = [n.removesuffix(" (Failed)") for n in failed_tests(out)[:3]]
             finally:
                 with open(path, "w", encoding="utf-8") as f:  # a new mtime: the next build sees it
                     f.write(original)
@@ -430,6 +430,10 @@ def cmd_run(a):
         "machine": f"{os.cpu_count()} cores, load average at the end {os.getloadavg()[0]:.1f}",
         "wall_s": wall, "build_s": t_build, "baseline_s": t_baseline, "baseline_tests": baseline_count,
         "jobs": a.jobs, "counts": counts, "rate": rate,
+        "ccache": "off (CCACHE_DISABLE: every mutant and every file put back compiled anew)"
+                  if env.get("CCACHE_DISABLE") else
+                  ("on (mutants seen before compile from the cache)" if "ccache" in env.get("CMAKE_CXX_COMPILER_LAUNCHER", "")
+                   else "not used"),
     }
     with open(os.path.join(work, "results.json"), "w", encoding="utf-8") as f:
         json.dump({"meta": meta, "results": results}, f, indent=1)
@@ -475,12 +479,13 @@ def report(meta, results, partial):
         "    python3 tests/mutation/mutate.py run --list tests/mutation/mutants.toml --source . \\",
         "        --build-dir build/release --only ID[,ID...]       # some mutants (report in build/)",
         "",
-        "Run it before a release and after changing a rule or its test; it is not part of CI.",
+        "Run it before a release and after changing a rule or its test; it is not part of CI. A",
+        "first run on a machine also builds the scratch tree once (\"unmutated build\" below).",
         "",
         "## Last run" + (" (partial: --only)" if partial else ""),
         "",
         f"- date: {meta['date']}; tree: {meta['commit']}",
-        f"- machine: {meta['machine']}; ctest -j{meta['jobs']}",
+        f"- machine: {meta['machine']}; ctest -j{meta['jobs']}; ccache {meta['ccache']}",
         f"- wall time: **{meta['wall_s'] / 60:.1f} min** (unmutated build {meta['build_s'] / 60:.1f} min, "
         f"the {meta['baseline_tests']} tests of the subsets unmutated {meta['baseline_s'] / 60:.1f} min)",
         f"- {len(results)} mutants: **{c['killed']} killed**, {c['survived']} survived, "

@@ -404,13 +404,16 @@ def cmd_run(a):
                     rc, out = run_logged([a.ctest, "--test-dir", build, "-R", m["tests"], "-j", str(a.jobs),
                                           "--no-tests=error", "--stop-on-failure", "--output-on-failure",
                                           "--timeout", str(m.get("timeout", 300))], log, 7200, env)
+                    failed = failed_tests(out)
                     if "No tests were found" in out:
                         res["result"] = "no-tests"
+                    elif any(n.startswith("target.build ") for n in failed):
+                        res["result"] = "build-failed"  # the cross build of the image (a fixture of the QEMU tests)
                     elif rc == 0:
                         res["result"] = "survived"
                     else:
                         res["result"] = "killed"
-                        res["killed_by"] = [n.removesuffix(" (Failed)") for n in failed_tests(out)[:3]]
+                        res["killed_by"] = [n.removesuffix(" (Failed)") for n in failed[:3]]
             finally:
                 with open(path, "w", encoding="utf-8") as f:  # a new mtime: the next build sees it
                     f.write(original)

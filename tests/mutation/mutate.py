@@ -321,6 +321,11 @@ def cmd_run(a):
     if shutil.which("ccache"):
         env.setdefault("CMAKE_CXX_COMPILER_LAUNCHER", "ccache")
         env.setdefault("CMAKE_C_COMPILER_LAUNCHER", "ccache")
+    # The tests' own builds (target.build: the cross image) without ccache:
+    # ccache 4.7 restores an object's -fstack-usage file on a hit but not its
+    # -fcallgraph-info file, and the image's stack report needs both. They
+    # rebuild only what changed.
+    test_env = dict(env, CCACHE_DISABLE="1")
     start = time.monotonic()
     started = datetime.datetime.now().astimezone()
     say = lambda s: print(s, flush=True)  # noqa: E731
@@ -360,7 +365,7 @@ def cmd_run(a):
     baseline_count = len(numbers)
     t0 = time.monotonic()
     rc, out = run_logged([a.ctest, "--test-dir", build, "-I", "0,0,0," + ",".join(numbers), "-j", str(a.jobs),
-                          "--no-tests=error", "--output-on-failure", "--timeout", "600"], setup_log, 7200, env)
+                          "--no-tests=error", "--output-on-failure", "--timeout", "600"], setup_log, 7200, test_env)
     t_baseline = time.monotonic() - t0
     if rc != 0:
         say("error: the subsets fail without any mutant: " + ", ".join(failed_tests(out)) + f" (log: {setup_log})")
@@ -403,7 +408,7 @@ def cmd_run(a):
                 else:
                     rc, out = run_logged([a.ctest, "--test-dir", build, "-R", m["tests"], "-j", str(a.jobs),
                                           "--no-tests=error", "--stop-on-failure", "--output-on-failure",
-                                          "--timeout", str(m.get("timeout", 300))], log, 7200, env)
+                                          "--timeout", str(m.get("timeout", 300))], log, 7200, test_env)
                     failed = failed_tests(out)
                     if "No tests were found" in out:
                         res["result"] = "no-tests"

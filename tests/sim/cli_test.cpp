@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "cli_runner.hpp"
 
@@ -112,6 +113,49 @@ TEST(CliBadInput, RefusesToReplaceADirectoryThatIsNotAResult) {
   EXPECT_EQ(slurp(out / "thesis.tex"), "precious");
 }
 
+TEST(CliBadInput, ADirectoryWithOnlyResultFileNamesButNoSummaryIsNotReplaced) {
+  // A user's own trajectory.csv (a rig log, say) in a directory of its own:
+  // the names are a result's, but without summary.json (the marker) it is not
+  // a previous result, so --out refuses it and the file stays. An empty
+  // existing directory holds nothing to lose: it is used.
+  const fs::path out = work_dir() / "own_csv";
+  fs::remove_all(out);
+  fs::create_directories(out);
+  std::ofstream(out / "trajectory.csv") << "t_s,theta1_rad\n0,0.1\n";
+  const std::string paper = "run '" + kScenarios + "/paper_experiment.toml' --set run.duration_s=0.01 --no-plots --quiet";
+  const Outcome o = run(paper + " --out '" + out.string() + "'");
+  expect_bad_input(o, "--out", "has no summary.json");
+  EXPECT_EQ(slurp(out / "trajectory.csv"), "t_s,theta1_rad\n0,0.1\n");
+  EXPECT_FALSE(fs::exists(out / "summary.json"));
+
+  const fs::path empty = work_dir() / "empty_out";
+  fs::remove_all(empty);
+  fs::create_directories(empty);
+  const Outcome e = run(paper + " --out '" + empty.string() + "'");
+  EXPECT_EQ(e.exit_code, 0) << e.err;
+  EXPECT_TRUE(fs::exists(empty / "summary.json"));
+}
+
+TEST(CliRun, OnlyAStagingNameOfExactlyOurFormIsRemovedAsAKilledRunsLeftover) {
+  // A killed run leaves .NAME.tmp-XXXXXX (six characters) beside --out, which
+  // the next run removes. A user's directory that merely starts so (a backup,
+  // say), even one holding only result files, is not ours: it stays.
+  const fs::path out = work_dir() / "r_stale";
+  const std::vector<fs::path> strangers = {work_dir() / ".r_stale.tmp-backup1", work_dir() / ".r_stale.tmp-abc"};
+  for (const fs::path& d : strangers) {
+    fs::remove_all(d);
+    fs::create_directories(d);
+    std::ofstream(d / "trajectory.csv") << "t_s\n0\n";
+  }
+  const Outcome o = run("run '" + kScenarios + "/paper_experiment.toml' --set run.duration_s=0.01 --no-plots --quiet --out '" +
+                        out.string() + "'");
+  EXPECT_EQ(o.exit_code, 0) << o.err;
+  for (const fs::path& d : strangers) {
+    EXPECT_EQ(slurp(d / "trajectory.csv"), "t_s\n0\n") << d;
+    fs::remove_all(d);
+  }
+}
+
 TEST(CliRun, WritesTrajectorySummaryAndPlots) {
   const fs::path out = work_dir() / "fig10";
   const Outcome o = run("run '" + kScenarios + "/fig10_ball_leaves.toml' --out '" + out.string() + "'");
@@ -182,6 +226,9 @@ TEST(CliDesign, PrintsThePapersGainsAndPoles) {
   expect_bad_input(run("design --poles=1,-2,-3,-4"), "controller.poles", "negative real part");
   // Issue 9: these printed K = [inf inf inf 2e+200] (and `run` ran them).
   expect_bad_input(run("design --poles=-1e200,-1e200,-1,-1"), "controller.poles",
+                   "every pole must be at most 3141.59 1/s in magnitude");
+  // Just beyond pi / T (the gains would fail their ranges too, but the reason is the pole's).
+  expect_bad_input(run("design --poles=-4000,-1,-2,-3"), "controller.poles",
                    "every pole must be at most 3141.59 1/s in magnitude");
   expect_bad_input(run("design --set 'controller.gains=[1e300, 1, 1, 1]'"), "controller.gains", "is above the maximum 1e+08");
 }

@@ -274,6 +274,9 @@ void ControlLoop::update_arming(float theta1, float theta1_dot) {
       t.mode = Mode::kBalancing;
       t.arm = ArmResult::kArmed;
       t.saturated_ticks = 0;
+      // The frozen-sensor checks count while balancing: a ball held still
+      // before the arm (a hand, a quiet sensor) is not a frozen reading.
+      t.adc_unchanged_ticks = 0;
       reference_ticks_ = 0;  // the reference starts at this tick
     }
   }
@@ -426,7 +429,6 @@ void ControlLoop::tick() {
   const float theta1_dot = ball_rate_.update(theta1);
   const float theta2_dot = wheel_rate_.update(theta2);
   const model::State<float> x{theta1, theta1_dot, theta2, theta2_dot};
-  const bool frozen = frozen_reading(theta1, theta2_dot);
   // The N check's rate: the estimate plus its lag times its own rate of
   // change, which cancels the lag for a constant acceleration.
   const float theta1_ddot = primed_ ? (theta1_dot - last_theta1_dot_) / board.tick_period_s : 0.0F;
@@ -454,6 +456,7 @@ void ControlLoop::tick() {
 
   // 4. Arming: a pending request is decided on this tick's measurements.
   if (arm_requested_) update_arming(theta1, theta1_dot);
+  const bool frozen = frozen_reading(theta1, theta2_dot);  // after arming: its count starts there
 
   // A fault reported from outside (the PIL link), in any mode.
   if (reported_fault_ != FaultReason::kNone) {

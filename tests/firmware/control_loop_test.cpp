@@ -585,6 +585,26 @@ TEST(ControlLoopSupervisor, FrozenBallSensorTripsAfterHalfASecond) {
   expect_safe(loop, hw, FaultReason::kBallSensorFrozen);
 }
 
+TEST(ControlLoopSupervisor, ABallHeldStillBeforeArmingIsNoFrozenSensor) {
+  // Check (b) counts unchanged readings while balancing: a ball held still
+  // by the user's hand (or a very quiet, averaged sensor) for 2 s before the
+  // arm is granted balances, and trips only after 500 balancing ticks with
+  // the same reading, not at the arm.
+  FakePeripherals hw;
+  ControlLoop loop(hw, default_loop_config());
+  hw.adc = adc_code_for(0.0);
+  for (int i = 0; i < 2000; ++i) loop.tick();
+  ASSERT_EQ(loop.mode(), Mode::kIdle);
+  loop.arm();
+  int k = 0;
+  for (; k < 600 && loop.mode() != Mode::kFault; ++k) loop.tick();
+  EXPECT_EQ(loop.telemetry().arm, ArmResult::kArmed);
+  // The arming tick is the first balancing tick with the held reading: the
+  // 500th such tick trips (k counts the ticks from the arming one on).
+  EXPECT_EQ(k, 500);
+  expect_safe(loop, hw, FaultReason::kBallSensorFrozen);
+}
+
 /// Check (a)'s bound, from (14) and the paper's Table 1: a ball held within
 /// one code q over W = 50 ms by a constant acceleration has |theta1''| <= 8 q / W^2,
 /// so the wheel's rate may change over W by (7 R / 2 r_w) 8 q / W plus the
